@@ -1,0 +1,19 @@
+"""Physics of two planar 3-DOF arms rigidly carrying one object (numpy only).
+
+Importable without pythonfmu or fmpy: the FMU wraps :class:`Plant`, and the
+controllers reuse :class:`ClosedChain` and :class:`PlanarArms` with nominal parameters.
+"""
+
+from .arm import PlanarArms
+from .closed_chain import ChainTerms, ClosedChain
+from .errors import NonFiniteError, PlantError, SingularPoseError, UnreachablePoseError
+from .grasp import Grasp, grasp_matrix, grasp_pseudoinverse, internal_wrench, point_maps
+from .plant import Plant, PlantOutputs, PlantState
+from .params import InitialState, IntegratorSettings, PlantConfig, PlantParams
+from .rigid_object import RigidObject
+
+__all__ = [
+    "ChainTerms", "ClosedChain", "Grasp", "InitialState", "IntegratorSettings", "NonFiniteError",
+    "PlanarArms", "Plant", "PlantConfig", "PlantOutputs", "PlantState", "PlantError", "PlantParams", "RigidObject", "SingularPoseError",
+    "UnreachablePoseError", "grasp_matrix", "grasp_pseudoinverse", "internal_wrench", "point_maps",
+]

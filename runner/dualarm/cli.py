@@ -1,0 +1,86 @@
+"""The ``dualarm`` command line: one subcommand per job, each handled by the module that owns it.
+
+Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage).
+"""
+
+from __future__ import annotations
+
+import argparse
+import importlib
+import sys
+from pathlib import Path
+from typing import Sequence
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+
+# subcommand -> (module that handles it, one-line help)
+_COMMANDS = {
+    "build-fmu": ("dualarm.fmu_build", "build the DualArmPlant FMU (only if its sources changed)"),
+    "bench": ("dualarm.benchmarks", "print benchmark figures"),
+    "run": ("dualarm.experiment", "run one experiment file and write its report"),
+    "validate": ("dualarm.config", "check an experiment file without running it"),
+    "schema": ("dualarm.config", "print the JSON Schema of experiment files"),
+    "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
+    "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
+}
+
+
+def _add_set_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
+                   help="override a config key by dotted path (value parsed as a YAML scalar); repeatable")
+
+
+def build_parser() -> argparse.ArgumentParser:
+    """The argument parser of every subcommand."""
+    parser = argparse.ArgumentParser(prog="dualarm", description=__doc__.splitlines()[0])
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    def add(name: str) -> argparse.ArgumentParser:
+        return sub.add_parser(name, help=_COMMANDS[name][1], description=_COMMANDS[name][1])
+
+    p = add("build-fmu")
+    p.add_argument("--out", type=Path, default=Path("build/DualArmPlant.fmu"), help="FMU path (default: %(default)s)")
+    p.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
+
+    p = add("bench")
+    p.add_argument("target", choices=["plant", "controllers", "batch"])
+    p.add_argument("--json", action="store_true", help="print one JSON line")
+
+    p = add("run")
+    p.add_argument("file", type=Path)
+    p.add_argument("--out", type=Path, help="output directory (default: reports/<name>)")
+    _add_set_option(p)
+    p.add_argument("--json", action="store_true", help="print one JSON line with paths and metrics")
+
+    p = add("validate")
+    p.add_argument("files", type=Path, nargs="+")
+    _add_set_option(p)
+
+    add("schema")
+
+    p = add("report")
+    p.add_argument("dir", type=Path, help="a run directory written by 'dualarm run'")
+
+    p = add("batch")
+    p.add_argument("files", type=Path, nargs="+")
+    p.add_argument("--out", type=Path, help="output directory (default: reports/batch)")
+    p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
+    _add_set_option(p)
+    p.add_argument("--force", action="store_true", help="re-run finished runs")
+    p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
+    p.add_argument("--executor", choices=["process", "dask"], default="process")
+    p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
+    p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+    return parser
+
+
+def main(argv: Sequence[str] | None = None) -> int:
+    """Parse arguments and hand them to the subcommand's module (``cli_<command>(args) -> int``)."""
+    args = build_parser().parse_args(argv)
+    module = importlib.import_module(_COMMANDS[args.command][0])
+    handler = getattr(module, "cli_" + args.command.replace("-", "_"))
+    try:
+        return handler(args)
+    except KeyboardInterrupt:
+        print("interrupted", file=sys.stderr)
+        return 130
