@@ -35,6 +35,7 @@ class ChainTerms:
     ----------
     z, dz : (3,)  object pose (m, m, rad) and velocity
     q, dq : (2, 3)  joint angles (rad) and rates (rad/s), arm on axis 0
+    phi, dphi : (2, 3)  absolute link angles ``T q`` and their rates
     lever : (2, 2)  ``R r_i``, m
     W : (2, 3, 3)  point maps
     J, Jinv : (2, 3, 3)  arm Jacobians and their inverses
@@ -50,6 +51,8 @@ class ChainTerms:
     dz: np.ndarray
     q: np.ndarray
     dq: np.ndarray
+    phi: np.ndarray
+    dphi: np.ndarray
     lever: np.ndarray
     W: np.ndarray
     J: np.ndarray
@@ -115,20 +118,36 @@ class ClosedChain:
         A = Jinv @ W
         dq = A @ dz                                   # (2, 3)
         dphi = np.cumsum(dq, axis=1)
-        # Adot zdot = J^-1 (Wdot zdot - Jdot qdot): hand acceleration at zddot = 0,
-        # minus the joints' centripetal part.
-        omega2 = dz[2] * dz[2]
-        lc, ls = arms.lengths * np.cos(phi), arms.lengths * np.sin(phi)
-        dphi2 = dphi * dphi
-        rhs = np.zeros((2, 3))
-        rhs[:, 0] = np.sum(lc * dphi2, axis=1) - omega2 * lever[:, 0]
-        rhs[:, 1] = np.sum(ls * dphi2, axis=1) - omega2 * lever[:, 1]
-        Adz = np.einsum("aij,aj->ai", Jinv, rhs)
+        Adz = self._adot_times(Jinv, lever, phi, dphi, dz)
         H, C, G = arms.dynamics(q, dq)
         b = np.einsum("aij,aj->ai", H, Adz) + np.einsum("aij,aj->ai", C, dq) + G
         M = np.einsum("aji,ajk,akl->il", A, H, A) + self.body.H_z
-        return ChainTerms(z=z, dz=dz, q=q, dq=dq, lever=lever, W=W, J=J, Jinv=Jinv, A=A,
+        return ChainTerms(z=z, dz=dz, q=q, dq=dq, phi=phi, dphi=dphi, lever=lever, W=W, J=J, Jinv=Jinv, A=A,
                           Adz=Adz, H=H, C=C, G=G, b=b, M=M)
+
+    def adot_times(self, terms: ChainTerms, y: np.ndarray) -> np.ndarray:
+        """``Adot y`` (2, 3) for an object-space vector y (3,), with Wdot and Jdot at the state's velocities.
+
+        ``qddot_r = A zddot_r + Adot zdot_r`` in the controllers; ``terms.Adz`` is ``Adot zdot``.
+        """
+        return self._adot_times(terms.Jinv, terms.lever, terms.phi, terms.dphi, y)
+
+    def _adot_times(self, Jinv: np.ndarray, lever: np.ndarray, phi: np.ndarray,
+                    dphi: np.ndarray, y: np.ndarray) -> np.ndarray:
+        # Adot_i y = J_i^-1 (Wdot_i y - Jdot_i A_i y), evaluated at the actual velocities:
+        #   Wdot_i y = -omega y_theta [(R r_i)_x, (R r_i)_y, 0]
+        #   Jdot_i v = -[sum_k l_k cos(phi_k) dphi_k (T v)_k, sum_k l_k sin(phi_k) dphi_k (T v)_k, 0]
+        # where v = A_i y, the joint rates that y asks for.
+        Wy = np.empty((2, 3))
+        Wy[:, 0] = y[0] - lever[:, 1] * y[2]
+        Wy[:, 1] = y[1] + lever[:, 0] * y[2]
+        Wy[:, 2] = y[2]
+        weight = dphi * np.cumsum(np.einsum("aij,aj->ai", Jinv, Wy), axis=1)   # dphi_k (T A y)_k
+        omega_y = dphi[:, 2] * y[2]                  # omega y_theta (phi_3 = theta + alpha_i)
+        rhs = np.zeros((2, 3))
+        rhs[:, 0] = np.sum(self.arms.lengths * np.cos(phi) * weight, axis=1) - omega_y * lever[:, 0]
+        rhs[:, 1] = np.sum(self.arms.lengths * np.sin(phi) * weight, axis=1) - omega_y * lever[:, 1]
+        return np.einsum("aij,aj->ai", Jinv, rhs)
 
     def acceleration(self, terms: ChainTerms, tau_net: np.ndarray) -> np.ndarray:
         """Object acceleration zddot (3,), (m/s^2, m/s^2, rad/s^2).
