@@ -1,0 +1,79 @@
+"""``dualarm batch``: sweeps and Monte Carlo seeds over experiment files, in parallel, resumable, on Dask.
+
+Modules: ``sweep`` (expansion of ``sweep:`` blocks), ``store`` (hash-named run directories and
+their finished marker), ``executors`` (spawned process pool), ``dask_executor`` (a Dask cluster),
+``summary`` (summary.csv, summary.md, plots), ``driver`` (one batch end to end).
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from dualarm.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_RUN_FAILED
+from dualarm.config import ConfigError
+
+DEFAULT_OUT = Path("reports/batch")
+
+
+def _usage_error(message: str) -> int:
+    print(f"dualarm batch: error: {message}", file=sys.stderr)
+    return EXIT_BAD_INPUT
+
+
+def cli_batch(args: argparse.Namespace) -> int:
+    """``dualarm batch FILE...``: exit 0 all runs ok, 1 a run failed, 2 bad input (nothing written)."""
+    from dualarm.batch.driver import plan_ids, run_batch
+    from dualarm.batch.executors import FMUSession, ProcessExecutor
+    from dualarm.batch.store import RunStore
+    from dualarm.batch.sweep import expand_files
+    from dualarm.fmu_build import build_fmu, fmu_sha256
+
+    if args.jobs is not None and args.jobs < 1:
+        return _usage_error(f"--jobs must be at least 1, got {args.jobs}")
+    if (args.executor == "dask") != (args.scheduler is not None):
+        return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
+    try:
+        planned = expand_files(args.files, args.overrides)
+    except ConfigError as exc:
+        for error in exc.errors:
+            print(error, file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out = args.out or DEFAULT_OUT
+    fmu_path = build_fmu()
+    sha = fmu_sha256(fmu_path)
+
+    if args.dry_run:
+        store = RunStore(out)
+        listing = []
+        for run, rid in zip(planned, plan_ids(planned, sha)):
+            state = (store.status(rid) or {}).get("status", "pending")
+            listing.append({"run_id": rid, "state": state, "file": str(run.source), "index": run.index,
+                            "params": run.params, "seed": run.seed})
+        if args.json:
+            print(json.dumps({"runs": len(listing), "dry_run": True, "list": listing}))
+        else:
+            for item in listing:
+                params = ", ".join(f"{k}={v}" for k, v in item["params"].items())
+                print(f"{item['run_id']}  {item['state']:<8} {item['file']}[{item['index']}]  {params}  seed={item['seed']}")
+            print(f"{len(listing)} runs")
+        return EXIT_OK
+
+    if args.executor == "dask":
+        try:
+            from dualarm.batch.dask_executor import DaskExecutor
+        except ImportError as exc:
+            return _usage_error(f"--executor dask needs the dask extra (pip install 'dualarm[dask]'): {exc}")
+        executor = DaskExecutor(FMUSession, fmu_path, args.scheduler)
+    else:
+        executor = ProcessExecutor(FMUSession, fmu_path, args.jobs)
+    result = run_batch(planned, out, executor, sha, force=args.force,
+                       progress=not args.json and sys.stderr.isatty())
+    if args.json:
+        print(json.dumps(result.as_json()))
+    else:
+        print(f"{result.runs} runs: {result.ran} ran, {result.skipped} skipped, {result.failed} failed; "
+              f"summary: {result.summary} and {result.summary.with_suffix('.md')}")
+    return EXIT_RUN_FAILED if result.failed else EXIT_OK

@@ -1,0 +1,263 @@
+"""Running a batch's runs: the work of one run in a worker, and a pool of spawned worker processes.
+
+A worker opens a *session* once (the real one loads the FMU, ``FMUSession``) and runs many
+configs through it; ``run_experiment`` resets the FMU between runs (``PlantFMU.initialize``).
+Only the session *factory* (a class or top-level function, pickled by reference) and the FMU's
+path cross the process boundary, never an FMU object. Any factory with the ``Session`` shape
+works, which is how the tests run the executors without simulating.
+"""
+
+from __future__ import annotations
+
+import multiprocessing as mp
+import os
+import queue
+import signal
+import socket
+import time
+import traceback
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Callable, Iterable, Protocol
+
+from dualarm.config import ExperimentConfig
+
+POLL_SECONDS = 0.2
+SHUTDOWN_SECONDS = 10.0
+
+
+class Session(Protocol):
+    """What a worker holds between runs."""
+
+    def run(self, config: ExperimentConfig, out_dir: Path) -> object:
+        """Run one config into ``out_dir`` (which does not exist yet); returns a RunResult-like object
+        with ``.failed: bool`` and ``.errors: list[str]``."""
+
+    def close(self) -> None:
+        """Release the session's resources (the FMU instance)."""
+
+
+SessionFactory = Callable[[Path], Session]
+
+
+class FMUSession:
+    """The real session: one ``PlantFMU`` per worker, every run through ``run_experiment``.
+
+    Parameters
+    ----------
+    fmu_path : the FMU file on this worker's file system
+    """
+
+    def __init__(self, fmu_path: Path) -> None:
+        from dualarm.fmi import PlantFMU
+
+        self.fmu_path = Path(fmu_path)
+        self.fmu = PlantFMU(self.fmu_path, instance_name=f"plant-{os.getpid()}")
+
+    def run(self, config: ExperimentConfig, out_dir: Path) -> object:
+        from dualarm.experiment import run_experiment
+
+        return run_experiment(config, out_dir, fmu=self.fmu, fmu_path=self.fmu_path)
+
+    def close(self) -> None:
+        self.fmu.close()
+
+
+@dataclass(frozen=True)
+class Task:
+    """One run to do: its id, resolved config, and where the worker writes it."""
+
+    run_id: str
+    config: ExperimentConfig
+    out_dir: Path
+
+
+@dataclass(frozen=True)
+class Outcome:
+    """What became of a task.
+
+    Attributes
+    ----------
+    run_id : the task's id
+    status : "ok", "failed" (finished, a controller diverged) or "error" (exception, crash; no results)
+    errors : error messages (the run's divergence causes, or a traceback)
+    elapsed_s : wall time of the run in the worker, s
+    worker : "host:pid" of the worker
+    archive : the run directory as a tar archive, when the worker wrote it elsewhere (Dask); else None
+    """
+
+    run_id: str
+    status: str
+    errors: list[str] = field(default_factory=list)
+    elapsed_s: float = 0.0
+    worker: str = ""
+    archive: bytes | None = None
+
+
+def worker_name() -> str:
+    """``host:pid`` of this process."""
+    return f"{socket.gethostname()}:{os.getpid()}"
+
+
+def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcome:
+    """Run one task through a session, turning any exception into an ``error`` outcome.
+
+    Parameters
+    ----------
+    session : the worker's session
+    task : what to run
+    out_dir : where to write the run (default ``task.out_dir``)
+    """
+    start = time.perf_counter()
+    try:
+        result = session.run(task.config, task.out_dir if out_dir is None else out_dir)
+        status, errors = ("failed" if result.failed else "ok"), [str(e) for e in result.errors]
+    except Exception:  # a run's bug must not end the batch; the traceback is its record
+        status, errors = "error", [traceback.format_exc()]
+    return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())
+
+
+def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: mp.Queue, slot: int) -> None:
+    """A pool worker: open the session once, then run tasks until a None arrives."""
+    signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
+    start = time.perf_counter()
+    try:
+        session = factory(fmu_path)
+    except Exception:
+        results.put(("init_failed", slot, traceback.format_exc()))
+        return
+    results.put(("ready", slot, time.perf_counter() - start))
+    try:
+        while (task := tasks.get()) is not None:
+            results.put(("done", slot, execute(session, task)))
+    finally:
+        session.close()
+
+
+@dataclass
+class _Worker:
+    process: mp.Process
+    tasks: mp.Queue
+    task: Task | None = None
+    ready: bool = False
+    spawned_at: float = 0.0
+
+
+@dataclass
+class ProcessExecutor:
+    """A pool of spawned worker processes, each with one session for all its runs.
+
+    A worker that dies (segfault, kill, ``os._exit``) costs only the run it was doing, which is
+    reported as an ``error`` outcome; a new worker takes its place.
+
+    Parameters
+    ----------
+    factory : opens a worker's session from the FMU path (``FMUSession`` for real runs)
+    fmu_path : the FMU file
+    jobs : number of worker processes (default: all cores)
+
+    Attributes
+    ----------
+    startup_s : per worker, wall time from spawn to ready (interpreter start, imports, session), s
+    session_open_s : per worker, time spent opening the session (FMU load) inside the worker, s
+    """
+
+    factory: SessionFactory
+    fmu_path: Path
+    jobs: int | None = None
+    startup_s: list[float] = field(default_factory=list)
+    session_open_s: list[float] = field(default_factory=list)
+
+    def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
+        """Run every task, calling ``on_outcome`` in this process as each one ends (in any order)."""
+        pending = list(tasks)[::-1]
+        if not pending:
+            return
+        ctx = mp.get_context("spawn")
+        results: mp.Queue = ctx.Queue()
+        workers: dict[int, _Worker] = {}
+        init_error: str | None = None
+        next_slot = 0
+
+        def spawn() -> None:
+            nonlocal next_slot
+            tasks_q: mp.Queue = ctx.Queue()
+            proc = ctx.Process(target=_worker_main, args=(self.factory, self.fmu_path, tasks_q, results, next_slot),
+                               daemon=True, name=f"dualarm-batch-{next_slot}")
+            proc.start()
+            workers[next_slot] = _Worker(proc, tasks_q, spawned_at=time.perf_counter())
+            next_slot += 1
+
+        def dispatch(worker: _Worker) -> None:
+            if pending:
+                worker.task = pending.pop()
+                worker.tasks.put(worker.task)
+
+        def handle(message: tuple) -> None:
+            nonlocal init_error
+            kind, slot, payload = message
+            worker = workers[slot]
+            if kind == "ready":
+                worker.ready = True
+                self.startup_s.append(time.perf_counter() - worker.spawned_at)
+                self.session_open_s.append(payload)
+                dispatch(worker)
+            elif kind == "init_failed":
+                init_error = payload
+                worker.process.join()
+                del workers[slot]
+            else:
+                worker.task = None
+                on_outcome(payload)
+                dispatch(worker)
+
+        try:
+            for _ in range(min(self.jobs or os.cpu_count() or 1, len(pending))):
+                spawn()
+            while pending or any(w.task is not None for w in workers.values()):
+                if not workers:  # every worker failed to open its session
+                    while pending:
+                        task = pending.pop()
+                        on_outcome(Outcome(task.run_id, "error", [f"no worker could start:\n{init_error}"]))
+                    break
+                try:
+                    handle(results.get(timeout=POLL_SECONDS))
+                    continue
+                except queue.Empty:
+                    pass
+                for slot, worker in list(workers.items()):
+                    if worker.process.is_alive():
+                        continue
+                    self._drain(results, handle, slot, workers)
+                    if slot not in workers:
+                        continue
+                    dead = workers.pop(slot)
+                    if dead.task is not None:
+                        on_outcome(Outcome(dead.task.run_id, "error",
+                                           [f"worker process died (exit code {dead.process.exitcode}) during this run"],
+                                           worker=f"{socket.gethostname()}:{dead.process.pid}"))
+                    if not dead.ready:
+                        init_error = f"worker process died during start-up (exit code {dead.process.exitcode})"
+                    elif pending:
+                        spawn()
+        finally:  # idle workers close their session and exit; busy ones (an interrupt) are stopped
+            for worker in workers.values():
+                if worker.ready and worker.task is None:
+                    worker.tasks.put(None)
+                else:
+                    worker.process.terminate()
+            for worker in workers.values():
+                worker.process.join(timeout=SHUTDOWN_SECONDS)
+                if worker.process.is_alive():
+                    worker.process.kill()
+                    worker.process.join()
+
+    @staticmethod
+    def _drain(results: mp.Queue, handle: Callable[[tuple], None], slot: int, workers: dict) -> None:
+        """Handle what a dead worker sent before it died (its last result may still be in the queue)."""
+        deadline = time.monotonic() + POLL_SECONDS
+        while slot in workers and workers[slot].task is not None and time.monotonic() < deadline:
+            try:
+                handle(results.get(timeout=0.05))
+            except queue.Empty:
+                break

@@ -1,0 +1,287 @@
+"""A batch's summary: ``summary.csv`` (one row per run), ``summary.md`` (statistics) and plots.
+
+Statistics are over the runs in which the controller finished (status ``ok``); a diverged
+controller is counted, not averaged. For n samples with mean m and standard deviation s
+(ddof = 1), the 95 % confidence interval of the mean is ``m -/+ t_{0.975, n-1} s / sqrt(n)``
+(Student's t, ``scipy.stats.t``); with n < 2 there is none.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import re
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+from scipy import stats
+
+from dualarm.batch.store import RunStore, write_text_atomic
+from dualarm.batch.sweep import PlannedRun
+from dualarm.plots import AXES, save_png
+
+CONFIDENCE = 0.95
+UNITS = {"x": "m", "y": "m", "theta": "rad"}
+BASE_COLUMNS = ["run_id", "file", "experiment", "index", "seed", "status", "error"]
+CONTROLLER_METRICS = ("rmse", "max_abs_error")
+CONTROLLER_SCALARS = ("rms_torque", "rms_internal_force")
+
+
+@dataclass(frozen=True)
+class MeanCI:
+    """Sample statistics of one metric: n, mean, std (ddof 1), and the 95 % CI of the mean (lo, hi)."""
+
+    n: int
+    mean: float
+    std: float
+    lo: float
+    hi: float
+
+
+def mean_ci(values: Sequence[float], confidence: float = CONFIDENCE) -> MeanCI:
+    """Mean, standard deviation and the Student-t confidence interval of the mean of finite ``values``."""
+    x = np.asarray([v for v in values if v is not None and np.isfinite(v)], dtype=float)
+    n = x.size
+    if n == 0:
+        return MeanCI(0, math.nan, math.nan, math.nan, math.nan)
+    mean = float(x.mean())
+    if n < 2:
+        return MeanCI(1, mean, math.nan, math.nan, math.nan)
+    std = float(x.std(ddof=1))
+    half = float(stats.t.ppf(0.5 + confidence / 2, n - 1)) * std / math.sqrt(n)
+    return MeanCI(n, mean, std, mean - half, mean + half)
+
+
+def param_column(key: str) -> str:
+    """The summary.csv column of a swept key."""
+    return f"sweep:{key}"
+
+
+def summary_rows(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore) -> pd.DataFrame:
+    """One row per planned run: where it came from, swept values, seed, status, error and metrics.
+
+    Metric columns are ``<controller>.<metric>.<axis>`` (rmse, max_abs_error), ``<controller>.<scalar>``
+    (rms_torque, rms_internal_force), ``<controller>.status`` and ``<controller>.improvement_pct.<axis>``.
+    """
+    rows = []
+    for run, rid in zip(runs, ids):
+        record = store.status(rid) or {"status": "not run", "errors": []}
+        row: dict[str, Any] = {"run_id": rid, "file": str(run.source), "experiment": run.config.name,
+                               "index": run.index, "seed": run.seed, "status": record["status"],
+                               "error": _first_lines(record.get("errors", []))}
+        row.update({param_column(k): _cell(v) for k, v in run.params.items()})
+        metrics_path = store.run_dir(rid) / "metrics.json"
+        if record["status"] in ("ok", "failed") and metrics_path.exists():
+            row.update(_metric_cells(json.loads(metrics_path.read_text())))
+        rows.append(row)
+    frame = pd.DataFrame(rows)
+    for column in BASE_COLUMNS:
+        if column not in frame:
+            frame[column] = None
+    return frame
+
+
+def _metric_cells(metrics: dict) -> dict[str, Any]:
+    cells: dict[str, Any] = {}
+    for name, m in metrics["controllers"].items():
+        cells[f"{name}.status"] = m["status"]
+        for metric in CONTROLLER_METRICS:
+            for axis in AXES:
+                cells[f"{name}.{metric}.{axis}"] = m[metric][axis]
+        for scalar in CONTROLLER_SCALARS:
+            cells[f"{name}.{scalar}"] = m[scalar]
+    for name, pct in (metrics.get("improvement_pct") or {}).items():
+        for axis in AXES:
+            cells[f"{name}.improvement_pct.{axis}"] = pct[axis]
+    return cells
+
+
+def _first_lines(errors: Sequence[str]) -> str:
+    """Each error's last non-empty line (a traceback's exception line), joined by ' | '."""
+    lines = [next((ln for ln in reversed(e.strip().splitlines()) if ln.strip()), "") for e in errors]
+    return " | ".join(lines)
+
+
+def _cell(value: Any) -> Any:
+    return value if isinstance(value, (int, float, str, bool)) or value is None else json.dumps(value)
+
+
+def controllers_of(frame: pd.DataFrame) -> list[str]:
+    """Controller names in the order their columns appear."""
+    return list(dict.fromkeys(c.split(".")[0] for c in frame.columns if c.endswith(".rmse.x")))
+
+
+def _samples(frame: pd.DataFrame, controller: str, column: str) -> list[float]:
+    """The column's values in rows where the controller finished its run."""
+    ok = frame.get(f"{controller}.status") == "ok"
+    return frame.loc[ok, column].astype(float).tolist() if column in frame else []
+
+
+def _fmt(v: float) -> str:
+    return "-" if not np.isfinite(v) else f"{v:.4g}"
+
+
+def _stats_table(frame: pd.DataFrame, metric: str, controllers: Sequence[str], unit_of) -> list[str]:
+    lines = ["| controller | axis | n | mean | std | 95 % CI |", "|---|---|---:|---:|---:|---|"]
+    for name in controllers:
+        for axis in AXES:
+            s = mean_ci(_samples(frame, name, f"{name}.{metric}.{axis}"))
+            ci = "-" if not np.isfinite(s.lo) else f"[{_fmt(s.lo)}, {_fmt(s.hi)}]"
+            lines.append(f"| {name} | {axis} ({unit_of(axis)}) | {s.n} | {_fmt(s.mean)} | {_fmt(s.std)} | {ci} |")
+    return lines
+
+
+def _improvement_lines(frame: pd.DataFrame, controllers: Sequence[str]) -> list[str]:
+    improved = [n for n in controllers if f"{n}.improvement_pct.x" in frame]
+    if not improved:
+        return []
+    lines = ["", "Improvement over the baseline, % (positive: lower RMSE than the baseline):", ""]
+    lines += _stats_table(frame, "improvement_pct", improved, lambda axis: "%")
+    lines += ["", "| controller | axis | runs better than the baseline |", "|---|---|---|"]
+    for name in improved:
+        for axis in AXES:
+            v = np.asarray(_samples(frame, name, f"{name}.improvement_pct.{axis}"))
+            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} |")
+    return lines
+
+
+def swept_keys(frame: pd.DataFrame) -> list[str]:
+    """The swept keys present in a frame (without the ``sweep:`` prefix)."""
+    return [c.removeprefix("sweep:") for c in frame.columns if c.startswith("sweep:") and frame[c].notna().any()]
+
+
+def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Path) -> str:
+    """summary.md: per experiment file, status counts, RMSE and improvement statistics overall and per sweep point."""
+    lines = ["# Batch summary", "",
+             f"{len(frame)} runs; status: " + ", ".join(f"{k} {v}" for k, v in frame["status"].value_counts().items()),
+             "", "Statistics over the runs in which the controller finished; 95 % CI of the mean from Student's t.",
+             "Every run's row is in `summary.csv`; failed runs' errors are in `runs/<run_id>/batch.json`.", ""]
+    for file, group in frame.groupby("file", sort=False):
+        group = group.dropna(axis=1, how="all")
+        controllers = controllers_of(group)
+        keys = swept_keys(group)
+        lines += [f"## {group['experiment'].iloc[0]} (`{file}`)", "",
+                  f"{len(group)} runs" + (f", swept: {', '.join(f'`{k}`' for k in keys)}" if keys else "") +
+                  f"; seeds per point: {group.groupby([param_column(k) for k in keys]).size().max() if keys else len(group)}",
+                  ""]
+        bad = group[group["status"] != "ok"]
+        for _, row in bad.iterrows():
+            lines.append(f"- run `{row['run_id']}` ({row['status']}): {row['error']}")
+        if len(bad):
+            lines.append("")
+        if controllers:
+            lines += ["### RMSE over all runs", ""] + _stats_table(group, "rmse", controllers, UNITS.get)
+            lines += _improvement_lines(group, controllers)
+        if keys and controllers:
+            for point, sub in group.groupby([param_column(k) for k in keys], sort=False):
+                point = point if isinstance(point, tuple) else (point,)
+                label = ", ".join(f"`{k}` = {v}" for k, v in zip(keys, point))
+                lines += ["", f"### {label}", ""] + _stats_table(sub, "rmse", controllers, UNITS.get)
+                lines += _improvement_lines(sub, controllers)
+        for path in plots.get(str(file), []):
+            lines += ["", f"![{path.stem}]({path.relative_to(out).as_posix()})"]
+        lines.append("")
+    return "\n".join(lines)
+
+
+def _figure(ncols: int) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=(4.2 * ncols, 3.6), dpi=90, layout="constrained")
+    FigureCanvasAgg(fig)
+    return fig, np.atleast_1d(fig.subplots(1, ncols, squeeze=False)[0])
+
+
+def _slug(text: str) -> str:
+    return re.sub(r"[^A-Za-z0-9_.-]+", "_", text).strip("_")
+
+
+def _positions(values: pd.Series) -> tuple[np.ndarray, list[str] | None]:
+    """Numeric x positions of swept values, and tick labels when they are not numbers."""
+    numeric = pd.to_numeric(values, errors="coerce")
+    if numeric.notna().all():
+        return numeric.to_numpy(dtype=float), None
+    labels = list(dict.fromkeys(values.astype(str)))
+    return np.array([labels.index(v) for v in values.astype(str)], dtype=float), labels
+
+
+def plot_distributions(frame: pd.DataFrame, controllers: Sequence[str], title: str) -> Figure:
+    """RMSE of x, y, theta: a box per controller with every run's value on top."""
+    fig, axes = _figure(len(AXES))
+    for ax, axis in zip(axes, AXES):
+        data = [_samples(frame, name, f"{name}.rmse.{axis}") for name in controllers]
+        ax.boxplot(data, showfliers=False)
+        ax.set_xticks(range(1, len(controllers) + 1), controllers)
+        for i, values in enumerate(data, start=1):
+            ax.plot(np.full(len(values), float(i)), values, "o", alpha=0.5, markersize=3)
+        ax.set_ylabel(f"RMSE {axis} ({UNITS[axis]})")
+        ax.grid(True, alpha=0.3)
+    fig.suptitle(f"{title}: RMSE per controller ({len(frame)} runs)")
+    return fig
+
+
+def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: str, title: str) -> Figure:
+    """Mean and 95 % CI of ``<name>.<metric>.<axis>`` against a swept key (pooled over the other keys and seeds)."""
+    fig, axes = _figure(len(AXES))
+    column = param_column(key)
+    x_all, labels = _positions(frame[column])
+    for ax, axis in zip(axes, AXES):
+        for name in names:
+            xs, means, errs = [], [], []
+            for x in sorted(set(x_all)):
+                s = mean_ci(_samples(frame[x_all == x], name, f"{name}.{metric}.{axis}"))
+                if s.n:
+                    xs.append(x)
+                    means.append(s.mean)
+                    errs.append(0.0 if not np.isfinite(s.hi) else s.hi - s.mean)
+            ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3, label=name)
+        if labels is not None:
+            ax.set_xticks(range(len(labels)), labels)
+        ax.set_xlabel(key)
+        unit = "%" if metric == "improvement_pct" else UNITS[axis]
+        ax.set_ylabel(f"{'improvement' if metric == 'improvement_pct' else 'RMSE'} {axis} ({unit})")
+        if metric == "improvement_pct":
+            ax.axhline(0.0, color="k", linewidth=0.8)
+        ax.grid(True, alpha=0.3)
+        ax.legend(fontsize="small")
+    what = "improvement over the baseline" if metric == "improvement_pct" else "RMSE"
+    fig.suptitle(f"{title}: {what} against {key} (mean, 95 % CI)")
+    return fig
+
+
+def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
+    """Every experiment file's plots in ``out/plots``; returns file -> plot paths."""
+    plot_dir = out / "plots"
+    plot_dir.mkdir(parents=True, exist_ok=True)
+    written: dict[str, list[Path]] = {}
+    for file, group in frame.groupby("file", sort=False):
+        group = group.dropna(axis=1, how="all")
+        controllers = controllers_of(group)
+        if not controllers:
+            continue
+        title = str(group["experiment"].iloc[0])
+        prefix = _slug(title)
+        figures = [(f"{prefix}_rmse_distribution", plot_distributions(group, controllers, title))]
+        improved = [n for n in controllers if f"{n}.improvement_pct.x" in group]
+        for key in swept_keys(group):
+            figures.append((f"{prefix}_rmse_vs_{_slug(key)}", plot_against(group, key, controllers, "rmse", title)))
+            if improved:
+                figures.append((f"{prefix}_improvement_vs_{_slug(key)}",
+                                plot_against(group, key, improved, "improvement_pct", title)))
+        written[str(file)] = [save_png(fig, plot_dir / f"{name}.png") for name, fig in figures]
+    return written
+
+
+def write_summary(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore) -> Path:
+    """Write summary.csv, summary.md and plots into the batch directory; returns summary.csv's path."""
+    out = store.root
+    out.mkdir(parents=True, exist_ok=True)
+    frame = summary_rows(runs, ids, store)
+    csv_path = out / "summary.csv"
+    write_text_atomic(csv_path, frame.to_csv(index=False))
+    plots = write_plots(frame, out)
+    write_text_atomic(out / "summary.md", summary_markdown(frame, plots, out))
+    return csv_path

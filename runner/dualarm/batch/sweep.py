@@ -1,0 +1,164 @@
+"""Expansion of an experiment file's ``sweep:`` block into single runs.
+
+Syntax (all parts optional; the runs are the product of the grid axes, the zip groups and the seeds)::
+
+    sweep:
+      grid:                                   # every combination of the listed keys
+        uncertainty.factor: {start: 1.0, stop: 1.6, num: 7}    # linspace, both ends included
+        timing.control_period: [0.0008, 0.0005]              # explicit values
+        disturbance.scale: {start: 0, stop: 10, step: 2.5}   # start + k*step up to stop
+      zip:                                    # each group: keys that change together
+        - {controllers[1].gains.gamma: [...], controllers[1].gains.beta: [...]}
+      seeds: 10                               # Monte Carlo: 10 seeds per point
+
+Seeds are derived with ``numpy.random.SeedSequence(entropy).spawn(seeds)``, where ``entropy`` is
+the file's top-level ``seed`` (0 if it has none); seed k is the same at every grid point (common
+random numbers, so points differ only by their swept values). Each run's seed is written into its
+resolved config (top-level ``seed``), so a run directory reproduces on its own.
+"""
+
+from __future__ import annotations
+
+import copy
+import itertools
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Mapping, Sequence
+
+import numpy as np
+
+from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, load_raw, set_key, validate
+
+SEED_ENTROPY_DEFAULT = 0
+
+
+@dataclass(frozen=True)
+class PlannedRun:
+    """One run of a batch: where it came from and its resolved config.
+
+    Attributes
+    ----------
+    source : the experiment file
+    index : position of the run within its file's expansion (0-based)
+    params : swept dotted key -> value of this run, in the sweep block's order
+    seed : the run's seed (None when the file has no ``seeds`` and no ``seed``)
+    config : the resolved, validated config of the run
+    """
+
+    source: Path
+    index: int
+    params: dict[str, Any]
+    seed: int | None
+    config: ExperimentConfig
+
+
+def range_values(spec: Mapping[str, Any] | Sequence[Any]) -> list[Any]:
+    """The values of one grid axis.
+
+    Parameters
+    ----------
+    spec : a list of values, or ``{start, stop, num}`` (``num`` values evenly spaced, both ends
+        included), or ``{start, stop, step}`` (``start + k*step`` for k = 0, 1, ... while the value
+        does not pass ``stop``; ``stop`` is included when it is on the grid, to 1e-9 of a step).
+
+    Returns
+    -------
+    list of the axis's values (Python floats for ranges)
+    """
+    if not isinstance(spec, Mapping):
+        return list(spec)
+    start, stop = float(spec["start"]), float(spec["stop"])
+    if spec.get("num") is not None:
+        return [float(v) for v in np.linspace(start, stop, int(spec["num"]))]
+    step = float(spec["step"])
+    count = int(np.floor((stop - start) / step + 1e-9)) + 1
+    return [start + k * step for k in range(max(count, 0))]
+
+
+def derive_seeds(entropy: int | None, count: int) -> list[int]:
+    """``count`` independent 32-bit seeds from ``SeedSequence(entropy)`` (entropy None -> 0)."""
+    root = np.random.SeedSequence(SEED_ENTROPY_DEFAULT if entropy is None else entropy)
+    return [int(child.generate_state(1, dtype=np.uint32)[0]) for child in root.spawn(count)]
+
+
+def sweep_points(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
+    """Every combination of a sweep block's grid axes and zip groups (seeds excluded).
+
+    Parameters
+    ----------
+    sweep : the validated block as a mapping (``SweepSection.model_dump()``; zip groups of equal lengths)
+
+    Returns
+    -------
+    list of {dotted key: value}; one empty dict when the block has neither grid nor zip
+    """
+    axes: list[list[dict[str, Any]]] = [[{key: v} for v in range_values(spec)]
+                                        for key, spec in (sweep.get("grid") or {}).items()]
+    for group in sweep.get("zip") or ():
+        columns = {key: list(values) for key, values in group.items()}
+        axes.append([dict(zip(columns, row)) for row in zip(*columns.values())])
+    points = []
+    for combination in itertools.product(*axes):
+        point: dict[str, Any] = {}
+        for part in combination:
+            point.update(part)
+        points.append(point)
+    return points
+
+
+def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
+    """The runs of one raw (already overridden) experiment mapping.
+
+    Raises
+    ------
+    ConfigError
+        Listing every error of the file and of every expanded run (a swept key that addresses
+        nothing, a swept value the schema rejects), each run named by its swept values.
+    """
+    base = validate(raw, str(source))
+    if base.sweep is None:
+        return [PlannedRun(source, 0, {}, base.seed, base)]
+    sweep = base.sweep.model_dump(mode="python")
+    seeds: list[int | None] = derive_seeds(base.seed, sweep["seeds"]) if sweep.get("seeds") else [base.seed]
+    stripped = {k: v for k, v in raw.items() if k != "sweep"}
+    errors: list[str] = []
+    runs: list[PlannedRun] = []
+    for index, (point, seed) in enumerate(itertools.product(sweep_points(sweep), seeds)):
+        label = f"{source} [run {index}: {_describe(point, seed)}]"
+        run = copy.deepcopy(stripped)
+        try:
+            for key, value in point.items():
+                set_key(run, key, copy.deepcopy(value))
+        except ValueError as exc:
+            errors.append(f"{label}: sweep: {exc}")
+            continue
+        run["seed"] = seed
+        try:
+            runs.append(PlannedRun(source, index, point, seed, validate(run, label)))
+        except ConfigError as exc:
+            errors.extend(exc.errors)
+    if errors:
+        raise ConfigError(errors)
+    return runs
+
+
+def expand_files(paths: Sequence[Path], overrides: Sequence[str] = ()) -> list[PlannedRun]:
+    """The runs of every file, after ``--set`` overrides; raises one ConfigError with every file's errors."""
+    runs: list[PlannedRun] = []
+    errors: list[str] = []
+    for path in paths:
+        try:
+            raw = apply_overrides(load_raw(path), list(overrides), str(path))
+            runs.extend(expand_raw(raw, path))
+        except ConfigError as exc:
+            errors.extend(exc.errors)
+    if errors:
+        raise ConfigError(errors)
+    return runs
+
+
+def _describe(point: Mapping[str, Any], seed: int | None) -> str:
+    parts = [f"{k}={v}" for k, v in point.items()]
+    if seed is not None:
+        parts.append(f"seed={seed}")
+    return ", ".join(parts) or "base"
