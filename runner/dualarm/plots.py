@@ -1,0 +1,314 @@
+"""The report's figures: the paper's Figs. 2-6 and the signals behind them, as PNG files.
+
+Every figure is drawn on a pyplot-free :class:`matplotlib.figure.Figure` (Agg canvas),
+so drawing never touches global state or a display. Lines are decimated to a
+min/max envelope of at most :data:`MAX_POINTS` points, which keeps every peak of a
+chattering signal and so does not change the picture.
+"""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Callable, Sequence
+
+import numpy as np
+import pandas as pd
+from matplotlib.axes import Axes
+from matplotlib.backends.backend_agg import FigureCanvasAgg
+from matplotlib.figure import Figure
+
+#: Plot names accepted in a config's ``outputs.plots`` list, in drawing order.
+PLOT_NAMES = ("disturbance", "x", "y", "theta", "object_wrench", "torques", "contact_forces",
+              "internal_forces", "estimates", "sliding")
+
+#: Largest number of points drawn per line (a min/max envelope above it).
+MAX_POINTS = 1500
+
+DPI = 90
+LAYOUT = "constrained"
+AXES = ("x", "y", "theta")
+_AXIS_UNITS = {"x": "m", "y": "m", "theta": "rad"}
+_AXIS_SYMBOL = {"x": "x", "y": "y", "theta": r"\theta"}
+_FIG_NUMBER = {"x": 3, "y": 4, "theta": 5}
+_WRENCH = (("F_x", "N"), ("F_y", "N"), ("M", "N m"))
+_REFERENCE_STYLE = {"color": "k", "linestyle": "--", "linewidth": 1.2}
+
+
+@dataclass(frozen=True)
+class PlotData:
+    """What the figures are drawn from.
+
+    Attributes
+    ----------
+    experiment : the experiment's name (in every title).
+    runs : controller name -> its timeseries (the run directory's CSV columns), config order.
+    diverged : controller name -> time at which its run stopped, s (diverged runs only).
+    """
+
+    experiment: str
+    runs: dict[str, pd.DataFrame]
+    diverged: dict[str, float]
+
+
+def columns(frame: pd.DataFrame, name: str, size: int) -> np.ndarray:
+    """Signal ``name`` as an (N, size) array from columns ``name[1..size]`` (or ``name`` if size is 1)."""
+    cols = [name] if size == 1 else [f"{name}[{i}]" for i in range(1, size + 1)]
+    return frame[cols].to_numpy(dtype=float)
+
+
+def has_signal(frame: pd.DataFrame, name: str) -> bool:
+    """True if the timeseries holds signal ``name`` (scalar or vector)."""
+    return name in frame.columns or f"{name}[1]" in frame.columns
+
+
+def envelope(t: np.ndarray, y: np.ndarray, max_points: int = MAX_POINTS) -> tuple[np.ndarray, np.ndarray]:
+    """Decimate one line to at most ``max_points`` points, keeping each bucket's min and max in time order.
+
+    Parameters
+    ----------
+    t : ndarray, shape (N,)
+    y : ndarray, shape (N,)
+
+    Returns
+    -------
+    (t, y) of the kept samples. Unchanged if N <= max_points.
+    """
+    n = t.size
+    if n <= max_points:
+        return t, y
+    width = -(-n // (max_points // 2))             # samples per bucket (ceil)
+    buckets = -(-n // width)
+    padded = np.full(buckets * width, np.nan)
+    padded[:n] = y
+    rows = padded.reshape(buckets, width)
+    finite = np.isfinite(rows)
+    lo = np.argmin(np.where(finite, rows, np.inf), axis=1)
+    hi = np.argmax(np.where(finite, rows, -np.inf), axis=1)
+    start = np.arange(buckets) * width
+    idx = np.unique(np.concatenate([start + lo, start + hi, [0, n - 1]]))
+    idx = idx[idx < n]
+    return t[idx], y[idx]
+
+
+def _line(ax: Axes, t: np.ndarray, y: np.ndarray, **style) -> None:
+    ax.plot(*envelope(t, y), **style)
+
+
+def _colour(data: PlotData, name: str) -> str:
+    return f"C{list(data.runs).index(name) % 10}"
+
+
+def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
+    for name, t_end in data.diverged.items():
+        ax.axvline(t_end, color=_colour(data, name), linestyle=":", linewidth=1.0,
+                   label=f"{name} diverged (t = {t_end:.4g} s)" if label else None)
+
+
+def _new_figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
+    fig = Figure(figsize=size, dpi=DPI, layout=LAYOUT)
+    FigureCanvasAgg(fig)
+    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    return fig, axes
+
+
+def save_png(fig: Figure, path: Path) -> Path:
+    """Write a figure to ``path`` atomically (temporary file in the same directory, then rename)."""
+    tmp = path.with_name(f".{path.name}.tmp")
+    fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
+    os.replace(tmp, path)
+    return path
+
+
+def _finish(fig: Figure, axes: np.ndarray, title: str) -> Figure:
+    fig.suptitle(title)
+    for ax in axes[-1]:
+        ax.set_xlabel("t (s)")
+    for ax in axes.flat:
+        ax.grid(True, alpha=0.3)
+    return fig
+
+
+def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequence[tuple[str, str]],
+                         title: str, rows: int) -> Figure:
+    """A (rows x size/rows) grid of one vector signal, one line per controller."""
+    cols = size // rows
+    fig, axes = _new_figure(rows, cols, (3.3 * cols, 2.3 * rows + 0.6))
+    for name, frame in data.runs.items():
+        t, y = frame["t"].to_numpy(), columns(frame, signal, size)
+        for k, ax in enumerate(axes.flat):
+            _line(ax, t, y[:, k], color=_colour(data, name), linewidth=1.0, label=name)
+    for k, ax in enumerate(axes.flat):
+        ax.set_ylabel(f"{labels[k][0]} ({labels[k][1]})")
+        _mark_divergence(ax, data, label=k == 0)
+    axes.flat[0].legend(fontsize="small")
+    return _finish(fig, axes, title)
+
+
+def _joint_labels(symbol: str, unit: str) -> list[tuple[str, str]]:
+    return [(f"${symbol}_{{{arm}{joint}}}$", unit) for arm in (1, 2) for joint in (1, 2, 3)]
+
+
+def _wrench_labels(symbol: str, sub: str = "") -> list[tuple[str, str]]:
+    return [(f"${symbol}_{{{sub}{arm}}}$ {comp}", unit) for arm in (1, 2) for comp, unit in _WRENCH]
+
+
+def plot_disturbance(data: PlotData) -> Figure:
+    """Fig. 2: the disturbance torques tau_d applied to each arm's joints (the first controller's record)."""
+    name, frame = next(iter(data.runs.items()))
+    t, tau_d = frame["t"].to_numpy(), columns(frame, "tau_d", 6)
+    fig, axes = _new_figure(2, 1, (8.0, 5.0))
+    for arm, ax in enumerate(axes[:, 0]):
+        for joint in range(3):
+            _line(ax, t, tau_d[:, 3 * arm + joint], color=f"C{joint}", linewidth=1.0,
+                  label=rf"$\tau_{{d,{arm + 1}{joint + 1}}}$")
+        ax.set_ylabel(f"arm {arm + 1}: " + r"$\tau_d$ (N m)")
+        ax.legend(fontsize="small", ncol=3)
+    return _finish(fig, axes, f"{data.experiment}: Fig. 2 - external disturbances (as applied to {name})")
+
+
+def plot_tracking(data: PlotData, axis: str) -> Figure:
+    """Figs. 3-5: object coordinate ``axis`` (x, y or theta) of every controller against the reference,
+    with the tracking error e = z_d - z below."""
+    i = AXES.index(axis)
+    unit, sym = _AXIS_UNITS[axis], _AXIS_SYMBOL[axis]
+    fig = Figure(figsize=(8.0, 5.5), dpi=DPI, layout=LAYOUT)
+    FigureCanvasAgg(fig)
+    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    first = next(iter(data.runs.values()))
+    _line(top, first["t"].to_numpy(), first[f"z_d[{i + 1}]"].to_numpy(), label="reference", **_REFERENCE_STYLE)
+    for name, frame in data.runs.items():
+        t = frame["t"].to_numpy()
+        _line(top, t, frame[f"z[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
+        _line(bottom, t, frame[f"e[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
+    for ax in (top, bottom):
+        _mark_divergence(ax, data, label=ax is top)
+    top.set_ylabel(f"${sym}$ ({unit})")
+    bottom.set_ylabel(f"$e_{{{sym}}} = {sym}_d - {sym}$ ({unit})")
+    top.legend(fontsize="small")
+    axes = np.array([[top], [bottom]])
+    return _finish(fig, axes, f"{data.experiment}: Fig. {_FIG_NUMBER[axis]} - object {axis} and tracking error")
+
+
+def plot_object_wrench(data: PlotData) -> Figure:
+    """Fig. 6: the total wrench F_z = E F at the object centre."""
+    labels = [(f"$F_{{z}}$ {comp}", unit) for comp, unit in _WRENCH]
+    return _per_controller_grid(data, "Fz", 3, labels, f"{data.experiment}: Fig. 6 - total forces and moment "
+                                "at the object centre", rows=3)
+
+
+def plot_torques(data: PlotData) -> Figure:
+    """Joint torques tau per arm and joint."""
+    return _per_controller_grid(data, "tau", 6, _joint_labels(r"\tau", "N m"),
+                                f"{data.experiment}: joint torques", rows=2)
+
+
+def plot_contact_forces(data: PlotData) -> Figure:
+    """Contact wrenches F_i that each hand exerts on the object."""
+    return _per_controller_grid(data, "F", 6, _wrench_labels("F"),
+                                f"{data.experiment}: contact wrenches on the object", rows=2)
+
+
+def plot_internal_forces(data: PlotData) -> Figure:
+    """Internal (squeeze) wrenches F_int = (I - E^+ E) F."""
+    return _per_controller_grid(data, "F_int", 6, _wrench_labels("F", "int,"),
+                                f"{data.experiment}: internal wrenches $(I - E^+E)F$", rows=2)
+
+
+def plot_estimates(data: PlotData, name: str) -> Figure:
+    """One network controller's (one with a ``Dhat`` signal) estimates: Dhat against the true disturbance tau_d per joint
+    (rows 1-2; Dhat also carries the model error, so it need not equal tau_d), and the network's
+    object wrench Fz_d against the measured F_z (row 3)."""
+    frame = data.runs[name]
+    t = frame["t"].to_numpy()
+    fig, axes = _new_figure(3, 3, (10.0, 7.5))
+    colour = _colour(data, name)
+    if has_signal(frame, "Dhat"):
+        dhat, tau_d = columns(frame, "Dhat", 6), columns(frame, "tau_d", 6)
+        for k, ax in enumerate(axes[:2].flat):
+            _line(ax, t, tau_d[:, k], label=r"true $\tau_d$", **_REFERENCE_STYLE)
+            _line(ax, t, dhat[:, k], color=colour, linewidth=1.0, label=r"$\hat D$")
+            ax.set_ylabel(f"joint {k // 3 + 1}.{k % 3 + 1} (N m)")
+        axes[0, 0].legend(fontsize="small")
+    if has_signal(frame, "Fz_d"):
+        fz_d, fz = columns(frame, "Fz_d", 3), columns(frame, "Fz", 3)
+        for k, ax in enumerate(axes[2]):
+            _line(ax, t, fz[:, k], label="measured $F_z$", **_REFERENCE_STYLE)
+            _line(ax, t, fz_d[:, k], color=colour, linewidth=1.0, label="$F_z^d$ (network)")
+            ax.set_ylabel(f"$F_z$ {_WRENCH[k][0]} ({_WRENCH[k][1]})")
+        axes[2, 0].legend(fontsize="small")
+    return _finish(fig, axes, f"{data.experiment}: {name} network estimates")
+
+
+def plot_sliding(data: PlotData) -> Figure:
+    """Sliding variables: s_0 = dz - dz_r (row 1) and s = A s_0 per joint (rows 2-3)."""
+    fig, axes = _new_figure(3, 3, (10.0, 7.5))
+    s0_units = ("m/s", "m/s", "rad/s")
+    for name, frame in data.runs.items():
+        t, colour = frame["t"].to_numpy(), _colour(data, name)
+        if has_signal(frame, "s_0"):
+            for k, ax in enumerate(axes[0]):
+                _line(ax, t, columns(frame, "s_0", 3)[:, k], color=colour, linewidth=1.0, label=name)
+        if has_signal(frame, "s"):
+            for k, ax in enumerate(axes[1:].flat):
+                _line(ax, t, columns(frame, "s", 6)[:, k], color=colour, linewidth=1.0, label=name)
+    for k, ax in enumerate(axes[0]):
+        ax.set_ylabel(f"$s_{{0,{k + 1}}}$ ({s0_units[k]})")
+    for k, ax in enumerate(axes[1:].flat):
+        ax.set_ylabel(f"$s_{{{k // 3 + 1}{k % 3 + 1}}}$ (rad/s)")
+    for k, ax in enumerate(axes.flat):
+        _mark_divergence(ax, data, label=k == 0)
+    axes[0, 0].legend(fontsize="small")
+    return _finish(fig, axes, f"{data.experiment}: sliding variables")
+
+
+def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[], Figure]]]:
+    """(file stem, drawing function) for every requested plot that the data can support."""
+    out: list[tuple[str, Callable[[], Figure]]] = []
+    for plot in PLOT_NAMES:
+        if plot not in which:
+            continue
+        if plot == "disturbance":
+            out.append(("fig2_disturbance", lambda: plot_disturbance(data)))
+        elif plot in AXES:
+            out.append((f"fig{_FIG_NUMBER[plot]}_{plot}", lambda a=plot: plot_tracking(data, a)))
+        elif plot == "object_wrench":
+            out.append(("fig6_object_wrench", lambda: plot_object_wrench(data)))
+        elif plot == "torques":
+            out.append(("joint_torques", lambda: plot_torques(data)))
+        elif plot == "contact_forces":
+            out.append(("contact_forces", lambda: plot_contact_forces(data)))
+        elif plot == "internal_forces":
+            out.append(("internal_forces", lambda: plot_internal_forces(data)))
+        elif plot == "estimates":
+            for name, frame in data.runs.items():
+                if has_signal(frame, "Dhat"):
+                    out.append((f"estimates_{name}", lambda n=name: plot_estimates(data, n)))
+        elif plot == "sliding":
+            if any(has_signal(f, "s_0") or has_signal(f, "s") for f in data.runs.values()):
+                out.append(("sliding_variables", lambda: plot_sliding(data)))
+    return out
+
+
+def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
+    """Draw the requested plots into ``out_dir`` (created) as PNG files.
+
+    Parameters
+    ----------
+    data : PlotData
+    out_dir : directory for the PNG files.
+    which : names from :data:`PLOT_NAMES`; ``estimates`` gives one file per controller with a network.
+
+    Returns
+    -------
+    file stem -> path, in drawing order.
+    """
+    unknown = sorted(set(which) - set(PLOT_NAMES))
+    if unknown:
+        raise ValueError(f"unknown plot names {unknown}; known: {list(PLOT_NAMES)}")
+    out_dir.mkdir(parents=True, exist_ok=True)
+    written = {}
+    for stem, draw in _figures(data, which):
+        written[stem] = save_png(draw(), out_dir / f"{stem}.png")
+    return written

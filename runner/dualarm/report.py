@@ -1,0 +1,454 @@
+"""``report.md``, the plots and the animation of one run directory, from its saved files only.
+
+Reads the run directory's ``config.yaml``, ``versions.json``, ``metrics.json`` and
+``timeseries/<controller>.csv`` (the brief's format); never simulates. Writes
+``plots/*.png``, ``animation.gif`` (if ``outputs.animation``) and ``report.md``, each
+atomically. Everything written depends only on those files, so the same run directory
+gives the same report.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+import sys
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any, Iterable, Mapping
+
+import pandas as pd
+import yaml
+from pydantic import ValidationError
+
+from dualarm.animation import write_animation
+from dualarm.config import OutputsSection, PlantSection, UncertaintySection
+from dualarm.metrics import AXES
+from dualarm.plots import PlotData, write_plots
+from dualarm.results import write_text_atomic
+from dualarm_plant import PlantParams
+
+EXIT_OK, EXIT_BAD_INPUT = 0, 2
+
+#: The paper's Table 1 (RMSE; m, m, rad), by controller type.
+PAPER_RMSE = {"nn_ftsmc": {"x": 0.003, "y": 0.0042, "theta": 0.0177},
+              "ftsmc": {"x": 0.0122, "y": 0.0102, "theta": 0.0564}}
+PAPER_NAMES = {"nn_ftsmc": "NN-FTSMC", "ftsmc": "FTSMC"}
+#: The paper's improvement of NN-FTSMC over FTSMC, %.
+PAPER_IMPROVEMENT = {"x": 75.7, "y": 59.01, "theta": 68.62}
+PAPER_PERIOD = 1e-3  # s, the authors' Simulink fixed step
+
+_UNITS = {"x": "m", "y": "m", "theta": "rad"}
+
+#: Controller settings the paper leaves open (shown under "Assumptions").
+_PAPER_SILENT_SETTINGS = ("exponent", "K2", "K3", "boundary_layer", "boundary_layer_0", "arm_inputs",
+                          "object_inputs", "object_wrench", "adaptation_sign", "rbf.normalised")
+
+#: Modelling assumptions fixed by the plant model (not configurable).
+MODEL_ASSUMPTIONS = (
+    "Rigid grasp: each hand is welded to its contact point r_i on the object at a fixed angle alpha_i "
+    "(no slip, no contact model); the closed chain has 3 degrees of freedom.",
+    "Planar: both arms and the object move in one vertical plane, gravity along -y.",
+    "Inverse kinematics on one fixed elbow branch per arm (plant.elbows); the joint state follows "
+    "from the object state, so the grasp constraint holds exactly.",
+    "Links are rigid bodies with the given mass, centre-of-mass distance and inertia; no joint friction, "
+    "no actuator limits.",
+    "The object is a planar rigid body: H_z = diag(m_o, m_o, I_o), C_z = 0, g_z = [0, m_o g, 0].",
+    "sgn in the control law is replaced by a boundary-layer saturation (paper, section 4).",
+    "The same disturbance signal is applied to every controller of the run.",
+)
+
+
+class RunDirError(ValueError):
+    """A directory is not a readable run directory (a file is missing or malformed)."""
+
+
+@dataclass(frozen=True)
+class RunRecord:
+    """The saved files of one run directory.
+
+    Attributes
+    ----------
+    run_dir : Path
+    config : the resolved config (config.yaml)
+    versions : versions.json
+    metrics : metrics.json
+    runs : controller name -> its timeseries, in config order
+    """
+
+    run_dir: Path
+    config: dict
+    versions: dict
+    metrics: dict
+    runs: dict[str, pd.DataFrame]
+
+
+def _read_structured(path: Path, loader) -> dict:
+    if not path.is_file():
+        raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}")
+    try:
+        data = loader(path.read_text(encoding="utf-8"))
+    except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as exc:
+        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+    if not isinstance(data, dict):
+        raise RunDirError(f"{path}: expected a mapping, got {type(data).__name__}")
+    return data
+
+
+def load_run(run_dir: Path) -> RunRecord:
+    """Read a run directory.
+
+    Raises
+    ------
+    RunDirError
+        Naming the first missing or malformed file.
+    """
+    run_dir = Path(run_dir)
+    if not run_dir.is_dir():
+        raise RunDirError(f"{run_dir} is not a run directory: no such directory")
+    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
+    versions = _read_structured(run_dir / "versions.json", json.loads)
+    metrics = _read_structured(run_dir / "metrics.json", json.loads)
+    names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
+    if not names:
+        raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
+    runs = {}
+    for name in names:
+        path = run_dir / "timeseries" / f"{name}.csv"
+        if not path.is_file():
+            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
+        if name not in metrics.get("controllers", {}):
+            raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
+        try:
+            runs[name] = pd.read_csv(path)
+        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
+            raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+        for col in ("t", "z[1]", "z_d[1]", "e[1]", "q[1]", "tau_d[1]"):
+            if col not in runs[name].columns:
+                raise RunDirError(f"{path}: missing column {col!r}")
+    return RunRecord(run_dir, config, versions, metrics, runs)
+
+
+def _section(model, raw: Any, record: RunRecord):
+    try:
+        return model.model_validate(raw if raw is not None else {})
+    except ValidationError as exc:
+        raise RunDirError(f"{record.run_dir / 'config.yaml'}: {exc}") from None
+
+
+def plant_params(record: RunRecord) -> PlantParams:
+    """The simulated plant's parameters: the config's nominal ``plant`` block perturbed by ``uncertainty``."""
+    nominal = _section(PlantSection, record.config.get("plant"), record).params()
+    return _section(UncertaintySection, record.config.get("uncertainty"), record).perturb(
+        nominal, record.config.get("seed"))
+
+
+# ------------------------------------------------------------------------------ formatting
+def _num(v: Any) -> str:
+    """A metric with 4 significant digits (as the report shows every measured number)."""
+    if v is None:
+        return "-"
+    if isinstance(v, float) and not math.isfinite(v):
+        return str(v)
+    return f"{float(v):.4g}"
+
+
+def _flatten(value: Any, prefix: str = "") -> list[tuple[str, Any]]:
+    """Nested mappings as (dotted key, leaf value) pairs, in order."""
+    if isinstance(value, Mapping) and value:
+        out = []
+        for k, v in value.items():
+            out += _flatten(v, f"{prefix}.{k}" if prefix else str(k))
+        return out
+    return [(prefix, value)]
+
+
+def _show(value: Any) -> str:
+    if isinstance(value, float):
+        return f"{value:.6g}"
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(_show(v) for v in value) + "]"
+    if isinstance(value, Mapping):
+        return "{}" if not value else json.dumps(value)
+    return str(value)
+
+
+def _table(header: Iterable[str], rows: Iterable[Iterable[Any]]) -> list[str]:
+    header = list(header)
+    lines = ["| " + " | ".join(header) + " |", "|" + "---|" * len(header)]
+    lines += ["| " + " | ".join(str(c) for c in row) + " |" for row in rows]
+    return lines
+
+
+def _settings_text(pairs: Iterable[tuple[str, Any]]) -> str:
+    return ", ".join(f"`{k}` = {_show(v)}" for k, v in pairs)
+
+
+# ---------------------------------------------------------------------------------- sections
+def _controllers(record: RunRecord) -> list[dict]:
+    return [c for c in record.config["controllers"] if isinstance(c, dict)]
+
+
+def _what_ran(record: RunRecord) -> list[str]:
+    cfg = record.config
+    timing = cfg.get("timing", {})
+    lines = ["## What ran", ""]
+    rows = [("name", cfg.get("name", record.run_dir.name)),
+            ("description", cfg.get("description") or "-"),
+            ("duration", f"{_show(timing.get('duration'))} s"),
+            ("control period", f"{_show(timing.get('control_period'))} s"),
+            ("plant step (RK4, largest)", f"{_show(timing.get('plant_step'))} s"),
+            ("seed", _show(cfg.get("seed"))),
+            ("uncertainty", _settings_text(_flatten(cfg.get("uncertainty", {})))),
+            ("disturbance", _settings_text(_flatten(cfg.get("disturbance", {})))),
+            ("trajectory", _settings_text(_flatten(cfg.get("trajectory", {})))),
+            ("baseline", _show(record.metrics.get("baseline")))]
+    lines += _table(("item", "value"), rows)
+    lines += ["", "### Controllers", ""]
+    for c in _controllers(record):
+        settings = [(k, v) for k, v in _flatten(c) if k not in ("name", "type")]
+        lines.append(f"- **{c['name']}** (type `{c.get('type')}`): {_settings_text(settings)}")
+    return lines + [""]
+
+
+def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
+    cfg = record.config
+    timing = cfg.get("timing", {})
+    lines = ["## Assumptions where the paper is silent", "",
+             "Chosen in this run's config (the paper does not state them):", ""]
+    geometry = [("link_lengths (m)", params.link_lengths), ("link_masses (kg)", params.link_masses),
+                ("link_com (m)", params.link_com), ("link_inertias (kg m^2)", params.link_inertias),
+                ("bases (m)", params.bases), ("elbows", params.elbows), ("grasp_points (m)", params.grasp_points),
+                ("hand_angles (rad)", params.hand_angles), ("object_mass (kg)", params.object_mass),
+                ("object_inertia (kg m^2)", params.object_inertia), ("object_size (m)", params.object_size),
+                ("gravity (m/s^2)", params.gravity)]
+    lines.append("- Plant geometry and masses (the simulated plant, after the uncertainty): "
+                 + ", ".join(f"{k} = {_show(v)}" for k, v in geometry))
+    lines.append("- Controller's nominal model: the config's `plant` block; plant = nominal with "
+                 + _settings_text(_flatten(cfg.get("uncertainty", {}))))
+    lines.append("- Disturbance (the paper shows only its Fig. 2): "
+                 + _settings_text(_flatten(cfg.get("disturbance", {}))))
+    period = timing.get("control_period")
+    if isinstance(period, (int, float)):
+        lines.append(f"- Control period {_show(period * 1e3)} ms (the authors' Simulink model: "
+                     f"{_show(PAPER_PERIOD * 1e3)} ms fixed step); plant RK4 step at most "
+                     f"{_show(timing.get('plant_step'))} s.")
+    for c in _controllers(record):
+        flat = dict(_flatten(c))
+        chosen = [(k, flat[k]) for k in _PAPER_SILENT_SETTINGS if k in flat]
+        if chosen:
+            lines.append(f"- {c['name']}: {_settings_text(chosen)}")
+    lines += ["", "Modelling assumptions of the plant model:", ""]
+    lines += [f"- {a}" for a in MODEL_ASSUMPTIONS]
+    return lines + [""]
+
+
+def _paper_type(record: RunRecord, name: str) -> str | None:
+    for c in _controllers(record):
+        if c["name"] == name and c.get("type") in PAPER_RMSE:
+            return c["type"]
+    return None
+
+
+def _results(record: RunRecord) -> list[str]:
+    ctrl = record.metrics["controllers"]
+    names = list(record.runs)
+    imp = record.metrics.get("improvement_pct", {}) or {}
+    baseline = record.metrics.get("baseline")
+    lines = ["## Results", "", "### RMSE beside the paper's Table 1", ""]
+    header = ["tracking error"]
+    for n in names:
+        header.append(f"{n} (ours)")
+        if _paper_type(record, n):
+            header.append(f"{PAPER_NAMES[_paper_type(record, n)]} (paper)")
+    imp_names = [n for n in names if n in imp]
+    header += [f"improvement {n} vs {baseline} (ours, %)" for n in imp_names]
+    header.append("improvement (paper, %)")
+    rows = []
+    for axis in AXES:
+        row = [f"{axis} ({_UNITS[axis]})"]
+        for n in names:
+            row.append(_num(ctrl[n]["rmse"][axis]) + ("" if ctrl[n]["status"] == "ok" else " (diverged)"))
+            if _paper_type(record, n):
+                row.append(f"{PAPER_RMSE[_paper_type(record, n)][axis]:g}")
+        row += [_num(imp[n][axis]) if imp[n] else "-" for n in imp_names]
+        row.append(f"{PAPER_IMPROVEMENT[axis]:g}")
+        rows.append(row)
+    lines += _table(header, rows)
+    lines += ["", "Improvement = 100 (RMSE of the baseline - RMSE) / RMSE of the baseline; "
+              "'-' where either run diverged.", ""]
+
+    paired = [n for n in names if _paper_type(record, n)]
+    if paired:
+        lines += ["### Ratio of our RMSE to the paper's", ""]
+        lines += _table(["controller"] + [a for a in AXES],
+                        [[f"{n} / {PAPER_NAMES[_paper_type(record, n)]}"]
+                         + [_num(ctrl[n]["rmse"][a] / PAPER_RMSE[_paper_type(record, n)][a]) for a in AXES]
+                         for n in paired])
+        lines.append("")
+
+    lines += ["### Per controller", ""]
+    lines += _table(["controller", "status", "t_end (s)", "max abs e_x (m)", "max abs e_y (m)", "max abs e_theta (rad)",
+                     "RMS torque (N m)", "RMS internal force (N)"],
+                    [[n, ctrl[n]["status"], _num(ctrl[n].get("t_end")),
+                      *(_num(ctrl[n]["max_abs_error"][a]) for a in AXES),
+                      _num(ctrl[n].get("rms_torque")), _num(ctrl[n].get("rms_internal_force"))] for n in names])
+    lines += ["", "### Diverged runs", ""]
+    diverged = [n for n in names if ctrl[n]["status"] != "ok"]
+    if diverged:
+        lines += [f"- **{n}**: {ctrl[n]['status']} at t = {_num(ctrl[n].get('t_end'))} s: "
+                  f"{ctrl[n].get('error') or 'no cause recorded'}" for n in diverged]
+    else:
+        lines.append("None: every controller ran to the end.")
+    return lines + [""]
+
+
+def _closeness(record: RunRecord) -> list[str]:
+    """The "how close to the paper and why" paragraph, from the numbers."""
+    ctrl = record.metrics["controllers"]
+    imp = record.metrics.get("improvement_pct", {}) or {}
+    lines = ["### How close to the paper, and why", ""]
+    sentences = []
+    ratios_all = []
+    for n in record.runs:
+        kind = _paper_type(record, n)
+        if not kind:
+            continue
+        ratios = [ctrl[n]["rmse"][a] / PAPER_RMSE[kind][a] for a in AXES]
+        ratios_all += ratios
+        status = "" if ctrl[n]["status"] == "ok" else f" (over its truncated run to t = {_num(ctrl[n]['t_end'])} s)"
+        sentences.append(f"{n}'s RMSE{status} is {', '.join(_num(r) for r in ratios)} times the paper's "
+                         f"{PAPER_NAMES[kind]} values on x, y and theta.")
+    if ratios_all:
+        lo, hi = min(ratios_all), max(ratios_all)
+        if hi < 0.5:
+            sentences.append(f"All our errors are smaller than the paper's, by a factor between {_num(1 / hi)} "
+                             f"and {_num(1 / lo)}.")
+        elif lo > 2.0:
+            sentences.append(f"All our errors are larger than the paper's, by a factor between {_num(lo)} "
+                             f"and {_num(hi)}.")
+        else:
+            sentences.append(f"Our errors are within a factor {_num(max(hi, 1 / lo))} of the paper's.")
+    for n, values in imp.items():
+        if _paper_type(record, n) != "nn_ftsmc":
+            continue
+        if not values:
+            sentences.append(f"The improvement of {n} over the baseline is not available (a run diverged).")
+            continue
+        better = [a for a in AXES if values[a] > 0]
+        ours = ", ".join(f"{_num(values[a])} %" for a in AXES)
+        paper = ", ".join(f"{PAPER_IMPROVEMENT[a]:g} %" for a in AXES)
+        verdict = ("is reproduced in direction on all three axes" if len(better) == 3 else
+                   f"is reproduced in direction on {len(better)} of 3 axes ({', '.join(better) or 'none'})")
+        sentences.append(f"The paper's improvement of NN-FTSMC over FTSMC ({paper} on x, y, theta) {verdict}: "
+                         f"ours is {ours}.")
+    if ratios_all and (min(ratios_all) < 0.5 or max(ratios_all) > 2.0):
+        period = record.config.get("timing", {}).get("control_period")
+        why = ["the paper does not give K2, K3, the boundary layer, the geometry, the masses or the disturbance "
+               "amplitudes, so this run's choices (under Assumptions) set the magnitudes"]
+        if isinstance(period, (int, float)) and not math.isclose(period, PAPER_PERIOD):
+            why.append(f"this run's control period is {_show(period * 1e3)} ms, not the authors' 1 ms")
+        why.append("the same disturbance acts on both controllers here, while the authors' code applies five "
+                   "times the disturbance to its NN-FTSMC loop and once to FTSMC (math.md)")
+        sentences.append("Magnitudes differ from the paper's because " + "; ".join(why) + ".")
+    if not sentences:
+        sentences.append("No controller of this run has a counterpart in the paper's Table 1 "
+                         "(types ftsmc, nn_ftsmc).")
+    return lines + [" ".join(sentences), ""]
+
+
+def _ablations(record: RunRecord) -> list[str]:
+    lines = ["## Ablations", ""]
+    abl = record.metrics.get("ablations") or []
+    if not abl:
+        return lines + ["No ablations in this run.", ""]
+    rows = []
+    for a in abl:
+        change = ", ".join(f"`{k}` = {_show(v)}" for k, v in (a.get("set") or {}).items())
+        for n, m in (a.get("controllers") or {}).items():
+            rmse = m.get("rmse") or {}
+            rows.append([a.get("name"), change, n, m.get("status"), *(_num(rmse.get(ax)) for ax in AXES)])
+    return lines + _table(["ablation", "set", "controller", "status", "RMSE x (m)", "RMSE y (m)",
+                           "RMSE theta (rad)"], rows) + [""]
+
+
+def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | None) -> list[str]:
+    lines = ["## Plots", ""]
+    if not plots and animation is None:
+        return lines + ["No plots requested (config `outputs`).", ""]
+    for stem, path in plots.items():
+        rel = path.relative_to(record.run_dir).as_posix()
+        lines += [f"![{stem}]({rel})", ""]
+    if animation is not None:
+        lines += [f"![animation]({animation.relative_to(record.run_dir).as_posix()})", ""]
+    return lines
+
+
+def _versions(record: RunRecord) -> list[str]:
+    return ["## Versions", ""] + _table(("package", "version"), [(k, _show(v)) for k, v in record.versions.items()]) \
+        + [""]
+
+
+def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, Path],
+                    animation: Path | None) -> str:
+    """The text of report.md (depends only on the run directory's files and the drawn file names)."""
+    name = record.config.get("name", record.run_dir.name)
+    lines = [f"# {name}", "", "Generated by `dualarm report` from this directory's saved results.", ""]
+    lines += _what_ran(record)
+    results = _results(record)
+    lines += results + _closeness(record)
+    lines += _ablations(record)
+    lines += _assumptions(record, params)
+    lines += _figures(record, plots, animation)
+    lines += _versions(record)
+    return "\n".join(lines)
+
+
+# ------------------------------------------------------------------------------ entry points
+def write_report(run_dir: Path) -> Path:
+    """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
+
+    Parameters
+    ----------
+    run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
+
+    Returns
+    -------
+    Path of report.md.
+
+    Raises
+    ------
+    RunDirError
+        If ``run_dir`` is not a run directory (names the missing or malformed file).
+    """
+    record = load_run(Path(run_dir))
+    outputs = _section(OutputsSection, record.config.get("outputs"), record)
+    params = plant_params(record)
+    ctrl = record.metrics["controllers"]
+    data = PlotData(experiment=str(record.config.get("name", record.run_dir.name)), runs=record.runs,
+                    diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"})
+    plot_dir = record.run_dir / "plots"
+    plots = write_plots(data, plot_dir, outputs.plots)
+    for stale in sorted(plot_dir.glob("*.png")):
+        if stale not in plots.values():
+            stale.unlink()
+    gif = record.run_dir / "animation.gif"
+    if outputs.animation:
+        write_animation(record.runs, params, gif, title=data.experiment)
+    elif gif.exists():
+        gif.unlink()
+    text = render_markdown(record, params, plots, gif if outputs.animation else None)
+    return write_text_atomic(record.run_dir / "report.md", text)
+
+
+def cli_report(args: Any) -> int:
+    """``dualarm report DIR``: redraw plots, animation and report.md from saved results (no simulation).
+
+    Exit 0 with the report's path printed, or 2 if DIR is not a run directory (the missing file named).
+    """
+    try:
+        path = write_report(Path(args.dir))
+    except RunDirError as exc:
+        print(f"dualarm report: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    print(path)
+    return EXIT_OK
