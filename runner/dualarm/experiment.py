@@ -1,0 +1,339 @@
+"""Run one experiment: every controller against the plant FMU, recorded, scored, written, reported.
+
+The co-simulation loop, per controller (same FMU instance, re-initialised for each):
+
+- the FMU gets the *perturbed* plant parameters (``ExperimentConfig.plant_config``), the
+  controller the nominal ones;
+- fixed control period h, grid ``t_k = t0 + k h`` (k = 0..K, K = floor(duration / h));
+- at each t_k: read all FMU outputs (one call), check divergence, ``tau_k = controller.step``,
+  then one FMU step over ``[t_k, t_k + h)`` with ``tau_k`` held (zero-order hold) and the
+  disturbance ``tau_d(t_k)`` (evaluated on the grid once, the same for every controller);
+- every signal goes into preallocated arrays; the internal wrench is computed after the run.
+
+Recorded rows: row k holds the FMU's outputs at t_k (``ddz``, ``F``, ``Fz`` there are the
+plant's outputs with the torques of the previous period still held, as the FMU reports them;
+at k = 0 with zero torques), ``tau_k`` and the controller's diagnostics of that step.
+
+Divergence: a non-finite output or torque, an ``FMUError`` (e.g. the plant refusing a pose),
+an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``divergence.max_abs_error``
+stops that controller at t_k; its status becomes "diverged" with the cause and ``t_end``, its
+partial timeseries is kept, and the other controllers still run.
+"""
+
+from __future__ import annotations
+
+import json
+import platform
+import sys
+import time
+from dataclasses import dataclass, field
+from importlib import metadata
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment, validate, variant_raw
+from dualarm.controllers import Measurement, Reference
+from dualarm.disturbance import make_disturbance
+from dualarm.fmi import FMUError, PlantFMU
+from dualarm.fmu_build import build_fmu, fmu_sha256
+from dualarm.report import write_report
+from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
+from dualarm.results import (atomic_run_dir, column_names, write_config, write_json, write_metrics_csv,
+                             write_timeseries)
+from dualarm.trajectory import QuinticPath
+from dualarm_plant.flat import flatten
+
+EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+T0 = 0.0   # s, start of every run
+
+#: Timeseries columns before the controller's own signals: (name, size).
+BASE_COLUMNS: tuple[tuple[str, int], ...] = (
+    ("t", 1), ("z", 3), ("z_d", 3), ("e", 3), ("dz", 3), ("dz_d", 3), ("ddz", 3), ("q", 6), ("dq", 6),
+    ("tau", 6), ("tau_d", 6), ("F", 6), ("Fz", 3), ("F_int", 6), ("condition", 1))
+
+
+@dataclass
+class RunResult:
+    """What ``run_experiment`` produced.
+
+    Attributes
+    ----------
+    out_dir : the run directory
+    metrics : the content of metrics.json
+    failed : True if any controller (main run or ablation) diverged
+    errors : one line per diverged controller
+    """
+
+    out_dir: Path
+    metrics: dict
+    failed: bool
+    errors: list[str] = field(default_factory=list)
+
+
+@dataclass
+class ControllerRun:
+    """One controller's simulated run: the timeseries table and its metrics."""
+
+    name: str
+    header: list[str]
+    data: np.ndarray
+    metrics: dict
+    seconds: float
+
+
+@dataclass(frozen=True)
+class _Grid:
+    """Everything shared by the controllers of one config: time grid, reference, disturbance."""
+
+    t: np.ndarray
+    z_d: np.ndarray
+    dz_d: np.ndarray
+    ddz_d: np.ndarray
+    tau_d: np.ndarray
+    parameters: dict
+
+    @classmethod
+    def of(cls, config: ExperimentConfig) -> "_Grid":
+        h, K = config.timing.control_period, config.timing.steps
+        t = T0 + np.arange(K + 1) * h
+        z_d, dz_d, ddz_d = QuinticPath(config.trajectory).evaluate(t)
+        tau_d = make_disturbance(config.disturbance, config.seed).evaluate(t)
+        return cls(t=t, z_d=z_d, dz_d=dz_d, ddz_d=ddz_d, tau_d=tau_d, parameters=flatten(config.plant_config()))
+
+
+def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid: _Grid,
+             progress: Any = None) -> ControllerRun:
+    """Run one controller through the FMU over the config's grid and score it.
+
+    Parameters
+    ----------
+    fmu : PlantFMU
+        Re-initialised here with ``grid.parameters`` (the perturbed plant).
+    spec : ControllerSpec
+    config : ExperimentConfig
+    grid : _Grid
+    progress : tqdm bar or None, advanced by one per control period
+
+    Returns
+    -------
+    ControllerRun
+        ``data`` (rows 0..k_end, columns ``header``) and ``metrics`` with status, error, t_end.
+    """
+    started = time.perf_counter()
+    h, K = config.timing.control_period, config.timing.steps
+    nominal = config.nominal_params()
+    controller = spec.cls(spec.settings, nominal, h)
+    controller.reset()
+    signals = dict(controller.signals)
+    n_diag = sum(signals.values())
+    outputs = PlantFMU.OUTPUTS
+    sz, sdz, sq, sdq = outputs["z"], outputs["dz"], outputs["q"], outputs["dq"]
+    bound = np.asarray(config.divergence.max_abs_error)
+    t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d
+
+    fmu.initialize(grid.parameters, start_time=T0)
+    y = fmu.read()
+    Y = np.full((K + 1, y.size), np.nan)
+    tau = np.full((K + 1, 6), np.nan)
+    diag = np.full((K + 1, n_diag), np.nan)
+    status, error, k_end = "ok", None, K
+    for k in range(K + 1):
+        Y[k] = y
+        z = y[sz]
+        e = z_d[k] - z
+        if not np.all(np.isfinite(y)):
+            status, error = "diverged", f"non-finite plant output at t = {t[k]:.6g} s"
+        elif np.any(np.abs(e) > bound):
+            i = int(np.argmax(np.abs(e) / bound))
+            status, error = "diverged", (f"tracking error |e_{AXES[i]}| = {abs(e[i]):.4g} past the bound "
+                                         f"{bound[i]:g} at t = {t[k]:.6g} s")
+        else:
+            try:
+                u = controller.step(float(t[k]), Measurement(z=z, dz=y[sdz], q=y[sq], dq=y[sdq]),
+                                    Reference(z_d=z_d[k], dz_d=dz_d[k], ddz_d=ddz_d[k]))
+                diag[k] = controller.diagnostics()
+            except (ArithmeticError, np.linalg.LinAlgError) as exc:
+                status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {type(exc).__name__}: {exc}"
+            else:
+                tau[k] = u
+                if not np.all(np.isfinite(u)):
+                    status, error = "diverged", f"non-finite torque from the controller at t = {t[k]:.6g} s"
+        if status != "ok":
+            k_end = k
+            break
+        if k == K:
+            break
+        try:
+            fmu.step(float(t[k]), h, u, tau_d[k])
+            y = fmu.read()
+        except FMUError as exc:
+            status, error, k_end = "diverged", f"FMU error in the step from t = {t[k]:.6g} s: {exc}", k
+            break
+        if progress is not None and k % 100 == 99:
+            progress.update(100)
+    if progress is not None:
+        progress.update(K + 1 - 100 * ((k_end + 1) // 100))   # the rest of this run's steps
+
+    n = k_end + 1
+    Y, tau, diag = Y[:n], tau[:n], diag[:n]
+    e = z_d[:n] - Y[:, sz]
+    F = Y[:, outputs["F"]]
+    finite = np.all(np.isfinite(Y), axis=1)
+    F_int = np.full((n, 6), np.nan)
+    F_int[finite] = internal_wrenches(Y[finite][:, sz][:, 2], F[finite], nominal)
+    columns = {"t": t[:n, None], "z": Y[:, sz], "z_d": z_d[:n], "e": e, "dz": Y[:, sdz], "dz_d": dz_d[:n],
+               "ddz": Y[:, outputs["ddz"]], "q": Y[:, sq], "dq": Y[:, sdq], "tau": tau, "tau_d": tau_d[:n],
+               "F": F, "Fz": Y[:, outputs["Fz"]], "F_int": F_int,
+               "condition": Y[:, outputs["condition"]].reshape(n, 1)}
+    blocks = [*BASE_COLUMNS, *signals.items()]
+    data = np.hstack([*(columns[name].reshape(n, -1) for name, _ in BASE_COLUMNS), diag])
+    has_tau = np.all(np.isfinite(tau), axis=1)
+    metrics = {"status": status, "error": error, "t_end": float(t[k_end]),
+               **controller_metrics(e[finite], tau[has_tau], F_int[finite])}
+    return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
+                         seconds=time.perf_counter() - started)
+
+
+def _finite(obj: Any) -> Any:
+    """NaN and infinities as None (metrics of an empty or broken run), so the JSON stays JSON."""
+    if isinstance(obj, dict):
+        return {k: _finite(v) for k, v in obj.items()}
+    if isinstance(obj, float) and not np.isfinite(obj):
+        return None
+    return obj
+
+
+def versions(fmu_path: Path) -> dict[str, str]:
+    """Versions that made a run: project, FMU sha256, numpy, fmpy, pythonfmu, python."""
+    return {"dualarm": metadata.version("dualarm"), "fmu_sha256": fmu_sha256(fmu_path),
+            "numpy": np.__version__, "fmpy": metadata.version("fmpy"), "pythonfmu": metadata.version("pythonfmu"),
+            "python": platform.python_version()}
+
+
+def _shared_key(config: ExperimentConfig) -> str:
+    """Everything but the controllers that a run depends on (two equal keys give equal runs)."""
+    return json.dumps(config.model_dump(mode="json", exclude={"name", "description", "controllers", "baseline",
+                                                              "outputs", "ablations", "sweep"}), sort_keys=True)
+
+
+def _run_all(fmu: PlantFMU, config: ExperimentConfig, cache: dict, progress: Any) -> dict[str, ControllerRun]:
+    """Every controller of ``config``; a run whose inputs equal a cached one is taken from ``cache``."""
+    grid = None
+    runs = {}
+    shared = _shared_key(config)
+    for spec in config.controllers:
+        key = (shared, json.dumps({**spec.model_dump(mode="json"), "name": None}, sort_keys=True))
+        if key not in cache:
+            grid = grid or _Grid.of(config)
+            cache[key] = simulate(fmu, spec, config, grid, progress)
+        runs[spec.name] = cache[key]
+    return runs
+
+
+def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
+    """The config of each ablation variant (the resolved config with the variant's ``set``)."""
+    resolved = config.model_dump(mode="json")
+    return [validate(variant_raw(resolved, ab), f"ablation {ab.name}") for ab in config.ablations]
+
+
+def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | None = None,
+                   fmu_path: Path | None = None, progress: bool = False) -> RunResult:
+    """Simulate every controller (and every ablation), write the run directory atomically, draw the report.
+
+    Parameters
+    ----------
+    config : ExperimentConfig
+        Validated (``dualarm.config.validate``); a sweep block is ignored here.
+    out_dir : Path
+        The run directory (replaced as a whole if it exists).
+    fmu : PlantFMU, optional
+        An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
+    fmu_path : Path, optional
+        The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
+    progress : bool
+        Show a tqdm progress bar on stderr.
+
+    Returns
+    -------
+    RunResult
+    """
+    fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
+    variants = ablation_configs(config)
+    total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
+    bar = None
+    if progress:
+        from tqdm import tqdm
+        bar = tqdm(total=total, unit="step", desc=config.name, file=sys.stderr, leave=False)
+    own = fmu is None
+    if own:
+        fmu = PlantFMU(fmu_path)
+    cache: dict = {}
+    try:
+        runs = _run_all(fmu, config, cache, bar)
+        ablations = []
+        for ab, variant in zip(config.ablations, variants):
+            vruns = _run_all(fmu, variant, cache, bar)
+            vmetrics = {name: r.metrics for name, r in vruns.items()}
+            ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
+                              "improvement_pct": improvements(vmetrics, variant.baseline_name)})
+    finally:
+        if bar is not None:
+            bar.close()
+        if own:
+            fmu.close()
+
+    controllers = {name: r.metrics for name, r in runs.items()}
+    metrics = {"baseline": config.baseline_name, "controllers": controllers,
+               "improvement_pct": improvements(controllers, config.baseline_name),
+               "ablations": ablations,
+               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()}}
+    with atomic_run_dir(out_dir) as tmp:
+        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
+        write_json(tmp / "versions.json", versions(fmu_path))
+        for name, r in runs.items():
+            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
+        write_json(tmp / "metrics.json", _finite(metrics))
+        write_metrics_csv(tmp / "metrics.csv", metrics)
+    write_report(Path(out_dir))
+    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+    errors += [f"ablation {a['name']}: {name}: {m['error']}" for a in ablations
+               for name, m in a["controllers"].items() if m["status"] != "ok"]
+    return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
+
+
+def _summary(result: RunResult) -> str:
+    lines = [f"{'controller':<16} {'status':<9} " + " ".join(f"{'rmse_' + a:>12}" for a in AXES)]
+    for name, m in result.metrics["controllers"].items():
+        r = m["rmse"]
+        lines.append(f"{name:<16} {m['status']:<9} " + " ".join(
+            f"{r[a]:12.4g}" if r[a] is not None else f"{'-':>12}" for a in AXES))
+    for name, imp in result.metrics["improvement_pct"].items():
+        if imp is not None:
+            lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
+                         + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
+    lines += [f"diverged: {e}" for e in result.errors]
+    lines.append(f"results in {result.out_dir}/")
+    return "\n".join(lines)
+
+
+def cli_run(args: Any) -> int:
+    """``dualarm run FILE [--out DIR] [--set K=V ...] [--json]``.
+
+    Exit codes: 0 ok, 1 a controller diverged, 2 config error (nothing written).
+    """
+    try:
+        config = load_experiment(args.file, args.overrides or [], for_run=True)
+    except ConfigError as exc:
+        print("\n".join(exc.errors), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    out_dir = args.out if args.out is not None else Path("reports") / config.name
+    result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
+    if args.json:
+        files = sorted(str(p) for p in result.out_dir.rglob("*") if p.is_file())
+        print(json.dumps({"out_dir": str(result.out_dir), "files": files, "failed": result.failed,
+                          "errors": result.errors, "metrics": _finite(result.metrics)}))
+    else:
+        print(_summary(result))
+    return EXIT_RUN_FAILED if result.failed else EXIT_OK
