@@ -88,6 +88,10 @@ class DualArmPlant(Fmi2Slave):
             self.register_variable(Real(s.name, causality=Fmi2Causality.parameter,
                                         variability=Fmi2Variability.fixed, description=s.description))
 
+    def log(self, msg: str, status: Fmi2Status = Fmi2Status.ok, category: str | None = None, debug=None) -> None:
+        """Queue a log message; '%' is doubled (FMI log messages are printf formats)."""
+        super().log(msg.replace("%", "%%"), status, category)
+
     # -- values: one array, indexed by value reference ------------------------------------------
 
     def get_real(self, vrs: list[int]) -> list[float]:

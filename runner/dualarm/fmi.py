@@ -1,0 +1,197 @@
+"""The plant FMU through fmpy: the only module of the runner that touches fmpy.
+
+Value references are resolved once; each step sets all inputs in one ``fmi2SetReal`` call and
+``read`` gets all outputs in one ``fmi2GetReal`` call, through buffers allocated once.
+
+>>> with PlantFMU("build/DualArmPlant.fmu") as fmu:          # doctest: +SKIP
+...     fmu.initialize({"gravity": 0.0})
+...     fmu.step(0.0, 1e-3, tau=np.zeros(6), tau_d=np.zeros(6))
+...     z = fmu.read()[PlantFMU.OUTPUTS["z"]]
+"""
+
+from __future__ import annotations
+
+import ctypes
+import shutil
+from pathlib import Path
+from typing import Mapping
+
+import numpy as np
+from dualarm_plant import flat
+from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
+from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True, fmi2ValueReference, free)
+
+_STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+def _slices(signals: tuple[flat.Signal, ...]) -> dict[str, slice]:
+    out, k = {}, 0
+    for s in signals:
+        out[s.key] = slice(k, k + s.size)
+        k += s.size
+    return out
+
+
+class FMUError(RuntimeError):
+    """An FMI call failed.
+
+    Attributes
+    ----------
+    function : name of the FMI function, e.g. ``"fmi2DoStep"``
+    status : FMI status (2 discard, 3 error, 4 fatal). For ``fmi2ExitInitializationMode`` it is
+        the status the FMU logged: pythonfmu returns OK from that call whatever the slave does.
+    time : s, the communication point (start time for initialization)
+    messages : the FMU's log lines during the call
+    """
+
+    def __init__(self, function: str, status: int, time: float, messages: list[str]) -> None:
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else "illegal"
+        detail = "\n".join(messages) if messages else "no log message"
+        super().__init__(f"{function} failed with status {status} ({label}) at t = {time:.9g} s:\n{detail}")
+        self.function = function
+        self.status = status
+        self.time = time
+        self.messages = list(messages)
+
+
+class PlantFMU:
+    """One instance of the DualArmPlant FMU.
+
+    Parameters
+    ----------
+    fmu_path : Path
+        The FMU file; extracted once into a temporary folder (removed by ``close``).
+    instance_name : str
+
+    Attributes
+    ----------
+    OUTPUTS : dict[str, slice]
+        Slices of ``read()``'s array: ``z, dz, ddz, q, dq, F, Fz, condition``.
+    messages : list[str]
+        Every log line of this instance, ``"[status] category: message"``.
+    """
+
+    OUTPUTS: dict[str, slice] = _slices(flat.OUTPUTS)
+
+    def __init__(self, fmu_path: Path, instance_name: str = "plant") -> None:
+        self.messages: list[str] = []
+        self._used = False
+        self._unzipdir = None
+        self._fmu = None
+        md = read_model_description(str(fmu_path))
+        refs = {v.name: v.valueReference for v in md.modelVariables}
+        inputs = [s.name for sig in flat.INPUTS for s in sig.scalars()]
+        outputs = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
+        missing = [n for n in inputs + outputs if n not in refs]
+        if missing:
+            raise ValueError(f"{fmu_path}: not a DualArmPlant FMU of this version, missing {missing}")
+        self._parameter_refs = {s.name: refs[s.name] for s in flat.PARAMETERS if s.name in refs}
+        self._vr_in = (fmi2ValueReference * len(inputs))(*(refs[n] for n in inputs))
+        self._vr_out = (fmi2ValueReference * len(outputs))(*(refs[n] for n in outputs))
+        self._in = (fmi2Real * len(inputs))()
+        self._out = (fmi2Real * len(outputs))()
+        self._in_array = np.ctypeslib.as_array(self._in)
+        self._out_array = np.ctypeslib.as_array(self._out)
+        self._callbacks = fmi2CallbackFunctions()
+        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+        self._unzipdir = extract(str(fmu_path))
+        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
+                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
+        try:
+            fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception as exc:
+            fmu.freeLibrary()
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            raise FMUError("fmi2Instantiate", 4, 0.0, self.messages + [repr(exc)]) from exc
+        self._fmu = fmu
+        self._component = fmu.component
+
+    def _log(self, env, instance_name, status, category, message) -> None:
+        text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+        label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
+        self.messages.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
+
+    def _fail(self, exc: FMICallException, time: float, first: int) -> FMUError:
+        return FMUError(exc.function, exc.status, time, self.messages[first:])
+
+    def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0) -> None:
+        """Reset if already used, set parameters (names of ``dualarm_plant.flat``), enter and exit initialization.
+
+        Raises
+        ------
+        ValueError
+            If a parameter name is not one of this FMU's parameters (nothing is called then).
+        FMUError
+            If an FMI call fails or the FMU logs an error while initializing (e.g. an unreachable
+            initial pose).
+        """
+        unknown = sorted(set(parameters) - set(self._parameter_refs))
+        if unknown:
+            raise ValueError(f"unknown FMU parameters {unknown}; known: {sorted(self._parameter_refs)}")
+        first = len(self.messages)
+        fmu = self._fmu
+        try:
+            if self._used:
+                fmu.reset()
+            self._used = True
+            fmu.setupExperiment(startTime=start_time)
+            fmu.enterInitializationMode()
+            if parameters:
+                names = list(parameters)
+                fmu.setReal([self._parameter_refs[n] for n in names], [float(parameters[n]) for n in names])
+            fmu.exitInitializationMode()
+        except FMICallException as exc:
+            raise self._fail(exc, start_time, first) from None
+        errors = [m for m in self.messages[first:] if m.startswith(("[error]", "[fatal]"))]
+        if errors:
+            raise FMUError("fmi2ExitInitializationMode", 3, start_time, self.messages[first:])
+
+    def step(self, t: float, h: float, tau: np.ndarray, tau_d: np.ndarray) -> None:
+        """Set tau (6,) and tau_d (6,), N m, in one call, then ``fmi2DoStep(t, h)``.
+
+        Raises
+        ------
+        FMUError
+            With status 2 (discard) if the plant refused the step (non-finite input, negative
+            step, singular or unreachable pose); the FMU's state is then unchanged.
+        """
+        self._in_array[:6] = tau
+        self._in_array[6:] = tau_d
+        first = len(self.messages)
+        try:
+            self._fmu.fmi2SetReal(self._component, self._vr_in, 12, self._in)
+            self._fmu.fmi2DoStep(self._component, t, h, fmi2True)
+        except FMICallException as exc:
+            raise self._fail(exc, t, first) from None
+
+    def read(self) -> np.ndarray:
+        """All outputs, (31,), in one ``fmi2GetReal`` call; slice with ``OUTPUTS``."""
+        try:
+            self._fmu.fmi2GetReal(self._component, self._vr_out, len(self._out_array), self._out)
+        except FMICallException as exc:
+            raise self._fail(exc, float("nan"), len(self.messages)) from None
+        return self._out_array.copy()
+
+    def close(self) -> None:
+        """Terminate and free the instance, unload the library, remove the extracted files."""
+        fmu, self._fmu = self._fmu, None
+        if fmu is not None:
+            try:
+                if self._used:
+                    fmu.terminate()
+            except FMICallException:
+                pass  # terminate after a discarded step may refuse; freeing is what matters
+            fmu.freeInstance()
+        if self._unzipdir is not None:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+
+    def __enter__(self) -> "PlantFMU":
+        return self
+
+    def __exit__(self, *exc_info) -> None:
+        self.close()
