@@ -14,7 +14,7 @@ from dataclasses import dataclass
 import numpy as np
 
 from .closed_chain import ChainTerms, ClosedChain
-from .errors import NonFiniteError, SingularPoseError
+from .errors import NonFiniteError, PlantError, SingularPoseError
 from .integrator import rk4_step
 from .params import PlantConfig
 
@@ -134,14 +134,17 @@ class Plant:
         n = max(1, math.ceil(h / self.config.integrator.step - 1e-9))
         dt = h / n
         x = self._state.x
-        k1 = np.concatenate([x[3:], chain.acceleration(self._terms, net)])
-        for k in range(n):
-            x = rk4_step(derivative, x, dt, k1)
-            if k + 1 < n:
-                k1 = derivative(x)
-        if not np.all(np.isfinite(x)):
-            raise NonFiniteError(f"state became non-finite in the step from t = {self.time:.6g} s")
-        self._commit(PlantState(t=self._state.t + h, x=x, tau=tau, tau_d=tau_d))
+        try:
+            k1 = np.concatenate([x[3:], chain.acceleration(self._terms, net)])
+            for k in range(n):
+                x = rk4_step(derivative, x, dt, k1)
+                if k + 1 < n:
+                    k1 = derivative(x)
+            if not np.all(np.isfinite(x)):
+                raise NonFiniteError("the state became non-finite")
+            self._commit(PlantState(t=self._state.t + h, x=x, tau=tau, tau_d=tau_d))
+        except PlantError as error:
+            raise type(error)(f"{error} (in the step from t = {self.time:.6g} s to {self.time + h:.6g} s)") from error
 
     def _commit(self, state: PlantState) -> None:
         """Make ``state`` current after computing its terms and outputs (which may raise)."""
