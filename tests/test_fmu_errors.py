@@ -1,0 +1,124 @@
+"""Bad input never crashes the host: each gets discard or an error, a log line saying what and when.
+
+Mapping (pythonfmu turns any Python exception into fmi2Fatal, so the slave never raises):
+- NaN / inf inputs, a negative step, torques that drive an arm out of reach or past the
+  condition limit: ``fmi2DoStep`` returns ``fmi2Discard``, the state is unchanged;
+- an unreachable initial pose or an invalid parameter: logged with status ``fmi2Error`` at
+  ``fmi2ExitInitializationMode``, then every ``fmi2DoStep`` is discarded until ``fmi2Reset``.
+"""
+
+from __future__ import annotations
+
+import math
+
+import numpy as np
+import pytest
+from dualarm_plant import Plant, PlantConfig, flat
+
+from dualarm.fmi import FMUError, PlantFMU
+
+H = 1e-3
+Z = PlantFMU.OUTPUTS["z"]
+
+
+@pytest.fixture()
+def fmu(fmu_path):
+    with PlantFMU(fmu_path) as f:
+        yield f
+
+
+def _assert_usable_after_reset(fmu: PlantFMU, hold: np.ndarray) -> None:
+    """After initialize (fmi2Reset), 20 steps match the in-process plant bit for bit."""
+    fmu.initialize()
+    plant = Plant(PlantConfig())
+    for k in range(20):
+        fmu.step(k * H, H, hold, np.zeros(6))
+        plant.step(hold, np.zeros(6), H)
+    np.testing.assert_array_equal(fmu.read()[Z], plant.outputs().z, err_msg="z after reset and 20 steps")
+
+
+@pytest.mark.parametrize("where,value", [("tau", math.nan), ("tau_d", math.inf), ("tau", -math.inf)])
+def test_non_finite_input_is_discarded_and_state_kept(fmu, holding_torque, where, value):
+    fmu.initialize()
+    for k in range(10):
+        fmu.step(k * H, H, holding_torque, np.zeros(6))
+    before = fmu.read()
+    tau, tau_d = holding_torque.copy(), np.zeros(6)
+    (tau if where == "tau" else tau_d)[2] = value
+    with pytest.raises(FMUError) as info:
+        fmu.step(10 * H, H, tau, tau_d)
+    err = info.value
+    assert (err.function, err.status, err.time) == ("fmi2DoStep", 2, 10 * H)
+    assert any("t = 0.01 s" in m and "non-finite input" in m for m in err.messages), err.messages
+    np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after a discarded step")
+    fmu.step(10 * H, H, holding_torque, np.zeros(6))  # the same instance steps on with good input
+    _assert_usable_after_reset(fmu, holding_torque)
+
+
+@pytest.mark.parametrize("h", [-1e-3, 0.0, math.nan])
+def test_bad_step_size_is_discarded(fmu, holding_torque, h):
+    fmu.initialize()
+    with pytest.raises(FMUError) as info:
+        fmu.step(0.0, h, holding_torque, np.zeros(6))
+    assert info.value.status == 2
+    assert any("step size must be a positive finite number" in m and "t = 0 s" in m for m in info.value.messages)
+    _assert_usable_after_reset(fmu, holding_torque)
+
+
+@pytest.mark.parametrize("parameters,expected", [
+    ({}, ("cannot reach", "condition number")),   # pushed out of reach: singular on the way, or beyond
+    ({"max_condition": 15.0}, ("condition number",)),  # start pose: 7.9
+])
+def test_torque_into_singular_or_unreachable_pose_is_discarded(fmu, holding_torque, parameters, expected):
+    """A large constant torque on arm 1 stretches it until the plant refuses the step."""
+    fmu.initialize(parameters)
+    tau = holding_torque + np.array([0.0, 60.0, 0.0, 0.0, 0.0, 0.0])
+    with pytest.raises(FMUError) as info:
+        for k in range(5000):
+            fmu.step(k * H, H, tau, np.zeros(6))
+            last_good = fmu.read()
+    err = info.value
+    assert err.status == 2 and 0.0 < err.time < 5.0
+    assert any(f"doStep from t = {err.time:.9g} s" in m and any(e in m for e in expected) for m in err.messages), \
+        err.messages
+    np.testing.assert_array_equal(fmu.read(), last_good, err_msg="outputs after the refused step")
+    _assert_usable_after_reset(fmu, holding_torque)
+
+
+@pytest.mark.parametrize("parameters,expected", [
+    ({"z0[1]": 5.0}, "cannot reach"),
+    ({"elbows[2]": 0.5}, "elbows[2]: expected +1 or -1"),
+    ({"integrator_step": -1e-3}, "integrator_step: expected a positive number"),
+])
+def test_bad_initial_configuration_is_an_error_and_steps_are_discarded(fmu, holding_torque, parameters, expected):
+    with pytest.raises(FMUError) as info:
+        fmu.initialize(parameters)
+    err = info.value
+    assert (err.function, err.status, err.time) == ("fmi2ExitInitializationMode", 3, 0.0)
+    assert any(m.startswith("[error]") and "initialization at t = 0 s failed" in m and expected in m
+               for m in err.messages), err.messages
+    assert np.all(np.isnan(fmu.read())), "outputs of a failed initialization are NaN, not stale numbers"
+    with pytest.raises(FMUError) as step_info:
+        fmu.step(0.0, H, holding_torque, np.zeros(6))
+    assert step_info.value.status == 2 and expected in step_info.value.messages[-1]
+    _assert_usable_after_reset(fmu, holding_torque)
+
+
+def test_unknown_parameter_is_refused_before_any_call(fmu):
+    with pytest.raises(ValueError, match="unknown FMU parameters \\['gravityy'\\]"):
+        fmu.initialize({"gravityy": 0.0})
+
+
+def test_setting_an_output_is_logged_and_ignored(fmu_path):
+    """A host that writes an output gets an error log line; the value stays the plant's."""
+    from fmpy import read_model_description
+
+    refs = {v.name: v.valueReference for v in read_model_description(str(fmu_path)).modelVariables}
+    with PlantFMU(fmu_path) as fmu:
+        fmu.initialize()
+        before = fmu.read()
+        fmu._fmu.setReal([refs["z[1]"], refs["gravity"]], [9.0, 1.0])
+        np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after setReal on z[1]")
+        assert any("z[1] is an output and cannot be set" in m for m in fmu.messages), fmu.messages
+        assert any("gravity is a fixed parameter after initialization" in m for m in fmu.messages), fmu.messages
+    assert set(flat.flatten(PlantConfig())) <= set(refs)
