@@ -92,12 +92,12 @@ def _metric_cells(metrics: dict) -> dict[str, Any]:
         cells[f"{name}.status"] = m["status"]
         for metric in CONTROLLER_METRICS:
             for axis in AXES:
-                cells[f"{name}.{metric}.{axis}"] = m[metric][axis]
+                cells[f"{name}.{metric}.{axis}"] = (m.get(metric) or {}).get(axis)
         for scalar in CONTROLLER_SCALARS:
-            cells[f"{name}.{scalar}"] = m[scalar]
+            cells[f"{name}.{scalar}"] = m.get(scalar)
     for name, pct in (metrics.get("improvement_pct") or {}).items():
         for axis in AXES:
-            cells[f"{name}.improvement_pct.{axis}"] = pct[axis]
+            cells[f"{name}.improvement_pct.{axis}"] = (pct or {}).get(axis)
     return cells
 
 

@@ -1,0 +1,224 @@
+"""Batch execution with a fake session (no simulation): failures, crashes, resume, --force, interrupts, Dask.
+
+The fake writes a run directory like ``run_experiment`` does (temp dir + rename) with metrics that
+are a known function of the config, so the summary can be checked by hand. Behaviour by
+``disturbance.scale``: 5 -> a controller diverges (status failed), 7 -> the run raises, 9 -> the
+worker process dies (``os._exit``).
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import shutil
+from dataclasses import dataclass, field
+from pathlib import Path
+
+import pandas as pd
+import pytest
+
+from dualarm.batch.driver import run_batch
+from dualarm.batch.executors import ProcessExecutor
+from dualarm.batch.store import MARKER, RunStore
+from dualarm.batch.summary import mean_ci
+from dualarm.batch.sweep import expand_raw
+
+FMU_SHA = "0" * 64
+BASE = {"name": "fake",
+        "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+        "timing": {"duration": 0.05}, "outputs": {"animation": False}}
+NN_RATIO = 0.4     # the fake NN-FTSMC's RMSE / FTSMC's: improvement 60 %
+
+
+@dataclass
+class FakeResult:
+    out_dir: Path
+    metrics: dict
+    failed: bool
+    errors: list[str] = field(default_factory=list)
+
+
+def fake_rmse(config) -> dict[str, float]:
+    """FTSMC's RMSE in the fake: proportional to the mass factor, varying with the seed."""
+    base = 1e-5 * config.uncertainty.mass_factor * (1.0 + (config.seed or 0) % 97 / 100.0)
+    return {"x": base, "y": 2 * base, "theta": 3 * base}
+
+
+class FakeSession:
+    """A session that writes metrics.json and versions.json and never simulates."""
+
+    def __init__(self, fmu_path: Path) -> None:
+        self.fmu_sha256 = hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest()
+        self.runs = 0
+
+    def run(self, config, out_dir: Path) -> FakeResult:
+        scale = config.disturbance.scale
+        if scale == 7:
+            raise RuntimeError("fake run raised")
+        if scale == 9:
+            os._exit(3)
+        self.runs += 1
+        ref = fake_rmse(config)
+        diverged = scale == 5
+        controllers = {
+            "ftsmc": {"status": "ok", "error": None, "t_end": config.timing.duration, "rmse": ref,
+                      "max_abs_error": {k: 2 * v for k, v in ref.items()}, "rms_torque": 1.0, "rms_internal_force": 2.0},
+            "nn_ftsmc": {"status": "diverged" if diverged else "ok", "error": "fake divergence" if diverged else None,
+                         "t_end": config.timing.duration, "rmse": {k: NN_RATIO * v for k, v in ref.items()},
+                         "max_abs_error": {k: v for k, v in ref.items()}, "rms_torque": 1.5, "rms_internal_force": 2.5},
+        }
+        metrics = {"baseline": "ftsmc", "controllers": controllers,
+                   "improvement_pct": {"nn_ftsmc": {k: 100 * (1 - NN_RATIO) for k in ref}}, "ablations": []}
+        tmp = out_dir.with_name(f".{out_dir.name}.tmp")
+        tmp.mkdir(parents=True)
+        (tmp / "metrics.json").write_text(json.dumps(metrics))
+        (tmp / "versions.json").write_text(json.dumps({"fmu_sha256": self.fmu_sha256, "worker_runs": self.runs}))
+        os.replace(tmp, out_dir)
+        return FakeResult(out_dir, metrics, diverged, ["nn_ftsmc: fake divergence"] if diverged else [])
+
+    def close(self) -> None:
+        pass
+
+
+@pytest.fixture
+def fake_fmu(tmp_path) -> Path:
+    path = tmp_path / "fake.fmu"
+    path.write_bytes(b"not an fmu, carried as bytes " * 100)
+    return path
+
+
+def planned(scales, seeds=None, factors=(1.0,)):
+    sweep = {"grid": {"uncertainty.mass_factor": list(factors), "disturbance.scale": list(scales)}}
+    if seeds:
+        sweep["seeds"] = seeds
+    return expand_raw(dict(BASE, seed=3, sweep=sweep), Path("fake.yaml"))
+
+
+def test_failed_raising_and_crashing_runs_are_recorded_and_the_rest_finish(tmp_path, fake_fmu):
+    runs = planned([0.0, 5.0, 7.0, 9.0, 1.0])
+    executor = ProcessExecutor(FakeSession, fake_fmu, jobs=2)
+    result = run_batch(runs, tmp_path / "b", executor, FMU_SHA)
+    assert (result.runs, result.ran, result.skipped, result.failed) == (5, 5, 0, 3)
+    table = pd.read_csv(result.summary)
+    status = dict(zip(table["sweep:disturbance.scale"], table["status"]))
+    assert status == {0.0: "ok", 5.0: "failed", 7.0: "error", 9.0: "error", 1.0: "ok"}
+    error = dict(zip(table["sweep:disturbance.scale"], table["error"].fillna("")))
+    assert "fake divergence" in error[5.0]
+    assert "RuntimeError: fake run raised" in error[7.0]
+    assert "worker process died (exit code 3)" in error[9.0]
+    store = RunStore(tmp_path / "b")
+    crashed = table.loc[table["sweep:disturbance.scale"] == 9.0, "run_id"].item()
+    assert json.loads((store.run_dir(crashed) / MARKER).read_text())["status"] == "error", "error kept in the run dir"
+    # the worker that replaced the crashed one and the other worker finished the ok runs
+    ok = table[table["status"] == "ok"]
+    assert ok["nn_ftsmc.improvement_pct.x"].tolist() == pytest.approx([60.0, 60.0], rel=1e-12)
+
+    again = run_batch(runs, tmp_path / "b", ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    assert (again.ran, again.skipped, again.failed) == (2, 3, 3), "errors are retried; ok and failed runs are finished"
+
+
+def test_resume_skips_finished_and_redoes_half_written_runs_and_force_redoes_all(tmp_path, fake_fmu):
+    runs = planned([0.0, 1.0, 2.0, 3.0])
+    out = tmp_path / "b"
+    first = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    assert (first.ran, first.skipped, first.failed) == (4, 0, 0)
+    table = pd.read_csv(first.summary)
+    store = RunStore(out)
+    half_written, stray = table["run_id"][0], table["run_id"][1]
+    (store.run_dir(half_written) / MARKER).unlink()          # killed before the marker
+    shutil.rmtree(store.run_dir(stray))
+    store.run_dir(stray).mkdir()
+    (store.run_dir(stray) / "metrics.json").write_text("{trunc")  # killed while writing
+    assert not store.is_finished(half_written) and not store.is_finished(stray)
+
+    second = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    assert (second.ran, second.skipped, second.failed) == (2, 2, 0)
+    assert store.is_finished(half_written) and store.is_finished(stray)
+    json.loads((store.run_dir(stray) / "metrics.json").read_text())
+    assert pd.read_csv(second.summary).equals(table), "resumed batch, same summary"
+
+    third = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
+    assert (third.ran, third.skipped) == (0, 4)
+    forced = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA, force=True)
+    assert (forced.ran, forced.skipped) == (4, 0)
+    workers = [json.loads((store.run_dir(r) / "versions.json").read_text())["worker_runs"] for r in table["run_id"]]
+    assert sorted(workers) == [1, 2, 3, 4], "one worker, one session for all four runs"
+
+
+class _InterruptAfterFirst:
+    """An executor that is interrupted (Ctrl-C in the parent) right after its first outcome."""
+
+    def __init__(self, inner):
+        self.inner = inner
+
+    def run(self, tasks, on_outcome):
+        def once(outcome):
+            on_outcome(outcome)
+            raise KeyboardInterrupt
+
+        self.inner.run(tasks, once)
+
+
+def test_interrupt_leaves_no_half_written_run_counted_and_resume_finishes(tmp_path, fake_fmu):
+    runs = planned([0.0, 1.0, 2.0, 3.0, 4.0, 6.0])
+    out = tmp_path / "b"
+    executor = ProcessExecutor(FakeSession, fake_fmu, jobs=2)
+    with pytest.raises(KeyboardInterrupt):
+        run_batch(runs, out, _InterruptAfterFirst(executor), FMU_SHA)
+    store = RunStore(out)
+    finished = [d.name for d in store.runs.iterdir() if store.is_finished(d.name)]
+    assert len(finished) == 1, "only the recorded run counts"
+    rest = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    assert (rest.ran, rest.skipped, rest.failed) == (5, 1, 0)
+
+
+def test_summary_statistics_match_hand_computed_values(tmp_path, fake_fmu):
+    runs = planned([0.0], seeds=4, factors=(1.0, 1.5))
+    result = run_batch(runs, tmp_path / "b", ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    table = pd.read_csv(result.summary)
+    assert len(table) == 8 and set(table["status"]) == {"ok"}
+    # hand computation for four samples 1, 2, 3, 4: mean 2.5, s = sqrt(5/3), t_{0.975,3} = 3.182446305
+    s = mean_ci([1.0, 2.0, 3.0, 4.0])
+    half = 3.182446305284263 * (5 / 3) ** 0.5 / 2
+    assert (s.n, s.mean) == (4, 2.5)
+    assert s.std == pytest.approx((5 / 3) ** 0.5, rel=1e-15)
+    assert (s.lo, s.hi) == pytest.approx((2.5 - half, 2.5 + half), rel=1e-12)
+    assert mean_ci([2.0]).n == 1 and mean_ci([]).n == 0
+    # summary.md: FTSMC's x RMSE at mass factor 1.5, over the four seeds, from the fake's formula
+    values = [fake_rmse(r.config)["x"] for r in runs if r.config.uncertainty.mass_factor == 1.5]
+    stats = mean_ci(values)
+    text = (tmp_path / "b" / "summary.md").read_text()
+    section = text.split("`uncertainty.mass_factor` = 1.5")[1]
+    row = next(line for line in section.splitlines() if line.startswith("| ftsmc | x"))
+    assert row == f"| ftsmc | x (m) | 4 | {stats.mean:.4g} | {stats.std:.4g} | [{stats.lo:.4g}, {stats.hi:.4g}] |"
+    assert "| nn_ftsmc | x | 4 of 4 |" in section
+    for name in ("fake_rmse_distribution", "fake_rmse_vs_uncertainty.mass_factor",
+                 "fake_improvement_vs_uncertainty.mass_factor"):
+        assert (tmp_path / "b" / "plots" / f"{name}.png").stat().st_size > 1000
+        assert f"plots/{name}.png" in text
+
+
+def test_dask_cluster_gives_the_same_summary_as_the_process_pool(tmp_path, fake_fmu):
+    cloudpickle = pytest.importorskip("cloudpickle")
+    distributed = pytest.importorskip("distributed")
+    import sys
+
+    from dualarm.batch.dask_executor import DaskExecutor
+
+    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the fake travels to the workers by value
+    runs = planned([0.0, 5.0, 7.0], seeds=2)
+    pool = run_batch(runs, tmp_path / "pool", ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
+    with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
+                                  dashboard_address=None) as cluster:
+        executor = DaskExecutor(FakeSession, fake_fmu, cluster.scheduler_address)
+        dask = run_batch(runs, tmp_path / "dask", executor, FMU_SHA)
+    assert (dask.runs, dask.ran, dask.failed) == (pool.runs, pool.ran, pool.failed) == (6, 6, 4)
+    assert (tmp_path / "dask" / "summary.csv").read_text() == (tmp_path / "pool" / "summary.csv").read_text()
+    assert (tmp_path / "dask" / "summary.md").read_text() == (tmp_path / "pool" / "summary.md").read_text()
+    assert len(executor.workers_used) == 2, "both workers ran"
+    sha = hashlib.sha256(fake_fmu.read_bytes()).hexdigest()
+    store = RunStore(tmp_path / "dask")
+    for rid in pd.read_csv(dask.summary).query("status != 'error'")["run_id"]:
+        versions = json.loads((store.run_dir(rid) / "versions.json").read_text())
+        assert versions["fmu_sha256"] == sha, "the FMU's bytes arrived intact on the worker"
