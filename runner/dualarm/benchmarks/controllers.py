@@ -1,0 +1,258 @@
+"""Controller benchmarks and the closed-loop evidence behind the paper experiment's defaults.
+
+- :func:`measure` (``dualarm bench controllers``): microseconds per control step of each registered
+  controller at its default (paper) settings, split into the nominal-model part
+  (``ClosedChain.terms``) and the controller's own part.
+- :func:`closed_loop`: one controller against the in-process :class:`dualarm_plant.Plant`
+  (the FMU's physics) with zero-order hold of tau over the control period; the tests use it.
+- :func:`evidence` (``python -m dualarm.benchmarks.controllers evidence``): the table of RMSE per
+  variant (period, normalisation, exponent, Gamma, object wrench, adaptation sign, the authors'
+  variant) printed as Markdown.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import sys
+import time
+from dataclasses import dataclass, field
+from typing import Any, Mapping
+
+import numpy as np
+
+from dualarm_plant import (ClosedChain, IntegratorSettings, Plant, PlantConfig, PlantError, PlantParams)
+
+from ..controllers import CONTROLLERS, Measurement, Reference, controller_class
+from ..disturbance import DisturbanceSettings, make_disturbance
+from ..trajectory import QuinticPath, TrajectorySettings
+
+
+@dataclass(frozen=True)
+class LoopResult:
+    """A closed-loop run on the in-process plant.
+
+    Attributes
+    ----------
+    t : (K,) s, control instants reached
+    e : (K, 3) tracking error ``z_d - z`` at those instants
+    tau : (K, 6) N m, torque applied from each instant
+    tau_d : (K, 6) N m, disturbance applied from each instant
+    diagnostics : (K, n) the controller's signals
+    status : "ok" | "diverged"
+    error : why it diverged (None if ok)
+    """
+
+    t: np.ndarray
+    e: np.ndarray
+    tau: np.ndarray
+    tau_d: np.ndarray
+    diagnostics: np.ndarray
+    status: str
+    error: str | None
+
+    def rmse(self) -> dict[str, float]:
+        """RMSE of x (m), y (m), theta (rad) over the samples (NaN if diverged)."""
+        if self.status != "ok":
+            return {"x": math.nan, "y": math.nan, "theta": math.nan}
+        r = np.sqrt(np.mean(self.e**2, axis=0))
+        return {"x": float(r[0]), "y": float(r[1]), "theta": float(r[2])}
+
+
+def closed_loop(controller_type: str, settings: Mapping[str, Any] | None = None, *, period: float = 0.8e-3,
+                duration: float = 3.0, mass_factor: float = 1.3, nominal: PlantParams | None = None,
+                disturbance: DisturbanceSettings | None = None, trajectory: TrajectorySettings | None = None,
+                plant_step: float = 1e-3, error_bound: float = 0.5) -> LoopResult:
+    """Run one controller against ``Plant(nominal.scaled(mass_factor))`` for ``duration`` seconds.
+
+    The controller runs at ``t_k = k * period``; its torque and the disturbance at ``t_k`` are held
+    over ``[t_k, t_k + period)`` (zero-order hold). The run stops as diverged on a plant error, a
+    non-finite torque, or a tracking error beyond ``error_bound`` (m or rad).
+
+    Parameters
+    ----------
+    controller_type : registered name or "package.module:ClassName"
+    settings : the controller's settings as a mapping (validated by its ``Settings``)
+    period : s;  duration : s;  mass_factor : plant masses and inertias / nominal
+    disturbance : default the authors' signals;  trajectory : default the paper's path
+    plant_step : s, the plant's largest internal RK4 step
+    """
+    nominal = nominal if nominal is not None else PlantParams()
+    cls = controller_class(controller_type)
+    ctrl = cls(cls.Settings(**(settings or {})), nominal, period)
+    plant = Plant(PlantConfig(params=nominal.scaled(mass_factor), integrator=IntegratorSettings(step=plant_step)))
+    n = int(round(duration / period))
+    t = np.arange(n) * period
+    z_d, dz_d, ddz_d = QuinticPath(trajectory).evaluate(t)
+    tau_d = make_disturbance(disturbance if disturbance is not None else DisturbanceSettings()).evaluate(t)
+    e = np.zeros((n, 3))
+    tau = np.zeros((n, 6))
+    diag = np.zeros((n, sum(cls.signals.values())))
+    status, error, k = "ok", None, 0
+    for k in range(n):
+        out = plant.outputs()
+        e[k] = z_d[k] - out.z
+        if not np.all(np.abs(e[k]) <= error_bound):
+            status, error = "diverged", f"tracking error {e[k].tolist()} beyond {error_bound} at t = {t[k]:.4g} s"
+            break
+        tau[k] = ctrl.step(t[k], Measurement(out.z, out.dz, out.q, out.dq), Reference(z_d[k], dz_d[k], ddz_d[k]))
+        diag[k] = ctrl.diagnostics()
+        try:
+            plant.step(tau[k], tau_d[k], period)
+        except PlantError as exc:
+            status, error = "diverged", f"{type(exc).__name__} at t = {t[k]:.4g} s: {exc}"
+            break
+    m = n if status == "ok" else k
+    return LoopResult(t[:m], e[:m], tau[:m], tau_d[:m], diag[:m], status, error)
+
+
+def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> float:
+    """Median µs per ``step`` of a controller on a short stretch of the paper's reference."""
+    ctrl = cls(cls.Settings(), nominal, period)
+    path = QuinticPath()
+    t = 0.5 + np.arange(repeats) * period
+    z_d, dz_d, ddz_d = path.evaluate(t)
+    rng = np.random.default_rng(0)
+    z = z_d + 1e-4 * rng.standard_normal(z_d.shape)
+    dz = dz_d + 1e-3 * rng.standard_normal(dz_d.shape)
+    chain = ClosedChain(nominal)
+    meas = []
+    for k in range(repeats):
+        terms = chain.terms(z[k], dz[k])
+        meas.append(Measurement(z[k], dz[k], terms.q.reshape(6), terms.dq.reshape(6)))
+    refs = [Reference(z_d[k], dz_d[k], ddz_d[k]) for k in range(repeats)]
+    samples = np.empty(repeats)
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        ctrl.step(t[k], meas[k], refs[k])
+        samples[k] = time.perf_counter() - t0
+    return float(np.median(samples) * 1e6)
+
+
+def _time_model(nominal: PlantParams, repeats: int) -> tuple[float, float]:
+    """Median µs of one ``ClosedChain.terms`` call and of one ``ClosedChain.adot_times`` call.
+
+    These are the plant-model parts of a controller step (every controller calls ``terms`` once;
+    FTSMC and NN-FTSMC call ``adot_times`` once for ``Adot zdot_r``).
+    """
+    chain = ClosedChain(nominal)
+    z_d, dz_d, _ = QuinticPath().evaluate(np.linspace(0.5, 1.5, repeats))
+    terms_s, adot_s = np.empty(repeats), np.empty(repeats)
+    for k in range(repeats):
+        t0 = time.perf_counter()
+        terms = chain.terms(z_d[k], dz_d[k])
+        t1 = time.perf_counter()
+        chain.adot_times(terms, dz_d[k])
+        t2 = time.perf_counter()
+        terms_s[k], adot_s[k] = t1 - t0, t2 - t1
+    return float(np.median(terms_s) * 1e6), float(np.median(adot_s) * 1e6)
+
+
+def measure(repeats: int = 2000) -> dict:
+    """µs per control step of each registered controller at its default settings.
+
+    Returns ``{"terms_us", "adot_times_us", "controllers": {name: {"step_us", "model_us", "own_us"}}}``:
+    ``step_us`` is the whole ``step`` (median over ``repeats`` calls), ``model_us`` the plant-model
+    calls it makes (``terms``, plus ``adot_times`` for the sliding-mode controllers), and
+    ``own_us = step_us - model_us`` the controller's own work.
+    """
+    nominal = PlantParams()
+    terms_us, adot_us = _time_model(nominal, repeats)
+    result: dict[str, Any] = {"repeats": repeats, "terms_us": round(terms_us, 2),
+                              "adot_times_us": round(adot_us, 2), "controllers": {}}
+    for name, model_us in (("ftsmc", terms_us + adot_us), ("nn_ftsmc", terms_us + adot_us),
+                           ("computed_torque", terms_us)):
+        step_us = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
+        result["controllers"][name] = {"step_us": round(step_us, 2), "model_us": round(model_us, 2),
+                                       "own_us": round(step_us - model_us, 2)}
+    return result
+
+
+@dataclass(frozen=True)
+class Variant:
+    """One row of the evidence table: settings for both controllers at one period."""
+
+    name: str
+    period: float = 0.8e-3
+    common: dict = field(default_factory=dict)       # FTSMC gains shared by both controllers
+    nn: dict = field(default_factory=dict)           # NN-FTSMC-only settings
+
+
+
+VARIANTS: tuple[Variant, ...] = (
+    Variant("defaults (0.8 ms, a = 5/3, K2 = 5, K3 = 50, layers 0.1, nominal + network wrench)"),
+    Variant("period 1 ms (the paper's)", period=1e-3),
+    Variant("period 0.88 ms", period=0.88e-3),
+    Variant("period 0.5 ms", period=0.5e-3),
+    Variant("1 ms, Gamma = Gamma_0 = 100", period=1e-3, nn={"Gamma": 100.0, "Gamma_0": 100.0}),
+    Variant("1 ms, Gamma = Gamma_0 = 50", period=1e-3, nn={"Gamma": 50.0, "Gamma_0": 50.0}),
+    Variant("K2 = K3 = 0", common={"K2": (0.0,) * 6, "K3": (0.0,) * 3}),
+    Variant("normalised features (h / sum h)", nn={"rbf": {"normalised": True}}),
+    Variant("exponent a = 1.2", common={"exponent": 1.2}),
+    Variant("exponent a = 7/5", common={"exponent": 1.4}),
+    Variant("Gamma = Gamma_0 = 50", nn={"Gamma": 50.0, "Gamma_0": 50.0}),
+    Variant("Gamma = Gamma_0 = 400", nn={"Gamma": 400.0, "Gamma_0": 400.0}),
+    Variant("object wrench network only (eq. 8)", nn={"object_wrench": "network"}),
+    Variant("object wrench network only, 0.5 ms", period=0.5e-3, nn={"object_wrench": "network"}),
+    Variant("object inputs [e_p, edot_p]", nn={"object_inputs": "e_de"}),
+    Variant("printed adaptation sign", nn={"adaptation_sign": "printed"}),
+    Variant("authors' code: theta gain 900, a = 2, 8000 nodes, width 10",
+            common={"gamma": (300.0, 600.0, 900.0), "exponent": 2.0},
+            nn={"rbf": {"nodes": 8000, "width": 10.0}}),
+)
+
+
+def evidence(variants: tuple[Variant, ...] = VARIANTS, duration: float = 3.0) -> list[dict]:
+    """RMSE of FTSMC and NN-FTSMC per variant on the paper experiment (1.3x plant, authors' disturbance).
+
+    Returns one dict per variant: name, period, and per controller status, rmse, error.
+    """
+    rows = []
+    for v in variants:
+        row = {"name": v.name, "period_ms": v.period * 1e3}
+        for name, settings in (("ftsmc", v.common), ("nn_ftsmc", {**v.common, **v.nn})):
+            res = closed_loop(name, settings, period=v.period, duration=duration)
+            row[name] = {"status": res.status, "rmse": res.rmse(), "error": res.error,
+                         "max_abs_error": float(np.max(np.abs(res.e))) if len(res.t) else math.nan,
+                         "t_end": float(res.t[-1]) if len(res.t) else 0.0}
+        rows.append(row)
+        print(_markdown_row(row), file=sys.stderr, flush=True)
+    return rows
+
+
+def _fmt(r: dict, axis: str) -> str:
+    return f"{r['rmse'][axis]:.3g}" if r["status"] == "ok" else f"div@{r['t_end']:.3f}s"
+
+
+def _markdown_row(row: dict) -> str:
+    f, n = row["ftsmc"], row["nn_ftsmc"]
+    cells = [row["name"], f"{row['period_ms']:.2f}"]
+    cells += [_fmt(f, a) for a in ("x", "y", "theta")] + [_fmt(n, a) for a in ("x", "y", "theta")]
+    return "| " + " | ".join(cells) + " |"
+
+
+def markdown_table(rows: list[dict]) -> str:
+    """The evidence rows as a Markdown table (RMSE in m, m, rad; ``div@t`` = diverged at t)."""
+    head = ("| variant | period ms | FTSMC x | FTSMC y | FTSMC theta | NN x | NN y | NN theta |\n"
+            "|---|---|---|---|---|---|---|---|")
+    return "\n".join([head] + [_markdown_row(r) for r in rows])
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m dualarm.benchmarks.controllers [measure|evidence] [--json]``."""
+    parser = argparse.ArgumentParser(prog="python -m dualarm.benchmarks.controllers")
+    parser.add_argument("what", choices=["measure", "evidence"], nargs="?", default="measure")
+    parser.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    if args.what == "measure":
+        result = measure()
+        print(json.dumps(result) if args.json else json.dumps(result, indent=2))
+    else:
+        rows = evidence()
+        print(json.dumps(rows) if args.json else markdown_table(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())

@@ -1,0 +1,17 @@
+"""Controllers of the dual-arm object: FTSMC, NN-FTSMC, a computed-torque baseline, and the interface.
+
+``CONTROLLERS`` maps the names used in experiment files to classes; ``controller_class`` also
+loads a user's class from ``"package.module:ClassName"``.
+"""
+
+from .base import CONTROLLERS, Controller, ControllerSettings, Measurement, Reference, controller_class, register
+from .computed_torque import ComputedTorque, ComputedTorqueSettings
+from .ftsmc import FTSMC, FTSMCSettings
+from .nn_ftsmc import NNFTSMC, NNFTSMCSettings
+from .rbf import RBFNetwork, RBFSettings
+
+__all__ = [
+    "CONTROLLERS", "ComputedTorque", "ComputedTorqueSettings", "Controller", "ControllerSettings", "FTSMC",
+    "FTSMCSettings", "Measurement", "NNFTSMC", "NNFTSMCSettings", "RBFNetwork", "RBFSettings", "Reference",
+    "controller_class", "register",
+]

@@ -1,0 +1,127 @@
+"""The controller interface, its inputs, and the registry that names controllers in experiment files.
+
+A user adds a controller by writing one subclass of :class:`Controller` (with its own pydantic
+``Settings``) and naming it in YAML, either by a registered name or as ``"package.module:ClassName"``.
+"""
+
+from __future__ import annotations
+
+import importlib
+from dataclasses import dataclass
+from typing import ClassVar
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict
+
+from dualarm_plant import PlantParams
+
+
+@dataclass(frozen=True)
+class Measurement:
+    """What the controller sees of the plant at one control instant.
+
+    Attributes
+    ----------
+    z : (3,), (m, m, rad)  object pose
+    dz : (3,), (m/s, m/s, rad/s)
+    q : (6,), rad  joint angles, arm 1 joints 1..3 then arm 2
+    dq : (6,), rad/s
+    """
+
+    z: np.ndarray
+    dz: np.ndarray
+    q: np.ndarray
+    dq: np.ndarray
+
+
+@dataclass(frozen=True)
+class Reference:
+    """The desired object motion at one control instant: ``z_d`` (3,), ``dz_d`` (3,), ``ddz_d`` (3,)."""
+
+    z_d: np.ndarray
+    dz_d: np.ndarray
+    ddz_d: np.ndarray
+
+
+class ControllerSettings(BaseModel):
+    """Base of every controller's settings: unknown keys are errors, values are immutable."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+
+class Controller:
+    """A discrete-time controller stepped once per control period.
+
+    Subclasses set ``Settings`` (a :class:`ControllerSettings` subclass) and ``signals``
+    (name -> size of each recorded diagnostic, in the order of :meth:`diagnostics`).
+
+    Parameters
+    ----------
+    settings : Settings
+    nominal : PlantParams
+        The controller's belief about the plant (the model it is designed on).
+    period : float, s
+        Control period; the torque is held by the plant over it.
+    """
+
+    Settings: ClassVar[type[ControllerSettings]] = ControllerSettings
+    signals: ClassVar[dict[str, int]] = {}
+
+    def __init__(self, settings: ControllerSettings, nominal: PlantParams, period: float) -> None:
+        if not isinstance(settings, self.Settings):
+            raise TypeError(f"{type(self).__name__} needs {self.Settings.__name__}, got {type(settings).__name__}")
+        if not period > 0.0:
+            raise ValueError(f"control period must be positive, got {period!r} s")
+        self.settings = settings
+        self.nominal = nominal
+        self.period = float(period)
+        self._diagnostics = np.zeros(sum(self.signals.values()))
+
+    def reset(self) -> None:
+        """Forget all internal state (adaptive weights, last diagnostics)."""
+        self._diagnostics[:] = 0.0
+
+    def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
+        """Joint torques tau (6,), N m, to hold over ``[t, t + period)``."""
+        raise NotImplementedError
+
+    def diagnostics(self) -> np.ndarray:
+        """The last step's signals, flat, in ``signals`` order (a copy)."""
+        return self._diagnostics.copy()
+
+
+#: Registered controllers by the name used in experiment files.
+CONTROLLERS: dict[str, type[Controller]] = {}
+
+
+def register(name: str):
+    """Class decorator: make a controller available under ``name`` in experiment files."""
+    def add(cls: type[Controller]) -> type[Controller]:
+        CONTROLLERS[name] = cls
+        return cls
+    return add
+
+
+def controller_class(type_name: str) -> type[Controller]:
+    """The controller class for a registered name or ``"package.module:ClassName"``.
+
+    Raises
+    ------
+    ValueError
+        If the name is not registered, the module or class cannot be found, or the class
+        is not a :class:`Controller`.
+    """
+    if ":" not in type_name:
+        try:
+            return CONTROLLERS[type_name]
+        except KeyError:
+            raise ValueError(f"unknown controller type {type_name!r}; known: {sorted(CONTROLLERS)} "
+                             "or 'package.module:ClassName'") from None
+    module_name, _, class_name = type_name.partition(":")
+    try:
+        cls = getattr(importlib.import_module(module_name), class_name)
+    except (ImportError, AttributeError) as exc:
+        raise ValueError(f"cannot load controller {type_name!r}: {exc}") from None
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise ValueError(f"{type_name!r} is not a subclass of dualarm.controllers.Controller")
+    return cls

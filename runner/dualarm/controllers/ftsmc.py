@@ -1,0 +1,147 @@
+"""Fast terminal sliding-mode controller (FTSMC) of the paper, as ``shared/design/math.md`` states it.
+
+- errors ``e_p = z_d - z``, ``edot_p = zdot_d - zdot``
+- reference velocity (eq. 6) ``zdot_r = zdot_d + gamma e_p + beta sig^a(e_p)`` and
+  ``zddot_r = zddot_d + gamma edot_p + beta a |e_p|^(a-1) edot_p``
+- sliding variables ``s_0 = zdot - zdot_r`` (3), ``s = A s_0`` (6)
+- ``qdot_r = A zdot_r``, ``qddot_r = A zddot_r + Adot zdot_r``; ``f_0 = H_0 qddot_r + C_0 qdot_r + G_0``
+- desired object wrench ``F_z^d = H_z0 zddot_r + g_z0`` (``C_z = 0``), ``F^d = E^+ F_z^d``
+- control law (eq. 21, dimensions fixed, ``sat`` for ``sgn``):
+  ``tau = f_0 + Dhat + J_B^T E^+ (F_z^d - K_3 sat(s_0)) - K_1 s - K_2 sat(s)`` with ``Dhat = 0``.
+
+All model terms come from the plant package's :class:`ClosedChain` with nominal parameters.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated
+
+import numpy as np
+from pydantic import Field
+
+from dualarm_plant import ChainTerms, ClosedChain, PlantParams, grasp_matrix
+from dualarm_plant.closed_chain import solve_spd3
+
+from .base import Controller, ControllerSettings, Measurement, Reference, register
+
+Gain = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+PositiveGain = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
+Exponent = Annotated[float, Field(ge=1.0, le=10.0, allow_inf_nan=False)]
+Vec3 = tuple[Gain, Gain, Gain]
+Vec6 = tuple[Gain, Gain, Gain, Gain, Gain, Gain]
+
+
+def sat(x: np.ndarray, width: float) -> np.ndarray:
+    """Boundary-layer saturation ``clip(x / width, -1, 1)``, the continuous stand-in for ``sign(x)``."""
+    return np.minimum(np.maximum(x * (1.0 / width), -1.0), 1.0)   # np.clip costs twice as much here
+
+
+def sig(e: np.ndarray, a: float) -> np.ndarray:
+    """``sig^a(e) = |e|^a sign(e)``, element-wise: the paper's ``e^(m/n)`` with odd m, n."""
+    return np.abs(e) ** a * np.sign(e)
+
+
+def reference_velocity(e: np.ndarray, de: np.ndarray, dz_d: np.ndarray, ddz_d: np.ndarray,
+                       gamma: np.ndarray, beta: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray]:
+    """Reference velocity and acceleration of eq. 6 and its time derivative.
+
+    Parameters
+    ----------
+    e, de : (3,)  ``e_p = z_d - z`` and ``edot_p``
+    dz_d, ddz_d : (3,)  desired velocity and acceleration
+    gamma, beta : (3,)  diagonal gains, 1/s and 1/s per unit^(a-1)
+    a : exponent m/n, >= 1 (for a < 1 the derivative is unbounded at e = 0)
+
+    Returns
+    -------
+    dz_r : (3,)  ``zdot_d + gamma e + beta sig^a(e)``
+    ddz_r : (3,)  ``zddot_d + gamma edot + beta a |e|^(a-1) edot``
+    """
+    beta_abs = beta * np.abs(e) ** (a - 1.0)            # beta |e|^(a-1)
+    dz_r = dz_d + gamma * e + beta_abs * e              # |e|^(a-1) e = sig^a(e) for e != 0
+    ddz_r = ddz_d + gamma * de + a * beta_abs * de
+    return dz_r, ddz_r
+
+
+class FTSMCSettings(ControllerSettings):
+    """Gains of FTSMC (paper section 4; K_2, K_3 and the boundary layers are our choice).
+
+    Attributes
+    ----------
+    K1 : (6,)  ``K_s = K_1``, N m s/rad (100)
+    gamma : (3,)  1/s (300, 600, 600)
+    beta : (3,)  (100, 100, 150)
+    exponent : a = m/n (5/3: odd m, n inside the paper's 1 < m/n < 2); at least 1, because
+        ``zddot_r`` has ``|e|^(a-1)``, infinite at e = 0 (the start of every run) for a < 1
+    K2 : (6,)  N m, switching gain on sat(s)
+    K3 : (3,)  (N, N, N m), switching gain on sat(s_0)
+    boundary_layer : width of sat(s), rad/s
+    boundary_layer_0 : width of sat(s_0), (m/s, m/s, rad/s)
+    """
+
+    K1: Vec6 = (100.0,) * 6
+    gamma: Vec3 = (300.0, 600.0, 600.0)
+    beta: Vec3 = (100.0, 100.0, 150.0)
+    exponent: Exponent = 5.0 / 3.0
+    K2: Vec6 = (5.0,) * 6
+    K3: Vec3 = (50.0,) * 3
+    boundary_layer: PositiveGain = 0.1
+    boundary_layer_0: PositiveGain = 0.1
+
+
+@register("ftsmc")
+class FTSMC(Controller):
+    """The paper's FTSMC (eq. 21 with ``Dhat = 0`` and the nominal object model)."""
+
+    Settings = FTSMCSettings
+    signals = {"s": 6, "s_0": 3, "Fz_d": 3}
+
+    def __init__(self, settings: FTSMCSettings, nominal: PlantParams, period: float) -> None:
+        super().__init__(settings, nominal, period)
+        self.chain = ClosedChain(nominal)
+        st = settings
+        self._K1 = np.array(st.K1).reshape(2, 3)
+        self._K2 = np.array(st.K2).reshape(2, 3)
+        self._K3 = np.array(st.K3)
+        self._gamma = np.array(st.gamma)
+        self._beta = np.array(st.beta)
+        self._Y = np.empty((3, 3))
+
+    def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
+        """Joint torques tau (6,), N m, by eq. 21."""
+        st = self.settings
+        terms = self.chain.terms(meas.z, meas.dz)
+        e = ref.z_d - meas.z
+        de = ref.dz_d - meas.dz
+        dz_r, ddz_r = reference_velocity(e, de, ref.dz_d, ref.ddz_d, self._gamma, self._beta, st.exponent)
+        s_0 = meas.dz - dz_r
+        Y = self._Y                                   # columns s_0, zdot_r, zddot_r: one batched product with A
+        Y[:, 0], Y[:, 1], Y[:, 2] = s_0, dz_r, ddz_r
+        AY = terms.A @ Y                              # (2, 3, 3)
+        s = AY[:, :, 0]                               # A s_0 = qdot - qdot_r, (2, 3)
+        ddq_r = AY[:, :, 2] + self.chain.adot_times(terms, dz_r)
+        f_0 = (terms.H @ ddq_r[:, :, None] + terms.C @ AY[:, :, 1:2])[:, :, 0] + terms.G
+        Dhat = self._joint_estimate(meas, s)
+        Fz_d = self._object_wrench(meas, e, de, dz_r, ddz_r, s_0)
+        E = grasp_matrix(terms.W)
+        F_d = E.T @ solve_spd3(E @ E.T, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # E^+ (...), (6,)
+        tau = (terms.J.transpose(0, 2, 1) @ F_d.reshape(2, 3, 1))[:, :, 0]               # J_B^T F^d
+        tau += f_0 + Dhat - self._K1 * s - self._K2 * sat(s, st.boundary_layer)
+        self._record(s, s_0, Dhat, Fz_d)
+        return tau.reshape(6)
+
+    def _joint_estimate(self, meas: Measurement, s: np.ndarray) -> np.ndarray | float:
+        """``Dhat`` (2, 3), N m: zero for FTSMC."""
+        return 0.0
+
+    def _object_wrench(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray,
+                       ddz_r: np.ndarray, s_0: np.ndarray) -> np.ndarray:
+        """``F_z^d`` (3,): the nominal object model ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``)."""
+        body = self.chain.body
+        return body.H_z.diagonal() * ddz_r + body.g_z
+
+    def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray | float, Fz_d: np.ndarray) -> None:
+        d = self._diagnostics
+        d[0:6] = s.reshape(6)
+        d[6:9] = s_0
+        d[9:12] = Fz_d

@@ -1,0 +1,107 @@
+"""NN-FTSMC: FTSMC plus two adaptive RBF networks (paper eqs. 8, 18-19, 21, 26; ``shared/design/math.md``).
+
+- arm network ``Dhat = What^T phi(xbar)`` (6) estimates ``D = Delta f + tau_d`` (eq. 18)
+- object network ``F_z^d = W_0hat^T phi_0(x)`` (3), eq. 8, alone or on top of the nominal object model
+- adaptation, signs derived from V (eq. 24) with ``W~ = W* - What`` (the stabilising ones):
+  ``What_dot = -Gamma phi s^T``, ``W_0hat_dot = -Gamma_0 phi_0 s_0^T``;
+  ``adaptation_sign = "printed"`` flips both (the paper's eq. 26 read with ``W~ = W* - What``),
+  kept for the ablation.
+
+The laws are integrated by forward Euler over the control period: the torque of step k uses
+the weights of step k, then ``W <- W + period * What_dot(phi_k, s_k)``.
+"""
+
+from __future__ import annotations
+
+from typing import Annotated, Literal
+
+import numpy as np
+from pydantic import Field
+
+from dualarm_plant import PlantParams
+
+from .base import Measurement, register
+from .ftsmc import FTSMC, FTSMCSettings
+from .rbf import RBFNetwork, RBFSettings
+
+NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+
+
+class NNFTSMCSettings(FTSMCSettings):
+    """FTSMC gains plus the two networks.
+
+    Attributes
+    ----------
+    rbf : RBFSettings  hidden layer of both networks (N = 1000, centres in [-2, 2], width 30)
+    Gamma, Gamma_0 : adaptation gains of the arm and object networks (200)
+    arm_inputs : "q_dq"  xbar = [q, qdot] (12), measured joint angles and rates
+    object_inputs : "z_dz" x = [z, zdot] (6) | "e_de" x = [e_p, edot_p] (6)
+    object_wrench : "nominal+network" (``H_z0 zddot_r + g_z0 + W_0hat^T phi_0``, default) |
+                    "network" (eq. 8 as printed, ``F_z^d = W_0hat^T phi_0``)
+    adaptation_sign : "derived" (math.md, stabilising) | "printed" (the paper's sign, ablation only)
+    """
+
+    rbf: RBFSettings = Field(default_factory=RBFSettings)
+    Gamma: NonNegative = 200.0
+    Gamma_0: NonNegative = 200.0
+    arm_inputs: Literal["q_dq"] = "q_dq"
+    object_inputs: Literal["z_dz", "e_de"] = "z_dz"
+    object_wrench: Literal["network", "nominal+network"] = "nominal+network"
+    adaptation_sign: Literal["derived", "printed"] = "derived"
+
+
+@register("nn_ftsmc")
+class NNFTSMC(FTSMC):
+    """The paper's NN-FTSMC."""
+
+    Settings = NNFTSMCSettings
+    signals = {"s": 6, "s_0": 3, "Dhat": 6, "Fz_d": 3, "W_norm": 1, "W0_norm": 1}
+
+    def __init__(self, settings: NNFTSMCSettings, nominal: PlantParams, period: float) -> None:
+        super().__init__(settings, nominal, period)
+        self.arm_net = RBFNetwork(settings.rbf, 12, 6)
+        self.object_net = RBFNetwork(settings.rbf, 6, 3)
+        sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
+        self._arm_rate = sign * settings.Gamma * self.period       # What += rate * phi s^T
+        self._object_rate = sign * settings.Gamma_0 * self.period
+        self._x = np.empty(12)
+        self._x0 = np.empty(6)
+
+    def reset(self) -> None:
+        """Zero both networks' weights."""
+        super().reset()
+        self.arm_net.reset()
+        self.object_net.reset()
+
+    def _joint_estimate(self, meas: Measurement, s: np.ndarray) -> np.ndarray:
+        x = self._x
+        x[:6] = meas.q
+        x[6:] = meas.dq
+        net = self.arm_net
+        phi = net.features(x)
+        Dhat = net.output(phi).reshape(2, 3)
+        net.adapt(phi, self._arm_rate * s.reshape(6))
+        return Dhat
+
+    def _object_wrench(self, meas, e, de, dz_r, ddz_r, s_0) -> np.ndarray:
+        x = self._x0
+        if self.settings.object_inputs == "z_dz":
+            x[:3], x[3:] = meas.z, meas.dz
+        else:
+            x[:3], x[3:] = e, de
+        net = self.object_net
+        phi = net.features(x)
+        Fz_d = net.output(phi)
+        net.adapt(phi, self._object_rate * s_0)
+        if self.settings.object_wrench == "nominal+network":
+            Fz_d = Fz_d + super()._object_wrench(meas, e, de, dz_r, ddz_r, s_0)
+        return Fz_d
+
+    def _record(self, s, s_0, Dhat, Fz_d) -> None:
+        d = self._diagnostics
+        d[0:6] = s.reshape(6)
+        d[6:9] = s_0
+        d[9:15] = Dhat.reshape(6)
+        d[15:18] = Fz_d
+        d[18] = self.arm_net.weight_norm()
+        d[19] = self.object_net.weight_norm()

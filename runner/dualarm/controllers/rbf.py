@@ -1,0 +1,95 @@
+"""Gaussian radial-basis-function network with one linear output layer, adapted online.
+
+Features ``phi_j(x) = exp(-||x - c_j 1||^2 / (2 b^2))``, j = 1..N, where every centre has
+the same value ``c_j`` in every input coordinate (the paper's ``linspace(-2, 2, N)``).
+That structure makes the features O(N) vector work without an (N, n) matrix:
+``||x - c_j 1||^2 = sum(x^2) - 2 c_j sum(x) + n c_j^2``.
+Optionally the features are normalised, ``phi / sum(phi)`` (the authors' code).
+Output ``y = W^T phi`` with weights W (N, m).
+"""
+
+from __future__ import annotations
+
+import math
+from typing import Annotated
+
+import numpy as np
+from pydantic import BaseModel, ConfigDict, Field, model_validator
+from scipy.linalg.blas import dger
+
+
+class RBFSettings(BaseModel):
+    """Hidden layer of an RBF network.
+
+    Attributes
+    ----------
+    nodes : N, number of neurons (1000)
+    centres : (low, high); centre j is ``linspace(low, high, N)[j]`` in every input coordinate
+    width : b (30), in the units of the inputs
+    normalised : divide the features by their sum (the authors' code), or not (the paper)
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True)
+
+    nodes: Annotated[int, Field(ge=1, le=100_000)] = 1000
+    centres: tuple[float, float] = (-2.0, 2.0)
+    width: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 30.0
+    normalised: bool = False
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "RBFSettings":
+        if not self.centres[0] <= self.centres[1]:
+            raise ValueError(f"centres must be (low, high) with low <= high, got {list(self.centres)}")
+        return self
+
+
+class RBFNetwork:
+    """Features, output and weights of one network.
+
+    Parameters
+    ----------
+    settings : RBFSettings
+    n_inputs : int
+        Dimension n of the input x.
+    n_outputs : int
+        Dimension m of the output y.
+    """
+
+    def __init__(self, settings: RBFSettings, n_inputs: int, n_outputs: int) -> None:
+        self.settings = settings
+        self.n_inputs = n_inputs
+        c = np.linspace(settings.centres[0], settings.centres[1], settings.nodes)
+        inv_2b2 = 1.0 / (2.0 * settings.width**2)
+        self.centres = c
+        self._gain = 2.0 * inv_2b2 * c                     # multiplies sum(x)
+        self._offset = -inv_2b2 * n_inputs * c**2          # constant part of the exponent
+        self._inv_2b2 = inv_2b2
+        self.weights = np.zeros((settings.nodes, n_outputs), order="F")   # Fortran order: BLAS rank-1 update in place
+        self.phi = np.zeros(settings.nodes)
+
+    def reset(self) -> None:
+        """Zero the weights."""
+        self.weights[:] = 0.0
+
+    def features(self, x: np.ndarray) -> np.ndarray:
+        """``phi(x)`` (N,) for one input x (n,); the returned array is reused by the next call."""
+        phi = self.phi
+        np.multiply(self._gain, x.sum(), out=phi)
+        phi += self._offset - self._inv_2b2 * (x @ x)
+        np.exp(phi, out=phi)
+        if self.settings.normalised:
+            phi /= phi.sum()
+        return phi
+
+    def output(self, phi: np.ndarray) -> np.ndarray:
+        """``W^T phi`` (m,)."""
+        return phi @ self.weights
+
+    def weight_norm(self) -> float:
+        """Frobenius norm of W."""
+        w = self.weights.ravel(order="K")
+        return math.sqrt(w @ w)
+
+    def adapt(self, phi: np.ndarray, rate: np.ndarray) -> None:
+        """``W += phi rate^T``, in place: one forward-Euler step of the weight law (rate (m,) per unit feature)."""
+        self.weights = dger(1.0, phi, rate, a=self.weights, overwrite_a=1)
