@@ -1,0 +1,87 @@
+"""``dualarm bench batch``: 16 short runs through the batch with 1 worker and with 2.
+
+Figures: wall time of the runs phase (worker start-up included, the summary excluded) per worker
+count, the speed-up, and the per-run overhead: worker start-up (spawn to ready: interpreter,
+imports, FMU load), FMU load alone (``PlantFMU`` in the worker), the mean time of one run inside
+a worker, and the batch's own cost per run (dispatch, recording: runs-phase time per run x
+workers, minus the mean run time). The summary's time (CSV, Markdown, plots) is reported apart.
+Target: speed-up >= 1.8 on 2 cores.
+"""
+
+from __future__ import annotations
+
+import json
+import statistics
+import tempfile
+import time
+from pathlib import Path
+from typing import Any, Callable, Iterable
+
+from dualarm.batch.driver import run_batch
+from dualarm.batch.executors import FMUSession, Outcome, ProcessExecutor, Task
+from dualarm.batch.store import RunStore
+from dualarm.batch.sweep import expand_raw
+from dualarm.fmu_build import build_fmu, fmu_sha256
+
+RUNS = 16
+WORKERS = (1, 2)
+DURATION = 0.2   # s of simulated time per run
+EXPERIMENT = {
+    "name": "bench_batch", "seed": 1,
+    "disturbance": {"kind": "authors", "random_phase": True},
+    "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+    "timing": {"duration": DURATION, "control_period": 0.8e-3, "plant_step": 0.8e-3},
+    "outputs": {"plots": [], "animation": False},
+    "sweep": {"seeds": RUNS},
+}
+
+
+class _Timed:
+    """Wraps an executor and measures the wall time of its run (the runs phase)."""
+
+    def __init__(self, inner: ProcessExecutor) -> None:
+        self.inner = inner
+        self.seconds = 0.0
+
+    def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
+        start = time.perf_counter()
+        try:
+            self.inner.run(tasks, on_outcome)
+        finally:
+            self.seconds = time.perf_counter() - start
+
+
+def measure() -> dict[str, Any]:
+    """Run the 16-run batch with 1 and with 2 workers; returns the figures (seconds unless named)."""
+    fmu_path = build_fmu()
+    sha = fmu_sha256(fmu_path)
+    planned = expand_raw(EXPERIMENT, Path("<bench batch>"))
+    out: dict[str, Any] = {"runs": len(planned), "simulated_s_per_run": DURATION}
+    for jobs in WORKERS:
+        with tempfile.TemporaryDirectory(prefix="dualarm-bench-batch-") as tmp:
+            timed = _Timed(ProcessExecutor(FMUSession, fmu_path, jobs))
+            start = time.perf_counter()
+            result = run_batch(planned, Path(tmp), timed, sha)
+            total = time.perf_counter() - start
+            store = RunStore(Path(tmp))
+            records = [store.status(d.name) for d in store.runs.iterdir()]
+            run_s = statistics.mean(r["elapsed_s"] for r in records)
+        pool = timed.inner
+        out[f"workers_{jobs}"] = {
+            "runs_phase_s": round(timed.seconds, 3),
+            "summary_s": round(total - timed.seconds, 3),
+            "failed": result.failed,
+            "startup_s_per_worker": round(statistics.mean(pool.startup_s), 3),
+            "fmu_load_s_per_worker": round(statistics.mean(pool.session_open_s), 3),
+            "run_s_mean": round(run_s, 3),
+            "batch_overhead_s_per_run": round(
+                (timed.seconds - statistics.mean(pool.startup_s)) * jobs / len(planned) - run_s, 4),
+        }
+    one, two = out["workers_1"]["runs_phase_s"], out["workers_2"]["runs_phase_s"]
+    out["speed_up"] = round(one / two, 3)
+    out["speed_up_target"] = 1.8
+    return out
+
+
+if __name__ == "__main__":
+    print(json.dumps(measure()))
