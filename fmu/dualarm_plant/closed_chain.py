@@ -11,25 +11,93 @@ With ``A_i = J_i^-1 W_i`` (``qdot = A zdot``) and ``qddot = A zddot + Adot zdot`
 - ``M zddot = A^T (tau - tau_d - b) - g_z``
 - ``F = J_B^-T (tau - tau_d - b - H A zddot)``               (6,), wrenches on the object
 
-Every per-arm quantity is stacked on a leading axis of length 2.
+The evaluation works in absolute link angles ``phi = T q`` (``arm.py``): with
+``Aphi_i = T A_i = Jphi_i^-1 W_i``, ``H = T^T Mphi T`` and ``b = T^T bphi``, the
+same quantities read ``M = sum_i Aphi_i^T Mphi_i Aphi_i + H_z``,
+``A^T (tau - b) = sum_i Aphi_i^T (T^-T tau_i - bphi_i)`` and
+``F_i = Jphi_i^-T (T^-T tau_i - bphi_i - Mphi_i Aphi_i zddot)``. ``T^-T tau = [tau1 - tau2, tau2 - tau3, tau3]``.
+It runs on Python floats (3x3 closed forms are faster than numpy calls at this
+size); :class:`ChainTerms` builds the documented arrays from those floats on first use.
 """
 
 from __future__ import annotations
 
-from dataclasses import dataclass
+import math
+from functools import cached_property
+from typing import NamedTuple
 
 import numpy as np
 
-from .arm import T, PlanarArms
-from .errors import SingularPoseError
+from .arm import (PlanarArms, dynamics_matrices, dynamics_phi_arm, inverse_kinematics_arm,
+                  jacobian_inverse_matrix, jacobian_inverse_phi_arm, jacobian_matrix)
+from .errors import SingularPoseError, UnreachablePoseError
 from .grasp import Grasp, point_maps
 from .params import PlantParams
 from .rigid_object import RigidObject
 
 
-@dataclass(frozen=True, eq=False)
+class ArmTerms(NamedTuple):
+    """Torque-independent terms of one arm in the chain (Python floats, absolute link angles)."""
+
+    c1: float       # cos, sin of phi_1 .. phi_3
+    s1: float
+    c2: float
+    s2: float
+    c3: float
+    s3: float
+    cos_q2: float
+    sin_q2: float
+    q1: float       # joint angles, rad
+    q2: float
+    q3: float
+    lever_x: float  # R(theta) r_i, m
+    lever_y: float
+    jinv: tuple     # rows 1-2 of Jphi^-1 (jacobian_inverse_phi_arm)
+    a00: float      # rows 1-2 of Aphi = Jphi^-1 W (row 3 is [0, 0, 1])
+    a01: float
+    a02: float
+    a10: float
+    a11: float
+    a12: float
+    dphi1: float    # phidot = Aphi zdot, rad/s (dphi3 = omega)
+    dphi2: float
+    ddphi1: float   # Aphi_dot zdot, rad/s^2 (third entry 0)
+    ddphi2: float
+    dyn: tuple      # dynamics_phi_arm: m12, m13, m23, kappa12, kappa13, kappa23, Gphi1..3
+    b1: float       # bphi = Mphi Aphi_dot zdot + Cphi phidot + Gphi, N m
+    b2: float
+    b3: float
+
+
+def _adot_phi_arm(k, c1: float, s1: float, c2: float, s2: float, c3: float, s3: float, lever_x: float,
+                  lever_y: float, jinv: tuple, dphi1: float, dphi2: float, omega: float, v1: float, v2: float,
+                  y_theta: float) -> tuple[float, float]:
+    """``(Aphi_dot y)_1, (Aphi_dot y)_2`` for ``Aphi y = [v1, v2, y_theta]`` (the third entry is 0).
+
+    ``Adot_i y = J_i^-1 (Wdot_i y - Jdot_i A_i y)``: with ``Wdot_i y = -omega y_theta [(R r_i)_x, (R r_i)_y, 0]``
+    and ``Jphi_dot v = -sum_k l_k phidot_k v_k [cos phi_k, sin phi_k, 0]`` (``phidot_3 = omega``).
+    """
+    w3 = omega * y_theta
+    u_x = k.l1 * dphi1 * v1 * c1 + k.l2 * dphi2 * v2 * c2 + w3 * (k.l3 * c3 - lever_x)
+    u_y = k.l1 * dphi1 * v1 * s1 + k.l2 * dphi2 * v2 * s2 + w3 * (k.l3 * s3 - lever_y)
+    j00, j01, _, j10, j11, _ = jinv
+    return j00 * u_x + j01 * u_y, j10 * u_x + j11 * u_y
+
+
+class ChainState(NamedTuple):
+    """Result of one closed-chain evaluation (Python floats)."""
+
+    z: tuple        # (x, y, theta)
+    dz: tuple
+    arms: tuple     # (ArmTerms, ArmTerms)
+    M: tuple        # M00, M01, M02, M11, M12, M22
+    Ab: tuple       # A^T b + g_z, N and N m
+
+
 class ChainTerms:
     """Everything about the closed chain at one state ``(z, dz)`` that does not depend on torque.
+
+    The arrays are built on first access from the floats of one evaluation.
 
     Attributes
     ----------
@@ -45,25 +113,95 @@ class ChainTerms:
     G : (2, 3)  arm gravity torques, N m
     b : (2, 3)  ``H Adot zdot + C qdot + G``, N m
     M : (3, 3)  closed-chain mass matrix in object coordinates
+    state : ChainState  the floats it is built from
     """
 
-    z: np.ndarray
-    dz: np.ndarray
-    q: np.ndarray
-    dq: np.ndarray
-    phi: np.ndarray
-    dphi: np.ndarray
-    lever: np.ndarray
-    W: np.ndarray
-    J: np.ndarray
-    Jinv: np.ndarray
-    A: np.ndarray
-    Adz: np.ndarray
-    H: np.ndarray
-    C: np.ndarray
-    G: np.ndarray
-    b: np.ndarray
-    M: np.ndarray
+    def __init__(self, chain: "ClosedChain", state: ChainState) -> None:
+        self.chain = chain
+        self.state = state
+
+    @cached_property
+    def z(self) -> np.ndarray:
+        return np.array(self.state.z)
+
+    @cached_property
+    def dz(self) -> np.ndarray:
+        return np.array(self.state.dz)
+
+    @cached_property
+    def q(self) -> np.ndarray:
+        return np.array([[t.q1, t.q2, t.q3] for t in self.state.arms])
+
+    @cached_property
+    def dq(self) -> np.ndarray:
+        omega = self.state.dz[2]
+        return np.array([[t.dphi1, t.dphi2 - t.dphi1, omega - t.dphi2] for t in self.state.arms])
+
+    @cached_property
+    def phi(self) -> np.ndarray:
+        theta = self.state.z[2]
+        return np.array([[t.q1, t.q1 + t.q2, theta + alpha] for t, alpha in
+                         zip(self.state.arms, self.chain.grasp.hand_angles.tolist())])
+
+    @cached_property
+    def dphi(self) -> np.ndarray:
+        omega = self.state.dz[2]
+        return np.array([[t.dphi1, t.dphi2, omega] for t in self.state.arms])
+
+    @cached_property
+    def lever(self) -> np.ndarray:
+        return np.array([[t.lever_x, t.lever_y] for t in self.state.arms])
+
+    @cached_property
+    def W(self) -> np.ndarray:
+        return point_maps(self.lever)
+
+    @cached_property
+    def J(self) -> np.ndarray:
+        return np.array([jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
+                         for k, t in zip(self.chain.arms.constants, self.state.arms)])
+
+    @cached_property
+    def Jinv(self) -> np.ndarray:
+        return np.array([jacobian_inverse_matrix(t.jinv) for t in self.state.arms])
+
+    @cached_property
+    def A(self) -> np.ndarray:
+        # A = T^-1 Aphi; Aphi's third row is [0, 0, 1].
+        return np.array([[[t.a00, t.a01, t.a02], [t.a10 - t.a00, t.a11 - t.a01, t.a12 - t.a02],
+                          [-t.a10, -t.a11, 1.0 - t.a12]] for t in self.state.arms])
+
+    @cached_property
+    def Adz(self) -> np.ndarray:
+        return np.array([[t.ddphi1, t.ddphi2 - t.ddphi1, -t.ddphi2] for t in self.state.arms])
+
+    @cached_property
+    def _dynamics(self) -> list:
+        omega = self.state.dz[2]
+        return [dynamics_matrices(k, t.dyn, t.dphi1, t.dphi2, omega)
+                for k, t in zip(self.chain.arms.constants, self.state.arms)]
+
+    @cached_property
+    def H(self) -> np.ndarray:
+        return np.array([d[0] for d in self._dynamics])
+
+    @cached_property
+    def C(self) -> np.ndarray:
+        return np.array([d[1] for d in self._dynamics])
+
+    @cached_property
+    def G(self) -> np.ndarray:
+        return np.array([d[2] for d in self._dynamics])
+
+    @cached_property
+    def b(self) -> np.ndarray:
+        # b = T^T bphi
+        return np.array([[t.b1 + t.b2 + t.b3, t.b2 + t.b3, t.b3] for t in self.state.arms])
+
+    @cached_property
+    def M(self) -> np.ndarray:
+        m00, m01, m02, m11, m12, m22 = self.state.M
+        return np.array([[m00, m01, m02], [m01, m11, m12], [m02, m12, m22]])
 
     def condition(self) -> float:
         """Worst Frobenius-norm condition number ``||J_i||_F ||J_i^-1||_F`` of the two arms.
@@ -71,7 +209,7 @@ class ChainTerms:
         It bounds the 2-norm condition number from above (by at most a factor 3)
         and grows as ``1 / |sin q_i2|`` near the elbow singularity.
         """
-        return float(np.max(np.sqrt(np.sum(self.J**2, axis=(1, 2)) * np.sum(self.Jinv**2, axis=(1, 2)))))
+        return self.chain.condition(self.state)
 
 
 class ClosedChain:
@@ -87,17 +225,16 @@ class ClosedChain:
         self.arms = PlanarArms(params)
         self.grasp = Grasp(params)
         self.body = RigidObject(params)
+        self._grasp_constants = tuple(
+            (float(r[0]), float(r[1]), math.cos(alpha), math.sin(alpha), float(alpha))
+            for r, alpha in zip(params.grasp_points, params.hand_angles))
+        self._m_o = float(params.object_mass)
+        self._I_o = float(params.object_inertia)
+        self._m_o_g = float(params.object_mass * params.gravity)
 
-    def configuration(self, z: np.ndarray) -> np.ndarray:
-        """Joint angles (2, 3), rad, that hold the object at pose z (3,).
-
-        Raises ``UnreachablePoseError`` if a hand pose is out of reach.
-        """
-        lever = self.grasp.lever_arms(float(z[2]))
-        return self.arms.inverse_kinematics(self.grasp.hand_poses(z, lever))
-
-    def terms(self, z: np.ndarray, dz: np.ndarray) -> ChainTerms:
-        """All torque-independent terms at state (z, dz).
+    # ------------------------------------------------------------------ evaluation on floats
+    def evaluate(self, x: float, y: float, theta: float, dx: float, dy: float, omega: float) -> ChainState:
+        """All torque-independent terms at object pose ``(x, y, theta)`` and velocity ``(dx, dy, omega)``.
 
         Raises
         ------
@@ -106,94 +243,182 @@ class ClosedChain:
         SingularPoseError
             If an arm is exactly singular (``sin q2 = 0``).
         """
-        arms = self.arms
+        c, s = math.cos(theta), math.sin(theta)
+        m00, m11, m22 = self._m_o, self._m_o, self._I_o
+        m01 = m02 = m12 = 0.0
+        Ab0, Ab1, Ab2 = 0.0, self._m_o_g, 0.0
+        arms = []
+        for a, (k, (r_x, r_y, c_alpha, s_alpha, alpha)) in enumerate(zip(self.arms.constants,
+                                                                          self._grasp_constants)):
+            lx, ly = c * r_x - s * r_y, s * r_x + c * r_y
+            c3, s3 = c * c_alpha - s * s_alpha, s * c_alpha + c * s_alpha
+            try:
+                c1, s1, c2, s2, cos_q2, sin_q2, q1, q2 = inverse_kinematics_arm(
+                    k, x + lx, y + ly, c3, s3, theta + alpha)
+            except UnreachablePoseError as error:
+                raise UnreachablePoseError(f"arm {a + 1}: {error} at z = {[x, y, theta]}") from None
+            if sin_q2 == 0.0:
+                raise SingularPoseError(f"arm {a + 1} elbow fully stretched or folded at z = {[x, y, theta]}")
+            jinv = jacobian_inverse_phi_arm(k, c1, s1, c2, s2, c3, s3, sin_q2)
+            j00, j01, j02, j10, j11, j12 = jinv
+            # Aphi = Jphi^-1 W_i, W_i's third column is [-(R r)_y, (R r)_x, 1].
+            a02, a12 = j02 - ly * j00 + lx * j01, j12 - ly * j10 + lx * j11
+            dphi1 = j00 * dx + j01 * dy + a02 * omega
+            dphi2 = j10 * dx + j11 * dy + a12 * omega
+            dd1, dd2 = _adot_phi_arm(k, c1, s1, c2, s2, c3, s3, lx, ly, jinv, dphi1, dphi2, omega,
+                                     dphi1, dphi2, omega)
+            dyn = dynamics_phi_arm(k, c1, s1, c2, s2, c3, s3, cos_q2, sin_q2)
+            m12_, m13_, m23_, k12, k13, k23, G1, G2, G3 = dyn
+            w1, w2, w3 = dphi1 * dphi1, dphi2 * dphi2, omega * omega
+            b1 = k.c11 * dd1 + m12_ * dd2 + k12 * w2 + k13 * w3 + G1
+            b2 = m12_ * dd1 + k.c22 * dd2 - k12 * w1 + k23 * w3 + G2
+            b3 = m13_ * dd1 + m23_ * dd2 - k13 * w1 - k23 * w2 + G3
+            arms.append(ArmTerms(c1, s1, c2, s2, c3, s3, cos_q2, sin_q2, q1, q2, theta + alpha - q1 - q2, lx, ly,
+                                 jinv, j00, j01, a02, j10, j11, a12, dphi1, dphi2, dd1, dd2, dyn, b1, b2, b3))
+            # X = Mphi Aphi (rows 1-2 and X22), then M += Aphi^T X.
+            X00, X01, X02 = k.c11 * j00 + m12_ * j10, k.c11 * j01 + m12_ * j11, k.c11 * a02 + m12_ * a12 + m13_
+            X10, X11, X12 = m12_ * j00 + k.c22 * j10, m12_ * j01 + k.c22 * j11, m12_ * a02 + k.c22 * a12 + m23_
+            X22 = m13_ * a02 + m23_ * a12 + k.c33
+            m00 += j00 * X00 + j10 * X10
+            m01 += j00 * X01 + j10 * X11
+            m02 += j00 * X02 + j10 * X12
+            m11 += j01 * X01 + j11 * X11
+            m12 += j01 * X02 + j11 * X12
+            m22 += a02 * X02 + a12 * X12 + X22
+            Ab0 += j00 * b1 + j10 * b2
+            Ab1 += j01 * b1 + j11 * b2
+            Ab2 += a02 * b1 + a12 * b2 + b3
+        return ChainState((x, y, theta), (dx, dy, omega), tuple(arms), (m00, m01, m02, m11, m12, m22),
+                          (Ab0, Ab1, Ab2))
+
+    def zddot(self, state: ChainState, tau_net: list[float]) -> tuple[float, float, float]:
+        """Object acceleration (3 floats) for joint torques minus disturbances ``tau_net`` (6 floats, N m).
+
+        ``M zddot = sum_i Aphi_i^T T^-T tau_i - (A^T b + g_z)``.
+        """
+        r0, r1, r2 = state.Ab
+        r0, r1, r2 = -r0, -r1, -r2
+        for a, t in enumerate(state.arms):
+            t1, t2, t3 = tau_net[3 * a], tau_net[3 * a + 1], tau_net[3 * a + 2]
+            f1, f2 = t1 - t2, t2 - t3
+            r0 += t.a00 * f1 + t.a10 * f2
+            r1 += t.a01 * f1 + t.a11 * f2
+            r2 += t.a02 * f1 + t.a12 * f2 + t3
+        return _solve_spd3(*state.M, r0, r1, r2)
+
+    def condition(self, state: ChainState) -> float:
+        """Worst Frobenius-norm condition number ``||J_i||_F ||J_i^-1||_F`` of the two arms at ``state``."""
+        worst = 0.0
+        for k, t in zip(self.arms.constants, state.arms):
+            J = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
+            Jinv = jacobian_inverse_matrix(t.jinv)
+            nJ = sum(v * v for row in J for v in row)
+            nJinv = sum(v * v for row in Jinv for v in row)
+            worst = max(worst, nJ * nJinv)
+        return math.sqrt(worst)
+
+    # ------------------------------------------------------------------ array interface
+    def configuration(self, z: np.ndarray) -> np.ndarray:
+        """Joint angles (2, 3), rad, that hold the object at pose z (3,).
+
+        Raises ``UnreachablePoseError`` if a hand pose is out of reach.
+        """
         lever = self.grasp.lever_arms(float(z[2]))
-        q = arms.inverse_kinematics(self.grasp.hand_poses(z, lever))
-        phi = np.cumsum(q, axis=1)
-        if not np.all(np.sin(q[:, 1])):
-            raise SingularPoseError(f"arm elbow fully stretched or folded at z = {z.tolist()}")
-        W = point_maps(lever)
-        J = arms.jacobian_phi(phi) @ T
-        Jinv = arms.jacobian_inverse_phi(phi)
-        A = Jinv @ W
-        dq = A @ dz                                   # (2, 3)
-        dphi = np.cumsum(dq, axis=1)
-        Adz = self._adot_times(Jinv, lever, phi, dphi, dz)
-        H, C, G = arms.dynamics(q, dq)
-        b = np.einsum("aij,aj->ai", H, Adz) + np.einsum("aij,aj->ai", C, dq) + G
-        M = np.einsum("aji,ajk,akl->il", A, H, A) + self.body.H_z
-        return ChainTerms(z=z, dz=dz, q=q, dq=dq, phi=phi, dphi=dphi, lever=lever, W=W, J=J, Jinv=Jinv, A=A,
-                          Adz=Adz, H=H, C=C, G=G, b=b, M=M)
+        return self.arms.inverse_kinematics(self.grasp.hand_poses(np.asarray(z, dtype=float), lever))
+
+    def terms(self, z: np.ndarray, dz: np.ndarray) -> ChainTerms:
+        """All torque-independent terms at state z (3,), dz (3,). Raises as :meth:`evaluate`."""
+        x, y, theta = z
+        dx, dy, omega = dz
+        return ChainTerms(self, self.evaluate(float(x), float(y), float(theta), float(dx), float(dy), float(omega)))
 
     def adot_times(self, terms: ChainTerms, y: np.ndarray) -> np.ndarray:
         """``Adot y`` (2, 3) for an object-space vector y (3,), with Wdot and Jdot at the state's velocities.
 
         ``qddot_r = A zddot_r + Adot zdot_r`` in the controllers; ``terms.Adz`` is ``Adot zdot``.
         """
-        return self._adot_times(terms.Jinv, terms.lever, terms.phi, terms.dphi, y)
-
-    def _adot_times(self, Jinv: np.ndarray, lever: np.ndarray, phi: np.ndarray,
-                    dphi: np.ndarray, y: np.ndarray) -> np.ndarray:
-        # Adot_i y = J_i^-1 (Wdot_i y - Jdot_i A_i y), evaluated at the actual velocities:
-        #   Wdot_i y = -omega y_theta [(R r_i)_x, (R r_i)_y, 0]
-        #   Jdot_i v = -[sum_k l_k cos(phi_k) dphi_k (T v)_k, sum_k l_k sin(phi_k) dphi_k (T v)_k, 0]
-        # where v = A_i y, the joint rates that y asks for.
-        Wy = np.empty((2, 3))
-        Wy[:, 0] = y[0] - lever[:, 1] * y[2]
-        Wy[:, 1] = y[1] + lever[:, 0] * y[2]
-        Wy[:, 2] = y[2]
-        weight = dphi * np.cumsum(np.einsum("aij,aj->ai", Jinv, Wy), axis=1)   # dphi_k (T A y)_k
-        omega_y = dphi[:, 2] * y[2]                  # omega y_theta (phi_3 = theta + alpha_i)
-        rhs = np.zeros((2, 3))
-        rhs[:, 0] = np.sum(self.arms.lengths * np.cos(phi) * weight, axis=1) - omega_y * lever[:, 0]
-        rhs[:, 1] = np.sum(self.arms.lengths * np.sin(phi) * weight, axis=1) - omega_y * lever[:, 1]
-        return np.einsum("aij,aj->ai", Jinv, rhs)
+        y0, y1, y2 = (float(v) for v in y)
+        omega = terms.state.dz[2]
+        out = np.empty((2, 3))
+        for a, (k, t) in enumerate(zip(self.arms.constants, terms.state.arms)):
+            d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
+                                   t.dphi1, t.dphi2, omega, t.a00 * y0 + t.a01 * y1 + t.a02 * y2,
+                                   t.a10 * y0 + t.a11 * y1 + t.a12 * y2, y2)
+            out[a] = d1, d2 - d1, -d2                     # T^-1 (Aphi_dot y)
+        return out
 
     def acceleration(self, terms: ChainTerms, tau_net: np.ndarray) -> np.ndarray:
         """Object acceleration zddot (3,), (m/s^2, m/s^2, rad/s^2).
 
         ``tau_net`` : (2, 3), N m: joint torques minus disturbance torques, ``tau - tau_d``.
         """
-        rhs = np.einsum("aij,ai->j", terms.A, tau_net - terms.b) - self.body.g_z
-        return solve_spd3(terms.M, rhs)
+        return np.array(self.zddot(terms.state, np.asarray(tau_net, dtype=float).reshape(6).tolist()))
+
+    def wrench_floats(self, state: ChainState, zddot: tuple, tau_net: list[float]) -> list[float]:
+        """Contact wrenches (6 floats: arm 1 fx, fy, m, then arm 2) on the object, N and N m.
+
+        ``F_i = Jphi_i^-T (T^-T tau_i - bphi_i - Mphi_i Aphi_i zddot)``.
+        """
+        zx, zy, zt = zddot
+        F = []
+        for a, (k, t) in enumerate(zip(self.arms.constants, state.arms)):
+            t1, t2, t3 = tau_net[3 * a], tau_net[3 * a + 1], tau_net[3 * a + 2]
+            m12, m13, m23 = t.dyn[:3]
+            p1 = t.a00 * zx + t.a01 * zy + t.a02 * zt     # Aphi zddot
+            p2 = t.a10 * zx + t.a11 * zy + t.a12 * zt
+            f1 = t1 - t2 - t.b1 - (k.c11 * p1 + m12 * p2 + m13 * zt)
+            f2 = t2 - t3 - t.b2 - (m12 * p1 + k.c22 * p2 + m23 * zt)
+            f3 = t3 - t.b3 - (m13 * p1 + m23 * p2 + k.c33 * zt)
+            j00, j01, j02, j10, j11, j12 = t.jinv
+            F += [j00 * f1 + j10 * f2, j01 * f1 + j11 * f2, j02 * f1 + j12 * f2 + f3]
+        return F
 
     def wrenches(self, terms: ChainTerms, zddot: np.ndarray, tau_net: np.ndarray) -> np.ndarray:
         """Contact wrenches F (2, 3), (N, N, N m): arm i's wrench on the object at its contact.
 
         ``zddot`` (3,) from ``acceleration``; ``tau_net = tau - tau_d`` (2, 3), N m.
         """
-        net = tau_net - terms.b - np.einsum("aij,ajk,k->ai", terms.H, terms.A, zddot)
-        return np.einsum("aji,aj->ai", terms.Jinv, net)
+        F = self.wrench_floats(terms.state, tuple(float(v) for v in zddot),
+                               np.asarray(tau_net, dtype=float).reshape(6).tolist())
+        return np.array(F).reshape(2, 3)
 
     def kinetic_energy(self, terms: ChainTerms) -> float:
         """Total kinetic energy ``1/2 zdot^T M zdot`` of arms and object, J."""
         return 0.5 * float(terms.dz @ terms.M @ terms.dz)
 
 
-def solve_spd3(M: np.ndarray, r: np.ndarray) -> np.ndarray:
-    """Solve ``M x = r`` for a symmetric positive definite 3x3 M by a closed-form Cholesky.
+def _solve_spd3(m00: float, m01: float, m02: float, m11: float, m12: float, m22: float,
+                r0: float, r1: float, r2: float) -> tuple[float, float, float]:
+    """Solve ``M x = r`` for a symmetric positive definite 3x3 M (upper triangle given) by closed-form Cholesky.
 
     Raises ``SingularPoseError`` if M is not positive definite.
     """
-    (m00, m01, m02), (_, m11, m12), (_, _, m22) = M.tolist()
-    r0, r1, r2 = r.tolist()
     if not m00 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite: {M.tolist()}")
-    l00 = m00 ** 0.5
+        raise SingularPoseError(f"closed-chain mass matrix not positive definite (M00 = {m00!r})")
+    l00 = math.sqrt(m00)
     l10, l20 = m01 / l00, m02 / l00
     d1 = m11 - l10 * l10
     if not d1 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite: {M.tolist()}")
-    l11 = d1 ** 0.5
+        raise SingularPoseError(f"closed-chain mass matrix not positive definite (pivot 2 = {d1!r})")
+    l11 = math.sqrt(d1)
     l21 = (m12 - l20 * l10) / l11
     d2 = m22 - l20 * l20 - l21 * l21
     if not d2 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite: {M.tolist()}")
-    l22 = d2 ** 0.5
+        raise SingularPoseError(f"closed-chain mass matrix not positive definite (pivot 3 = {d2!r})")
+    l22 = math.sqrt(d2)
     y0 = r0 / l00
     y1 = (r1 - l10 * y0) / l11
     y2 = (r2 - l20 * y0 - l21 * y1) / l22
     x2 = y2 / l22
     x1 = (y1 - l21 * x2) / l11
     x0 = (y0 - l10 * x1 - l20 * x2) / l00
-    return np.array([x0, x1, x2])
+    return x0, x1, x2
+
+
+def solve_spd3(M: np.ndarray, r: np.ndarray) -> np.ndarray:
+    """Solve ``M x = r`` for a symmetric positive definite 3x3 M (3, 3) and r (3,); returns x (3,).
+
+    Raises ``SingularPoseError`` if M is not positive definite.
+    """
+    (m00, m01, m02), (_, m11, m12), (_, _, m22) = np.asarray(M, dtype=float).tolist()
+    return np.array(_solve_spd3(m00, m01, m02, m11, m12, m22, *np.asarray(r, dtype=float).tolist()))

@@ -3,7 +3,8 @@
 State ``x = [z, dz]`` (6,). Between communication points the torques are held and
 the state is advanced by fixed-step RK4 (``IntegratorSettings.step``). A step that
 fails (non-finite input, unreachable or singular pose) raises a ``PlantError`` and
-leaves the state as it was.
+leaves the state as it was. The step runs on Python floats; outputs are assembled
+as arrays only when :meth:`Plant.outputs` asks for them.
 """
 
 from __future__ import annotations
@@ -13,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closed_chain import ChainTerms, ClosedChain
+from .closed_chain import ChainState, ChainTerms, ClosedChain
 from .errors import NonFiniteError, PlantError, SingularPoseError
 from .integrator import rk4_step
 from .params import PlantConfig
@@ -76,33 +77,36 @@ class Plant:
     def __init__(self, config: PlantConfig | None = None) -> None:
         self.config = config if config is not None else PlantConfig()
         self.chain = ClosedChain(self.config.params)
+        self._max_condition = float(self.config.integrator.max_condition)
+        self._max_step = float(self.config.integrator.step)
         self.reset()
 
     def reset(self) -> None:
         """Return to the initial state at t = 0 with zero torques."""
         init = self.config.initial
-        x = np.array([*init.z, *init.dz], dtype=float)
-        zeros = np.zeros(6)
-        self._commit(PlantState(t=0.0, x=x, tau=zeros, tau_d=zeros))
+        self._commit(0.0, tuple(float(v) for v in init.z), tuple(float(v) for v in init.dz), [0.0] * 6, [0.0] * 6,
+                     None)
 
     @property
     def time(self) -> float:
         """Current time, s."""
-        return self._state.t
+        return self._t
 
     def get_state(self) -> PlantState:
         """A snapshot of the whole state (immutable; arrays are copies)."""
-        s = self._state
-        return PlantState(t=s.t, x=s.x.copy(), tau=s.tau.copy(), tau_d=s.tau_d.copy())
+        return PlantState(t=self._t, x=np.array(self._z + self._dz), tau=np.array(self._tau),
+                          tau_d=np.array(self._tau_d))
 
     def set_state(self, state: PlantState) -> None:
         """Restore a snapshot from ``get_state``; outputs are recomputed bit-identically."""
-        self._commit(PlantState(t=float(state.t), x=np.array(state.x, dtype=float),
-                                tau=np.array(state.tau, dtype=float),
-                                tau_d=np.array(state.tau_d, dtype=float)))
+        x = np.asarray(state.x, dtype=float).reshape(6).tolist()
+        self._commit(float(state.t), tuple(x[:3]), tuple(x[3:]), np.asarray(state.tau, dtype=float).reshape(6).tolist(),
+                     np.asarray(state.tau_d, dtype=float).reshape(6).tolist(), None)
 
     def outputs(self) -> PlantOutputs:
-        """Outputs at the current time."""
+        """Outputs at the current time (computed on the first call after a step)."""
+        if self._outputs is None:
+            self._outputs = self._compute_outputs()
         return self._outputs
 
     def step(self, tau: np.ndarray, tau_d: np.ndarray, h: float) -> None:
@@ -111,7 +115,7 @@ class Plant:
         Raises
         ------
         ValueError
-            If h is not a positive finite number.
+            If h is not a positive finite number, or an input does not have 6 entries.
         NonFiniteError
             If an input is NaN or infinite, or the state becomes so.
         UnreachablePoseError, SingularPoseError
@@ -119,50 +123,52 @@ class Plant:
         """
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f"step size must be a positive finite number of seconds, got {h!r}")
-        tau = np.array(tau, dtype=float).reshape(6)
-        tau_d = np.array(tau_d, dtype=float).reshape(6)
-        if not (np.all(np.isfinite(tau)) and np.all(np.isfinite(tau_d))):
-            raise NonFiniteError(f"non-finite input at t = {self.time:.6g} s: "
-                                 f"tau = {tau.tolist()}, tau_d = {tau_d.tolist()}")
-        net = (tau - tau_d).reshape(2, 3)
+        tau = np.asarray(tau, dtype=float).ravel().tolist()
+        tau_d = np.asarray(tau_d, dtype=float).ravel().tolist()
+        if len(tau) != 6 or len(tau_d) != 6:
+            raise ValueError(f"tau and tau_d need 6 entries, got {len(tau)} and {len(tau_d)}")
+        # Any NaN or infinite input makes its entry of tau - tau_d NaN or infinite.
+        net = [a - b for a, b in zip(tau, tau_d)]
+        if not all(map(math.isfinite, net)):
+            raise NonFiniteError(f"non-finite input at t = {self._t:.6g} s: tau = {tau}, tau_d = {tau_d}")
         chain = self.chain
+        evaluate, zddot = chain.evaluate, chain.zddot
 
-        def derivative(x: np.ndarray) -> np.ndarray:
-            terms = chain.terms(x[:3], x[3:])
-            return np.concatenate([x[3:], chain.acceleration(terms, net)])
+        def acceleration(x: float, y: float, theta: float, dx: float, dy: float, omega: float):
+            return zddot(evaluate(x, y, theta, dx, dy, omega), net)
 
-        n = max(1, math.ceil(h / self.config.integrator.step - 1e-9))
+        n = max(1, math.ceil(h / self._max_step - 1e-9))
         dt = h / n
-        x = self._state.x
+        z, dz, state = self._z, self._dz, self._chain_state
         try:
-            k1 = np.concatenate([x[3:], chain.acceleration(self._terms, net)])
-            for k in range(n):
-                x = rk4_step(derivative, x, dt, k1)
-                if k + 1 < n:
-                    k1 = derivative(x)
-            if not np.all(np.isfinite(x)):
-                raise NonFiniteError("the state became non-finite")
-            self._commit(PlantState(t=self._state.t + h, x=x, tau=tau, tau_d=tau_d))
+            for _ in range(n):
+                z, dz = rk4_step(acceleration, z, dz, dt, zddot(state, net))
+                if not all(map(math.isfinite, z + dz)):
+                    raise NonFiniteError("the state became non-finite")
+                state = evaluate(*z, *dz)
+            self._commit(self._t + h, z, dz, tau, tau_d, state)
         except PlantError as error:
-            raise type(error)(f"{error} (in the step from t = {self.time:.6g} s to {self.time + h:.6g} s)") from error
+            raise type(error)(f"{error} (in the step from t = {self._t:.6g} s to {self._t + h:.6g} s)") from error
 
-    def _commit(self, state: PlantState) -> None:
-        """Make ``state`` current after computing its terms and outputs (which may raise)."""
-        terms = self.chain.terms(state.x[:3], state.x[3:])
-        condition = terms.condition()
-        if condition > self.config.integrator.max_condition:
+    def _commit(self, t: float, z: tuple, dz: tuple, tau: list, tau_d: list, state: ChainState | None) -> None:
+        """Make the state current after evaluating the chain there and checking its conditioning (may raise)."""
+        if state is None:
+            state = self.chain.evaluate(*z, *dz)
+        condition = self.chain.condition(state)
+        if not condition <= self._max_condition:
             raise SingularPoseError(
-                f"arm Jacobian condition number {condition:.3g} exceeds "
-                f"{self.config.integrator.max_condition:.3g} at t = {state.t:.6g} s, z = {state.x[:3].tolist()}")
-        self._outputs = self._compute_outputs(terms, state, condition)
-        self._terms = terms
-        self._state = state
+                f"arm Jacobian condition number {condition:.3g} exceeds {self._max_condition:.3g} "
+                f"at t = {t:.6g} s, z = {list(z)}")
+        self._t, self._z, self._dz, self._tau, self._tau_d = t, z, dz, tau, tau_d
+        self._chain_state, self._condition, self._outputs = state, condition, None
 
-    def _compute_outputs(self, terms: ChainTerms, state: PlantState, condition: float) -> PlantOutputs:
-        net = (state.tau - state.tau_d).reshape(2, 3)
-        ddz = self.chain.acceleration(terms, net)
-        F = self.chain.wrenches(terms, ddz, net).reshape(6)
-        return PlantOutputs(z=state.x[:3].copy(), dz=state.x[3:].copy(), ddz=ddz,
-                            q=terms.q.reshape(6), dq=terms.dq.reshape(6), F=F,
-                            Fz=self.chain.body.wrench(ddz), condition=condition)
-
+    def _compute_outputs(self) -> PlantOutputs:
+        chain, state = self.chain, self._chain_state
+        net = [a - b for a, b in zip(self._tau, self._tau_d)]
+        ddz = chain.zddot(state, net)
+        terms = ChainTerms(chain, state)
+        ddz_array = np.array(ddz)
+        return PlantOutputs(z=np.array(self._z), dz=np.array(self._dz), ddz=ddz_array,
+                            q=terms.q.reshape(6), dq=terms.dq.reshape(6),
+                            F=np.array(chain.wrench_floats(state, ddz, net)),
+                            Fz=chain.body.wrench(ddz_array), condition=self._condition)
