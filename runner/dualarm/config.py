@@ -529,7 +529,8 @@ def _list_index(node: list, part: str | int, where: list) -> int:
     choices = f"an index 0..{len(node) - 1}" if node else "an index (the list is empty)"
     if names:
         choices += " or a name (" + ", ".join(map(str, names)) + ")"
-    raise _OverrideError(where, f"expected {choices}, got {_show(part)}")
+    shown = int(part) if isinstance(part, str) and part.isdigit() else part
+    raise _OverrideError(where, f"expected {choices}, got {_show(shown)}")
 
 
 class _OverrideError(Exception):
@@ -789,38 +790,46 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> list[s
     errors = []
     names: dict[str, int] = {}
     for i, ab in enumerate(config.ablations):
+        where = f"{source}: ablations[{i}] ({ab.name})"
         if ab.name in names:
             errors.append(f"{source}: ablations[{i}].name: expected a name not used by another ablation "
                           f"(ablations[{names[ab.name]}]), got {_show(ab.name)}")
         names.setdefault(ab.name, i)
+        variant, problems = _apply_ablation(raw, ab)
+        errors.extend(f"{where}: {p}" for p in problems)
         try:
-            variant_raw(raw, ab)
-        except ConfigError as exc:
-            errors.extend(exc.errors)
-            continue
-        try:
-            validate(variant_raw(raw, ab), f"{source}: ablations[{i}] ({ab.name})")
+            validate(variant, where)
         except ConfigError as exc:
             errors.extend(exc.errors)
     return errors
 
 
-def variant_raw(raw: Mapping, ablation: Ablation, source: str = "") -> dict:
-    """The raw config of an ablation variant: ``raw`` without ablations and sweep, plus the variant's ``set``."""
+def _apply_ablation(raw: Mapping, ablation: Ablation) -> tuple[dict, list[str]]:
     base = {k: v for k, v in copy.deepcopy(dict(raw)).items() if k not in ("ablations", "sweep")}
-    errors = []
+    problems = []
     for key, value in ablation.set.items():
         if key.split(".")[0].split("[")[0] in ("ablations", "sweep", "name"):
-            errors.append(f"{source}ablations ({ablation.name}).set.{key}: expected a key other than name, "
-                          f"ablations and sweep, got {_show(key)}")
+            problems.append(f"set.{key}: expected a key other than name, ablations and sweep, got {_show(key)}")
             continue
         try:
             set_key(base, key, copy.deepcopy(value))
         except ValueError as exc:
-            errors.append(f"{source}ablations ({ablation.name}).set: {exc}")
-    if errors:
-        raise ConfigError(errors)
-    return base
+            problems.append(f"set: {exc}")
+    return base, problems
+
+
+def variant_raw(raw: Mapping, ablation: Ablation, source: str = "config") -> dict:
+    """The raw config of an ablation variant: ``raw`` without ablations and sweep, plus the variant's ``set``.
+
+    Raises
+    ------
+    ConfigError
+        If a ``set`` key cannot address ``raw``.
+    """
+    variant, problems = _apply_ablation(raw, ablation)
+    if problems:
+        raise ConfigError([f"{source}: ablation {ablation.name}: {p}" for p in problems])
+    return variant
 
 
 def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentConfig:
