@@ -125,19 +125,24 @@ def _build_here(script: Path, package: Path, dest: Path, digest: str) -> None:
     FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
                          canGetAndSetFMUstate=True, canSerializeFMUstate=True)
     flat = import_module(package.name + ".flat")
+    slave = import_module(script.stem)
     info = {"source_sha256": digest, "tag": package.name[len(fmu_slave.PACKAGE_PREFIX):],
             "pythonfmu": metadata.version("pythonfmu")}
     with zipfile.ZipFile(raw) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as dst:
         for item in src.infolist():
             data = src.read(item)
             if item.filename == "modelDescription.xml":
-                data = _with_units(data, flat)
+                data = _complete_model_description(data, flat, slave.START_VALUES)
             dst.writestr(item, data)
         dst.writestr(BUILD_INFO, json.dumps(info, indent=1))
 
 
-def _with_units(xml: bytes, flat) -> bytes:
-    """The model description with ``UnitDefinitions`` and a ``unit`` on every dimensioned Real."""
+def _complete_model_description(xml: bytes, flat, start_values) -> bytes:
+    """The model description with ``UnitDefinitions``, a ``unit`` on every dimensioned Real, exact starts.
+
+    pythonfmu writes start values with 16 significant digits, which can lose the last bit
+    (``hand_angles[2]``); they are rewritten with ``repr``, which round-trips.
+    """
     root = ET.fromstring(xml)
     scalars = [*flat.PARAMETERS, *(s for sig in (*flat.INPUTS, *flat.OUTPUTS) for s in sig.scalars())]
     unit_of = {s.name: s.unit for s in scalars}
@@ -148,11 +153,38 @@ def _with_units(xml: bytes, flat) -> bytes:
     children = list(root)
     root.insert(children.index(root.find("CoSimulation")) + 1, units)
     for var in root.iter("ScalarVariable"):
+        real = var.find("Real")
         unit = unit_of[var.get("name")]
         if unit:
-            var.find("Real").set("unit", unit)
+            real.set("unit", unit)
+        if real.get("start") is not None:
+            real.set("start", repr(float(start_values[int(var.get("valueReference"))])))
     ET.indent(root, "  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+
+
+def variables_markdown() -> str:
+    """The FMU's variables as a Markdown table (fmu/README.md carries it; a test keeps it current)."""
+    from dualarm_plant import flat
+
+    defaults = flat.flatten(dualarm_plant.PlantConfig())
+    rows = ["| Name | Causality | Unit | Default | Meaning |", "|---|---|---|---|---|"]
+
+    def units(us: tuple[str, ...]) -> str:
+        return ", ".join(u or "1" for u in us)
+
+    for causality, signals in (("input", flat.INPUTS), ("output", flat.OUTPUTS)):
+        for sig in signals:
+            name = sig.key if sig.size == 1 else f"{sig.key}[1..{sig.size}]"
+            default = "0" if causality == "input" else ""
+            rows.append(f"| `{name}` | {causality} | {units(sig.units)} | {default} | {sig.description} |")
+    for f in flat.FIELDS:
+        name = f.stem + ("[" + ",".join(f"1..{len(axis)}" for axis in f.labels) + "]" if f.labels else "")
+        index = " x ".join("(" + ", ".join(axis) + ")" for axis in f.labels)
+        values = ", ".join(f"{defaults[s.name]:.6g}" for s in f.scalars())
+        meaning = f.description + (f"; index: {index}" if index else "")
+        rows.append(f"| `{name}` | parameter | {units(f.units)} | {values} | {meaning} |")
+    return "\n".join(rows) + "\n"
 
 
 def cli_build_fmu(args: argparse.Namespace) -> int:

@@ -51,7 +51,7 @@ _PARAMETER_NAMES = [s.name for s in _PARAMETERS]
 _STATE_FORMAT = __name__ + "/state-1"
 
 
-def _default_values() -> np.ndarray:
+def _start_values() -> np.ndarray:
     """Start value of every variable: zero inputs, the default plant's outputs, default parameters."""
     values = np.zeros(_PAR.stop)
     values[_PAR] = [_flat.flatten(_plant.PlantConfig())[name] for name in _PARAMETER_NAMES]
@@ -59,7 +59,7 @@ def _default_values() -> np.ndarray:
     return values
 
 
-_DEFAULT_VALUES = _default_values()
+START_VALUES = _start_values()  # by value reference; fmu_build writes them to the model description exactly
 
 
 class DualArmPlant(Fmi2Slave):
@@ -73,7 +73,7 @@ class DualArmPlant(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        self._values = _DEFAULT_VALUES.copy()
+        self._values = START_VALUES.copy()
         self._plant = None          # Plant after a successful exitInitializationMode
         self._failure = None        # why exitInitializationMode failed, else None
         self._initialized = False   # exitInitializationMode was called
