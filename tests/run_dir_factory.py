@@ -5,7 +5,7 @@ The signals are realistic in shape, not simulated: the config's quintic referenc
 package's inverse kinematics (so the animation draws a real closed chain), the
 configured disturbance (``dualarm.disturbance``), and metrics computed from the
 fabricated signals with ``dualarm.metrics`` (so a test can compare the report's
-numbers with metrics.json). The config is a real resolved one (``dualarm.config.validate``).
+numbers with metrics.json). The config is a real resolved one (``ExperimentConfig``).
 """
 
 from __future__ import annotations
@@ -16,7 +16,7 @@ from pathlib import Path
 import numpy as np
 import yaml
 
-from dualarm.config import validate
+from dualarm.config import ExperimentConfig
 from dualarm.disturbance import make_disturbance
 from dualarm.metrics import controller_metrics, improvements, internal_wrenches
 from dualarm.trajectory import QuinticPath
@@ -84,7 +84,7 @@ def make_run_dir(path: Path, *, duration: float = 0.4, control_period: float = 0
            "outputs": outputs if outputs is not None else {"plots": "all", "animation": True}}
     if ablations:
         raw["ablations"] = [{"name": "normalised_rbf", "set": {"controllers.nn_ftsmc.rbf.normalised": True}}]
-    config = validate(raw, "fabricated")
+    config = ExperimentConfig.model_validate(raw)   # schema only: the path checks are not the report's
     chain = ClosedChain(config.plant_config().params)
     t_full = 0.0 + np.arange(config.timing.steps + 1) * control_period
     (path / "timeseries").mkdir(parents=True, exist_ok=True)

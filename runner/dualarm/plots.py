@@ -27,12 +27,13 @@ PLOT_NAMES = ("disturbance", "x", "y", "theta", "object_wrench", "torques", "con
 MAX_POINTS = 1500
 
 DPI = 90
-LAYOUT = "constrained"
+#: Figure margins, inches (fixed margins draw about a third faster than a constrained layout).
+_MARGINS = {"left": 1.0, "right": 0.15, "top": 0.55, "bottom": 0.5}
 AXES = ("x", "y", "theta")
 _AXIS_UNITS = {"x": "m", "y": "m", "theta": "rad"}
 _AXIS_SYMBOL = {"x": "x", "y": "y", "theta": r"\theta"}
 _FIG_NUMBER = {"x": 3, "y": 4, "theta": 5}
-_WRENCH = (("F_x", "N"), ("F_y", "N"), ("M", "N m"))
+_WRENCH = (("force x", "N"), ("force y", "N"), ("moment", "N m"))
 _REFERENCE_STYLE = {"color": "k", "linestyle": "--", "linewidth": 1.2}
 
 
@@ -106,10 +107,16 @@ def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
                    label=f"{name} diverged (t = {t_end:.4g} s)" if label else None)
 
 
-def _new_figure(rows: int, cols: int, size: tuple[float, float]) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=size, dpi=DPI, layout=LAYOUT)
+def _new_figure(rows: int, cols: int, size: tuple[float, float],
+                height_ratios: Sequence[float] | None = None) -> tuple[Figure, np.ndarray]:
+    """A figure of size ``size`` (inches) with a (rows, cols) grid of axes sharing x, on an Agg canvas."""
+    w, h = size
+    fig = Figure(figsize=size, dpi=DPI)
     FigureCanvasAgg(fig)
-    axes = np.atleast_2d(fig.subplots(rows, cols, sharex=True, squeeze=False))
+    fig.subplots_adjust(left=_MARGINS["left"] / w, right=1 - _MARGINS["right"] / w,
+                        bottom=_MARGINS["bottom"] / h, top=1 - _MARGINS["top"] / h,
+                        wspace=0.55 if cols > 1 else 0.2, hspace=0.25)
+    axes = fig.subplots(rows, cols, sharex=True, squeeze=False, height_ratios=height_ratios)
     return fig, axes
 
 
@@ -140,7 +147,7 @@ def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequenc
         for k, ax in enumerate(axes.flat):
             _line(ax, t, y[:, k], color=_colour(data, name), linewidth=1.0, label=name)
     for k, ax in enumerate(axes.flat):
-        ax.set_ylabel(f"{labels[k][0]} ({labels[k][1]})")
+        ax.set_ylabel(f"{labels[k][0]} ({labels[k][1]})", fontsize="small")
         _mark_divergence(ax, data, label=k == 0)
     axes.flat[0].legend(fontsize="small")
     return _finish(fig, axes, title)
@@ -173,9 +180,8 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     with the tracking error e = z_d - z below."""
     i = AXES.index(axis)
     unit, sym = _AXIS_UNITS[axis], _AXIS_SYMBOL[axis]
-    fig = Figure(figsize=(8.0, 5.5), dpi=DPI, layout=LAYOUT)
-    FigureCanvasAgg(fig)
-    top, bottom = fig.subplots(2, 1, sharex=True, height_ratios=(3, 2))
+    fig, axes = _new_figure(2, 1, (8.0, 5.5), height_ratios=(3, 2))
+    top, bottom = axes[:, 0]
     first = next(iter(data.runs.values()))
     _line(top, first["t"].to_numpy(), first[f"z_d[{i + 1}]"].to_numpy(), label="reference", **_REFERENCE_STYLE)
     for name, frame in data.runs.items():
@@ -187,7 +193,6 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     top.set_ylabel(f"${sym}$ ({unit})")
     bottom.set_ylabel(f"$e_{{{sym}}} = {sym}_d - {sym}$ ({unit})")
     top.legend(fontsize="small")
-    axes = np.array([[top], [bottom]])
     return _finish(fig, axes, f"{data.experiment}: Fig. {_FIG_NUMBER[axis]} - object {axis} and tracking error")
 
 
@@ -236,7 +241,7 @@ def plot_estimates(data: PlotData, name: str) -> Figure:
         for k, ax in enumerate(axes[2]):
             _line(ax, t, fz[:, k], label="measured $F_z$", **_REFERENCE_STYLE)
             _line(ax, t, fz_d[:, k], color=colour, linewidth=1.0, label="$F_z^d$ (network)")
-            ax.set_ylabel(f"$F_z$ {_WRENCH[k][0]} ({_WRENCH[k][1]})")
+            ax.set_ylabel(f"$F_z$ {_WRENCH[k][0]} ({_WRENCH[k][1]})", fontsize="small")
         axes[2, 0].legend(fontsize="small")
     return _finish(fig, axes, f"{data.experiment}: {name} network estimates")
 
