@@ -107,9 +107,29 @@ def closed_loop(controller_type: str, settings: Mapping[str, Any] | None = None,
     return LoopResult(t[:m], e[:m], tau[:m], tau_d[:m], diag[:m], status, error)
 
 
-def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> float:
-    """Median µs per ``step`` of a controller on a short stretch of the paper's reference."""
-    ctrl = cls(cls.Settings(), nominal, period)
+class _CachedModel:
+    """Stands in for a controller's ``ClosedChain`` to time the controller's own work alone.
+
+    ``terms`` and ``adot_times`` return results computed beforehand by the real chain; ``body``
+    and everything else are the real chain's.
+    """
+
+    def __init__(self, chain: ClosedChain) -> None:
+        self._chain = chain
+        self.body = chain.body
+        self.terms_result = None
+        self.adot_result = None
+
+    def terms(self, z: np.ndarray, dz: np.ndarray):
+        return self.terms_result
+
+    def adot_times(self, terms, y: np.ndarray) -> np.ndarray:
+        return self.adot_result
+
+
+def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> tuple[float, float]:
+    """Median µs per ``step`` of a controller on a short stretch of the paper's reference: the whole
+    step, and the step with its nominal-model calls served from a cache (the controller's own part)."""
     path = QuinticPath()
     t = 0.5 + np.arange(repeats) * period
     z_d, dz_d, ddz_d = path.evaluate(t)
@@ -117,17 +137,25 @@ def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) ->
     z = z_d + 1e-4 * rng.standard_normal(z_d.shape)
     dz = dz_d + 1e-3 * rng.standard_normal(dz_d.shape)
     chain = ClosedChain(nominal)
-    meas = []
-    for k in range(repeats):
-        terms = chain.terms(z[k], dz[k])
-        meas.append(Measurement(z[k], dz[k], terms.q.reshape(6), terms.dq.reshape(6)))
+    terms = [chain.terms(z[k], dz[k]) for k in range(repeats)]
+    adot = [chain.adot_times(terms[k], dz_d[k]) for k in range(repeats)]
+    meas = [Measurement(z[k], dz[k], terms[k].q.reshape(6), terms[k].dq.reshape(6)) for k in range(repeats)]
     refs = [Reference(z_d[k], dz_d[k], ddz_d[k]) for k in range(repeats)]
-    samples = np.empty(repeats)
+    whole, own = np.empty(repeats), np.empty(repeats)
+    ctrl = cls(cls.Settings(), nominal, period)
     for k in range(repeats):
         t0 = time.perf_counter()
         ctrl.step(t[k], meas[k], refs[k])
-        samples[k] = time.perf_counter() - t0
-    return float(np.median(samples) * 1e6)
+        whole[k] = time.perf_counter() - t0
+    ctrl = cls(cls.Settings(), nominal, period)
+    cache = _CachedModel(ctrl.chain)
+    ctrl.chain = cache
+    for k in range(repeats):
+        cache.terms_result, cache.adot_result = terms[k], adot[k]
+        t0 = time.perf_counter()
+        ctrl.step(t[k], meas[k], refs[k])
+        own[k] = time.perf_counter() - t0
+    return float(np.median(whole) * 1e6), float(np.median(own) * 1e6)
 
 
 def _time_model(nominal: PlantParams, repeats: int) -> tuple[float, float]:
@@ -150,22 +178,20 @@ def _time_model(nominal: PlantParams, repeats: int) -> tuple[float, float]:
 
 
 def measure(repeats: int = 2000) -> dict:
-    """µs per control step of each registered controller at its default settings.
+    """µs per control step of each registered controller at its default (the paper's) settings.
 
-    Returns ``{"terms_us", "adot_times_us", "controllers": {name: {"step_us", "model_us", "own_us"}}}``:
-    ``step_us`` is the whole ``step`` (median over ``repeats`` calls), ``model_us`` the plant-model
-    calls it makes (``terms``, plus ``adot_times`` for the sliding-mode controllers), and
-    ``own_us = step_us - model_us`` the controller's own work.
+    Returns ``{"terms_us", "adot_times_us", "controllers": {name: {"step_us", "own_us"}}}``, medians over
+    ``repeats`` calls: ``step_us`` the whole ``step``; ``own_us`` the same step with the plant-model calls
+    (``ClosedChain.terms``, and ``adot_times`` in FTSMC / NN-FTSMC) served from a cache, i.e. the
+    controller's own work; ``terms_us`` / ``adot_times_us`` those model calls alone.
     """
     nominal = PlantParams()
     terms_us, adot_us = _time_model(nominal, repeats)
     result: dict[str, Any] = {"repeats": repeats, "terms_us": round(terms_us, 2),
                               "adot_times_us": round(adot_us, 2), "controllers": {}}
-    for name, model_us in (("ftsmc", terms_us + adot_us), ("nn_ftsmc", terms_us + adot_us),
-                           ("computed_torque", terms_us)):
-        step_us = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
-        result["controllers"][name] = {"step_us": round(step_us, 2), "model_us": round(model_us, 2),
-                                       "own_us": round(step_us - model_us, 2)}
+    for name in ("ftsmc", "nn_ftsmc", "computed_torque"):
+        step_us, own_us = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
+        result["controllers"][name] = {"step_us": round(step_us, 2), "own_us": round(own_us, 2)}
     return result
 
 
@@ -226,16 +252,17 @@ def _fmt(r: dict, axis: str) -> str:
 
 
 def _markdown_row(row: dict) -> str:
-    f, n = row["ftsmc"], row["nn_ftsmc"]
     cells = [row["name"], f"{row['period_ms']:.2f}"]
-    cells += [_fmt(f, a) for a in ("x", "y", "theta")] + [_fmt(n, a) for a in ("x", "y", "theta")]
+    for r in (row["ftsmc"], row["nn_ftsmc"]):
+        cells += [_fmt(r, a) for a in ("x", "y", "theta")] + [f"{r['max_abs_error']:.2g}"]
     return "| " + " | ".join(cells) + " |"
 
 
 def markdown_table(rows: list[dict]) -> str:
-    """The evidence rows as a Markdown table (RMSE in m, m, rad; ``div@t`` = diverged at t)."""
-    head = ("| variant | period ms | FTSMC x | FTSMC y | FTSMC theta | NN x | NN y | NN theta |\n"
-            "|---|---|---|---|---|---|---|---|")
+    """The evidence rows as a Markdown table (RMSE and max |e| in m / rad; ``div@t`` = diverged at t)."""
+    head = ("| variant | period ms | FTSMC x | FTSMC y | FTSMC theta | FTSMC max abs e "
+            "| NN x | NN y | NN theta | NN max abs e |\n"
+            "|---|---|---|---|---|---|---|---|---|---|")
     return "\n".join([head] + [_markdown_row(r) for r in rows])
 
 

@@ -83,7 +83,8 @@ class NNFTSMC(FTSMC):
         net.adapt(phi, self._arm_rate * s.reshape(6))
         return Dhat
 
-    def _object_wrench(self, meas, e, de, dz_r, ddz_r, s_0) -> np.ndarray:
+    def _object_wrench(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray,
+                       ddz_r: np.ndarray, s_0: np.ndarray) -> np.ndarray:
         x = self._x0
         if self.settings.object_inputs == "z_dz":
             x[:3], x[3:] = meas.z, meas.dz
@@ -97,7 +98,7 @@ class NNFTSMC(FTSMC):
             Fz_d = Fz_d + super()._object_wrench(meas, e, de, dz_r, ddz_r, s_0)
         return Fz_d
 
-    def _record(self, s, s_0, Dhat, Fz_d) -> None:
+    def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray, Fz_d: np.ndarray) -> None:
         d = self._diagnostics
         d[0:6] = s.reshape(6)
         d[6:9] = s_0
