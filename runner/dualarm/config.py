@@ -32,8 +32,7 @@ import json
 import re
 import sys
 import typing
-from collections.abc import Mapping, Sequence
-from functools import cached_property
+from collections.abc import Callable, Mapping, Sequence
 from pathlib import Path
 from typing import Annotated, Any, Literal
 
@@ -92,9 +91,12 @@ def _is_number(x: Any) -> bool:
     return isinstance(x, (int, float))
 
 
-def _number(kind: str) -> Any:
-    """A float field that rejects booleans; ``kind`` is "", "positive" or "non-negative"."""
-    what = {"": "a number", "positive": "a positive number", "non-negative": "a non-negative number"}[kind]
+_NUMBER_WORDS = {"": "a number", "positive": "a positive number", "non-negative": "a non-negative number"}
+
+
+def _number_check(kind: str) -> Callable[[Any], float]:
+    """Validator of one number (booleans rejected); ``kind`` is "", "positive" or "non-negative"."""
+    what = _NUMBER_WORDS[kind]
 
     def check(x: Any) -> float:
         if not _is_number(x):
@@ -104,12 +106,17 @@ def _number(kind: str) -> Any:
             raise _expected(what)
         return v
 
-    schema: dict[str, Any] = {"type": "number"}
-    if kind == "positive":
-        schema["exclusiveMinimum"] = 0
-    elif kind == "non-negative":
-        schema["minimum"] = 0
-    return Annotated[float, BeforeValidator(check), WithJsonSchema(schema)]
+    return check
+
+
+def _number_schema(kind: str) -> dict[str, Any]:
+    return {"": {"type": "number"}, "positive": {"type": "number", "exclusiveMinimum": 0},
+            "non-negative": {"type": "number", "minimum": 0}}[kind]
+
+
+def _number(kind: str) -> Any:
+    """A float field type (see :func:`_number_check`)."""
+    return Annotated[float, BeforeValidator(_number_check(kind)), WithJsonSchema(_number_schema(kind))]
 
 
 Number = _number("")
@@ -117,46 +124,44 @@ Positive = _number("positive")
 NonNegative = _number("non-negative")
 
 
-def _vector(n: int, kind: str = "", unit: str = "") -> Any:
-    """A tuple of exactly n numbers (``kind`` as in :func:`_number`), given as a YAML list."""
-    what = f"{n} {kind + ' ' if kind else ''}numbers" + (f" ({unit})" if unit else "")
-    item = _number(kind)
+def _vector_check(n: int, kind: str, what: str) -> Callable[[Any], tuple[float, ...]]:
+    item = _number_check(kind)
 
     def check(x: Any) -> tuple[float, ...]:
         if not isinstance(x, (list, tuple)) or len(x) != n:
             raise _expected(what)
         try:
-            return tuple(_ITEM_ADAPTERS[kind](v) for v in x)
+            return tuple(item(v) for v in x)
         except PydanticCustomError:
             raise _expected(what) from None
 
-    schema = {"type": "array", "items": typing.get_args(item)[2].json_schema, "minItems": n, "maxItems": n}
-    return Annotated[tuple[float, ...], BeforeValidator(check), WithJsonSchema(schema)]
+    return check
+
+
+def _numbers_phrase(n: int, kind: str, unit: str) -> str:
+    return f"{n} {kind + ' ' if kind else ''}numbers" + (f" ({unit})" if unit else "")
+
+
+def _vector(n: int, kind: str = "", unit: str = "") -> Any:
+    """A tuple of exactly n numbers (``kind`` as in :func:`_number_check`), given as a YAML list."""
+    schema = {"type": "array", "items": _number_schema(kind), "minItems": n, "maxItems": n}
+    return Annotated[tuple[float, ...], BeforeValidator(_vector_check(n, kind, _numbers_phrase(n, kind, unit))),
+                     WithJsonSchema(schema)]
 
 
 def _per_arm(n: int, kind: str = "", unit: str = "") -> Any:
     """Two lists (arm 1, arm 2) of n numbers each."""
-    inner = _vector(n, kind)
-    what = f"2 lists (arm 1, arm 2) of {n} {kind + ' ' if kind else ''}numbers" + (f" ({unit})" if unit else "")
-    inner_check = typing.get_args(inner)[1].func
+    what = "2 lists (arm 1, arm 2) of " + _numbers_phrase(n, kind, unit)
+    inner = _vector_check(n, kind, what)
 
     def check(x: Any) -> tuple[tuple[float, ...], ...]:
         if not isinstance(x, (list, tuple)) or len(x) != 2:
             raise _expected(what)
-        try:
-            return tuple(inner_check(arm) for arm in x)
-        except PydanticCustomError:
-            raise _expected(what) from None
+        return tuple(inner(arm) for arm in x)
 
-    schema = {"type": "array", "items": typing.get_args(inner)[2].json_schema, "minItems": 2, "maxItems": 2}
+    schema = {"type": "array", "minItems": 2, "maxItems": 2,
+              "items": {"type": "array", "items": _number_schema(kind), "minItems": n, "maxItems": n}}
     return Annotated[tuple[tuple[float, ...], ...], BeforeValidator(check), WithJsonSchema(schema)]
-
-
-def _item_check(kind: str):
-    return typing.get_args(_number(kind))[1].func
-
-
-_ITEM_ADAPTERS = {k: _item_check(k) for k in ("", "positive", "non-negative")}
 
 
 def _check_name(x: Any) -> str:

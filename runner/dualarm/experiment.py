@@ -23,6 +23,7 @@ partial timeseries is kept, and the other controllers still run.
 from __future__ import annotations
 
 import json
+import math
 import platform
 import sys
 import time
@@ -143,9 +144,9 @@ def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid
         Y[k] = y
         z = y[sz]
         e = z_d[k] - z
-        if not np.all(np.isfinite(y)):
+        if not math.isfinite(y.sum()):            # NaN or inf anywhere (cheaper than np.isfinite on 31 values)
             status, error = "diverged", f"non-finite plant output at t = {t[k]:.6g} s"
-        elif np.any(np.abs(e) > bound):
+        elif (abs(e) > bound).any():
             i = int(np.argmax(np.abs(e) / bound))
             status, error = "diverged", (f"tracking error |e_{AXES[i]}| = {abs(e[i]):.4g} past the bound "
                                          f"{bound[i]:g} at t = {t[k]:.6g} s")
@@ -158,7 +159,7 @@ def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid
                 status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {type(exc).__name__}: {exc}"
             else:
                 tau[k] = u
-                if not np.all(np.isfinite(u)):
+                if not math.isfinite(u.sum()):
                     status, error = "diverged", f"non-finite torque from the controller at t = {t[k]:.6g} s"
         if status != "ok":
             k_end = k
