@@ -240,7 +240,7 @@ def plot_estimates(data: PlotData, name: str) -> Figure:
         fz_d, fz = columns(frame, "Fz_d", 3), columns(frame, "Fz", 3)
         for k, ax in enumerate(axes[2]):
             _line(ax, t, fz[:, k], label="measured $F_z$", **_REFERENCE_STYLE)
-            _line(ax, t, fz_d[:, k], color=colour, linewidth=1.0, label="$F_z^d$ (network)")
+            _line(ax, t, fz_d[:, k], color=colour, linewidth=1.0, label="desired $F_z^d$")
             ax.set_ylabel(f"$F_z$ {_WRENCH[k][0]} ({_WRENCH[k][1]})", fontsize="small")
         axes[2, 0].legend(fontsize="small")
     return _finish(fig, axes, f"{data.experiment}: {name} network estimates")

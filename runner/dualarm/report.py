@@ -16,6 +16,7 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
+import numpy as np
 import pandas as pd
 import yaml
 from pydantic import ValidationError
@@ -339,21 +340,34 @@ def _closeness(record: RunRecord) -> list[str]:
         paper = ", ".join(f"{PAPER_IMPROVEMENT[a]:g} %" for a in AXES)
         verdict = ("is reproduced in direction on all three axes" if len(better) == 3 else
                    f"is reproduced in direction on {len(better)} of 3 axes ({', '.join(better) or 'none'})")
+        gap = ", ".join(_num(values[a] - PAPER_IMPROVEMENT[a]) for a in AXES)
         sentences.append(f"The paper's improvement of NN-FTSMC over FTSMC ({paper} on x, y, theta) {verdict}: "
-                         f"ours is {ours}.")
-    if ratios_all and (min(ratios_all) < 0.5 or max(ratios_all) > 2.0):
-        period = record.config.get("timing", {}).get("control_period")
-        why = ["the paper does not give K2, K3, the boundary layer, the geometry, the masses or the disturbance "
-               "amplitudes, so this run's choices (under Assumptions) set the magnitudes"]
-        if isinstance(period, (int, float)) and not math.isclose(period, PAPER_PERIOD):
-            why.append(f"this run's control period is {_show(period * 1e3)} ms, not the authors' 1 ms")
-        why.append("the same disturbance acts on both controllers here, while the authors' code applies five "
-                   "times the disturbance to its NN-FTSMC loop and once to FTSMC (math.md)")
-        sentences.append("Magnitudes differ from the paper's because " + "; ".join(why) + ".")
+                         f"{n}'s is {ours} ({gap} percentage points from the paper's).")
+    if ratios_all:
+        sentences.append("Differences in setup that bear on this comparison: " + "; ".join(_setup_differences(record))
+                         + ".")
     if not sentences:
         sentences.append("No controller of this run has a counterpart in the paper's Table 1 "
                          "(types ftsmc, nn_ftsmc).")
     return lines + [" ".join(sentences), ""]
+
+
+def _setup_differences(record: RunRecord) -> list[str]:
+    """Where this run's setup differs from the paper's, stated from the config and the recorded signals."""
+    out = ["the paper gives no K2, K3, boundary layer, geometry, masses or disturbance amplitudes "
+           "(this run's values are under Assumptions)"]
+    name, frame = next(iter(record.runs.items()))
+    tau_d = frame[[f"tau_d[{i}]" for i in range(1, 7)]].to_numpy()
+    tau = frame[[f"tau[{i}]" for i in range(1, 7)]].to_numpy()
+    rms_d, rms_tau = float(np.sqrt(np.nanmean(tau_d**2))), float(np.sqrt(np.nanmean(tau**2)))
+    out.append(f"the disturbance here has an RMS of {_num(rms_d)} N m per joint, {_num(100 * rms_d / rms_tau)} % "
+               f"of {name}'s RMS joint torque ({_num(rms_tau)} N m)")
+    period = record.config.get("timing", {}).get("control_period")
+    if isinstance(period, (int, float)) and not math.isclose(period, PAPER_PERIOD):
+        out.append(f"the control period is {_show(period * 1e3)} ms, the authors' is {_show(PAPER_PERIOD * 1e3)} ms")
+    out.append("every controller here gets the same disturbance, while the authors' published code applies five "
+               "times the disturbance to its NN-FTSMC loop and once to FTSMC (math.md)")
+    return out
 
 
 def _ablations(record: RunRecord) -> list[str]:
