@@ -20,7 +20,8 @@ from dualarm_plant import ClosedChain
 
 PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper_table1.yaml"
 SHORT = ["timing.duration=0.2",
-         "ablations=[{name: Gamma_100, set: {controllers.nn_ftsmc.Gamma: 100.0}}]"]
+         "ablations=[{name: Gamma_100, set: {controllers.nn_ftsmc.Gamma: 100.0}},"
+         " {name: huge_K1, set: {controllers.ftsmc.K1: [1.0e+5, 1.0e+5, 1.0e+5, 1.0e+5, 1.0e+5, 1.0e+5]}}]"]
 
 
 def vector(frame: pd.DataFrame, name: str, size: int) -> np.ndarray:
@@ -57,7 +58,7 @@ def short_run(tmp_path_factory, fmu_path):
 
 def test_short_paper_run_writes_every_output_file(short_run):
     code, out, printed = short_run
-    assert code == 0, f"run failed: {printed}"
+    assert code == 0, f"a diverging ablation is a finding, not a failed run: {printed}"
     for name in ("config.yaml", "versions.json", "metrics.json", "metrics.csv", "report.md", "animation.gif",
                  "timeseries/ftsmc.csv", "timeseries/nn_ftsmc.csv"):
         assert (out / name).is_file() and (out / name).stat().st_size > 0, f"{name} missing or empty"
@@ -128,10 +129,13 @@ def test_metrics_match_the_timeseries_and_ablation_reuses_identical_runs(short_r
     imp = metrics["improvement_pct"]["nn_ftsmc"]
     base, nn = metrics["controllers"]["ftsmc"]["rmse"], metrics["controllers"]["nn_ftsmc"]["rmse"]
     assert_allclose(imp["x"], 100 * (base["x"] - nn["x"]) / base["x"], rtol=1e-12)
-    (ab,) = metrics["ablations"]
+    ab, unstable = metrics["ablations"]
     assert ab["name"] == "Gamma_100" and ab["set"] == {"controllers.nn_ftsmc.Gamma": 100.0}
     assert ab["controllers"]["ftsmc"] == metrics["controllers"]["ftsmc"], "unchanged controller: same run"
     assert ab["controllers"]["nn_ftsmc"]["rmse"] != nn, "changed controller re-run"
+    assert unstable["controllers"]["ftsmc"]["status"] == "diverged" and unstable["controllers"]["ftsmc"]["error"]
+    assert unstable["controllers"]["nn_ftsmc"] == metrics["controllers"]["nn_ftsmc"]
+    assert unstable["improvement_pct"] == {"nn_ftsmc": None}
     rows = pd.read_csv(out / "metrics.csv")
     assert list(rows["controller"]) == ["ftsmc", "nn_ftsmc"]
     assert_allclose(rows["rmse_x"], [base["x"], nn["x"]], rtol=1e-12)

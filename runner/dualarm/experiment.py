@@ -63,8 +63,9 @@ class RunResult:
     ----------
     out_dir : the run directory
     metrics : the content of metrics.json
-    failed : True if any controller (main run or ablation) diverged
-    errors : one line per diverged controller
+    failed : True if a controller of the main run diverged (exit code 1). A diverging
+        ablation variant is a finding, recorded in ``metrics["ablations"]``, not a failure.
+    errors : one line per diverged controller of the main run
     """
 
     out_dir: Path
@@ -299,8 +300,6 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         write_metrics_csv(tmp / "metrics.csv", metrics)
     write_report(Path(out_dir))
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
-    errors += [f"ablation {a['name']}: {name}: {m['error']}" for a in ablations
-               for name, m in a["controllers"].items() if m["status"] != "ok"]
     return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
 
 
@@ -315,6 +314,8 @@ def _summary(result: RunResult) -> str:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
                          + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
     lines += [f"diverged: {e}" for e in result.errors]
+    lines += [f"ablation {a['name']}: {name} diverged (recorded in metrics.json): {m['error']}"
+              for a in result.metrics["ablations"] for name, m in a["controllers"].items() if m["status"] != "ok"]
     lines.append(f"results in {result.out_dir}/")
     return "\n".join(lines)
 
