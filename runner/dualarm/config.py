@@ -754,7 +754,22 @@ def _check_path(config: ExperimentConfig, source: str) -> list[str]:
 
     The path is sampled at 1000 points (2 ms apart on the paper's path), then 200 more around
     the worst sample, so a path that grazes a singular pose between samples is still caught.
+    Results are memoised on what they depend on (ablation variants and sweeps repeat them).
     """
+    key = json.dumps(config.model_dump(mode="json", include={"plant", "uncertainty", "trajectory", "seed"}),
+                     sort_keys=True)
+    if key not in _PATH_PROBLEMS:
+        if len(_PATH_PROBLEMS) > 256:
+            _PATH_PROBLEMS.clear()
+        _PATH_PROBLEMS[key] = _path_problems(config)
+    return [f"{source}: {problem}" for problem in _PATH_PROBLEMS[key]]
+
+
+_PATH_PROBLEMS: dict[str, list[str]] = {}
+
+
+def _path_problems(config: ExperimentConfig) -> list[str]:
+    """The problems of :func:`_check_path`, each ``<key path>: expected ..., got ...``."""
     errors: list[str] = []
     path = QuinticPath(config.trajectory)
     limit = config.plant.max_condition
@@ -768,7 +783,7 @@ def _check_path(config: ExperimentConfig, source: str) -> list[str]:
             try:
                 chain.configuration(np.asarray(wp, dtype=float))
             except PlantError as exc:
-                errors.append(f"{source}: trajectory.waypoints[{j}]: expected a pose both arms can reach{which}, "
+                errors.append(f"trajectory.waypoints[{j}]: expected a pose both arms can reach{which}, "
                               f"got {_show(list(wp))} ({exc})")
                 bad_waypoint = True
         if bad_waypoint:
@@ -780,12 +795,12 @@ def _check_path(config: ExperimentConfig, source: str) -> list[str]:
             t = np.concatenate([t, np.linspace(t[max(k - 1, 0)], t[min(k + 1, t.size - 1)], 200)])
             cond = np.concatenate([cond, _path_condition(chain, path.evaluate(t[1000:])[0])])
         except PlantError as exc:
-            errors.append(f"{source}: trajectory: expected a path both arms can follow{which}, got: {exc}")
+            errors.append(f"trajectory: expected a path both arms can follow{which}, got: {exc}")
             continue
         k = int(np.argmax(cond))
         if not cond[k] <= limit:
             z_k = path.evaluate(t[k:k + 1])[0][0]
-            errors.append(f"{source}: trajectory: expected a path clear of singular poses{which} "
+            errors.append(f"trajectory: expected a path clear of singular poses{which} "
                           f"(arm Jacobian condition <= plant.max_condition = {limit:g}), got condition "
                           f"{cond[k]:.3g} at t = {t[k]:.4f} s, z_d = {_show(z_k.round(6).tolist())}")
     return errors
