@@ -110,13 +110,14 @@ def test_outputs_block_selects_plots_and_animation(tmp_path):
     assert "animation.gif" not in report
 
 
-def test_report_is_deterministic(tmp_path):
+def test_report_is_deterministic_and_redraws_from_the_cli(tmp_path, capsys):
     a = make_run_dir(tmp_path / "a", outputs=FEW)
     b = tmp_path / "b"
     shutil.copytree(a, b)
     write_report(a)
-    write_report(b)
-    write_report(b)   # a redraw over existing outputs gives the same files
+    for _ in range(2):   # the second redraw goes over existing outputs and must give the same files
+        assert main(["report", str(b)]) == 0
+        assert capsys.readouterr().out.strip() == str(b / "report.md")
     files = sorted(p.relative_to(a) for p in a.rglob("*") if p.is_file())
     assert Path("report.md") in files and Path("animation.gif") in files
     for rel in files:
@@ -139,13 +140,6 @@ def test_cli_report_on_a_non_run_directory_exits_2_naming_the_missing_file(tmp_p
     (run / "metrics.json").unlink()
     assert main(["report", str(run)]) == 2
     assert "missing metrics.json" in capsys.readouterr().err
-
-
-def test_cli_report_redraws_a_run_directory(tmp_path, capsys):
-    run = make_run_dir(tmp_path / "run", outputs=FEW)
-    assert main(["report", str(run)]) == 0
-    assert capsys.readouterr().out.strip() == str(run / "report.md")
-    assert (run / "report.md").is_file() and (run / "animation.gif").is_file()
 
 
 def test_joint_points_end_at_the_plant_forward_kinematics():
