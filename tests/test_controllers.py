@@ -173,6 +173,8 @@ def test_registry_and_user_classes():
         controller_class("pid")
     with pytest.raises(ValueError, match="cannot load"):
         controller_class("dualarm.controllers:NoSuchClass")
+    with pytest.raises(ValueError, match="cannot load"):
+        controller_class(":FTSMC")
     with pytest.raises(ValueError, match="not a subclass"):
         controller_class("dualarm.trajectory:QuinticPath")
 

@@ -15,6 +15,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import os
 import sys
 import time
 from dataclasses import dataclass, field
@@ -180,15 +181,15 @@ def _time_model(nominal: PlantParams, repeats: int) -> tuple[float, float]:
 def measure(repeats: int = 2000) -> dict:
     """µs per control step of each registered controller at its default (the paper's) settings.
 
-    Returns ``{"terms_us", "adot_times_us", "controllers": {name: {"step_us", "own_us"}}}``, medians over
+    Returns ``{"repeats", "load_average_1min", "terms_us", "adot_times_us", "controllers": {name: {"step_us", "own_us"}}}``, medians over
     ``repeats`` calls: ``step_us`` the whole ``step``; ``own_us`` the same step with the plant-model calls
     (``ClosedChain.terms``, and ``adot_times`` in FTSMC / NN-FTSMC) served from a cache, i.e. the
     controller's own work; ``terms_us`` / ``adot_times_us`` those model calls alone.
     """
     nominal = PlantParams()
     terms_us, adot_us = _time_model(nominal, repeats)
-    result: dict[str, Any] = {"repeats": repeats, "terms_us": round(terms_us, 2),
-                              "adot_times_us": round(adot_us, 2), "controllers": {}}
+    result: dict[str, Any] = {"repeats": repeats, "load_average_1min": round(os.getloadavg()[0], 2),
+                              "terms_us": round(terms_us, 2), "adot_times_us": round(adot_us, 2), "controllers": {}}
     for name in ("ftsmc", "nn_ftsmc", "computed_torque"):
         step_us, own_us = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
         result["controllers"][name] = {"step_us": round(step_us, 2), "own_us": round(own_us, 2)}

@@ -120,7 +120,7 @@ def controller_class(type_name: str) -> type[Controller]:
     module_name, _, class_name = type_name.partition(":")
     try:
         cls = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError) as exc:
+    except (ImportError, AttributeError, ValueError) as exc:   # ValueError: empty module name
         raise ValueError(f"cannot load controller {type_name!r}: {exc}") from None
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ValueError(f"{type_name!r} is not a subclass of dualarm.controllers.Controller")
