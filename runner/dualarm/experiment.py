@@ -140,7 +140,7 @@ def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid
     Y = np.full((K + 1, y.size), np.nan)
     tau = np.full((K + 1, 6), np.nan)
     diag = np.full((K + 1, n_diag), np.nan)
-    status, error, k_end = "ok", None, K
+    status, error, k_end, reported = "ok", None, K, 0
     for k in range(K + 1):
         Y[k] = y
         z = y[sz]
@@ -175,8 +175,9 @@ def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid
             break
         if progress is not None and k % 100 == 99:
             progress.update(100)
+            reported += 100
     if progress is not None:
-        progress.update(K + 1 - 100 * ((k_end + 1) // 100))   # the rest of this run's steps
+        progress.update(K + 1 - reported)   # the rest of this run's steps (all of them if it stopped early)
 
     n = k_end + 1
     Y, tau, diag = Y[:n], tau[:n], diag[:n]
