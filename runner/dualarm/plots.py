@@ -141,7 +141,7 @@ def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequenc
                          title: str, rows: int) -> Figure:
     """A (rows x size/rows) grid of one vector signal, one line per controller."""
     cols = size // rows
-    fig, axes = _new_figure(rows, cols, (3.3 * cols, 2.3 * rows + 0.6))
+    fig, axes = _new_figure(rows, cols, (max(8.0, 3.3 * cols), 2.3 * rows + 0.6))
     for name, frame in data.runs.items():
         t, y = frame["t"].to_numpy(), columns(frame, signal, size)
         for k, ax in enumerate(axes.flat):
