@@ -49,7 +49,7 @@ def test_non_finite_input_is_discarded_and_state_kept(fmu, holding_torque, where
         fmu.step(10 * H, H, tau, tau_d)
     err = info.value
     assert (err.function, err.status, err.time) == ("fmi2DoStep", 2, 10 * H)
-    assert any("t = 0.01 s" in m and "non-finite input" in m for m in err.messages), err.messages
+    assert any("doStep from t = 0.01 s" in m and "NonFiniteError" in m for m in err.messages), err.messages
     np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after a discarded step")
     fmu.step(10 * H, H, holding_torque, np.zeros(6))  # the same instance steps on with good input
     _assert_usable_after_reset(fmu, holding_torque)
@@ -61,13 +61,13 @@ def test_bad_step_size_is_discarded(fmu, holding_torque, h):
     with pytest.raises(FMUError) as info:
         fmu.step(0.0, h, holding_torque, np.zeros(6))
     assert info.value.status == 2
-    assert any("step size must be a positive finite number" in m and "t = 0 s" in m for m in info.value.messages)
+    assert any("doStep from t = 0 s" in m and f"h = {h!r} s" in m and "ValueError" in m for m in info.value.messages)
     _assert_usable_after_reset(fmu, holding_torque)
 
 
 @pytest.mark.parametrize("parameters,expected", [
-    ({}, ("cannot reach", "condition number")),   # pushed out of reach: singular on the way, or beyond
-    ({"max_condition": 15.0}, ("condition number",)),  # start pose: 7.9
+    ({}, ("UnreachablePoseError", "SingularPoseError")),   # out of reach, or singular on the way
+    ({"max_condition": 15.0}, ("SingularPoseError",)),  # start pose: 7.9
 ])
 def test_torque_into_singular_or_unreachable_pose_is_discarded(fmu, holding_torque, parameters, expected):
     """A large constant torque on arm 1 stretches it until the plant refuses the step."""
@@ -86,7 +86,7 @@ def test_torque_into_singular_or_unreachable_pose_is_discarded(fmu, holding_torq
 
 
 @pytest.mark.parametrize("parameters,expected", [
-    ({"z0[1]": 5.0}, "cannot reach"),
+    ({"z0[1]": 5.0}, "UnreachablePoseError"),
     ({"elbows[2]": 0.5}, "elbows[2]: expected +1 or -1"),
     ({"integrator_step": -1e-3}, "integrator_step: expected a positive number"),
 ])

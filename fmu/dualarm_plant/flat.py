@@ -179,11 +179,13 @@ OUTPUT_SIZE = sum(s.size for s in OUTPUTS)
 
 
 def pack_outputs(outputs: PlantOutputs, out: np.ndarray) -> None:
-    """Write the plant's outputs into ``out`` (shape (OUTPUT_SIZE,)) in :data:`OUTPUTS` order."""
-    k = 0
-    for signal in OUTPUTS:
-        out[k:k + signal.size] = getattr(outputs, signal.key)
-        k += signal.size
+    """Write the plant's outputs into ``out`` (shape (OUTPUT_SIZE,), float) in :data:`OUTPUTS` order.
+
+    Called once per FMU step, so the order is spelled out (one concatenate) rather than looped;
+    ``tests/test_fmu_build.py`` checks it against :data:`OUTPUTS`.
+    """
+    o = outputs
+    np.concatenate((o.z, o.dz, o.ddz, o.q, o.dq, o.F, o.Fz, (o.condition,)), out=out)
 
 
 def flatten(config: PlantConfig) -> dict[str, float]:

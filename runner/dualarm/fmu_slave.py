@@ -48,6 +48,8 @@ _TAU_D = slice(6, 12)
 _OUT = slice(_IN.stop, _IN.stop + len(_OUTPUTS))
 _PAR = slice(_OUT.stop, _OUT.stop + len(_PARAMETERS))
 _PARAMETER_NAMES = [s.name for s in _PARAMETERS]
+_IN_REFS = list(range(_IN.start, _IN.stop))      # what a host sets every step (fast path)
+_OUT_REFS = list(range(_OUT.start, _OUT.stop))   # what a host reads every step (fast path)
 _STATE_FORMAT = __name__ + "/state-1"
 
 
@@ -74,6 +76,7 @@ class DualArmPlant(Fmi2Slave):
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
         self._values = START_VALUES.copy()
+        self._output_list = self._values[_OUT].tolist()  # = _values[_OUT], kept by _outputs_changed
         self._plant = None          # Plant after a successful exitInitializationMode
         self._failure = None        # why exitInitializationMode failed, else None
         self._initialized = False   # exitInitializationMode was called
@@ -94,7 +97,13 @@ class DualArmPlant(Fmi2Slave):
 
     # -- values: one array, indexed by value reference ------------------------------------------
 
+    def _outputs_changed(self) -> None:
+        """Call after writing ``_values[_OUT]``: refreshes the list that getReal of all outputs returns."""
+        self._output_list = self._values[_OUT].tolist()
+
     def get_real(self, vrs: list[int]) -> list[float]:
+        if vrs == _OUT_REFS:
+            return self._output_list
         try:
             return self._values[vrs].tolist()
         except Exception as exc:  # an unknown value reference: never raise into pythonfmu
@@ -102,6 +111,9 @@ class DualArmPlant(Fmi2Slave):
             return [float("nan")] * len(vrs)
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
+        if vrs == _IN_REFS:
+            self._values[_IN] = values
+            return
         try:
             if max(vrs, default=0) < _IN.stop:
                 self._values[vrs] = values
@@ -128,15 +140,18 @@ class DualArmPlant(Fmi2Slave):
             config = _flat.unflatten(dict(zip(_PARAMETER_NAMES, self._values[_PAR].tolist())))
             self._plant = _plant.Plant(config)
         except (ValueError, _plant.PlantError) as exc:
-            self._failure = f"initialization at t = {self._start_time:.9g} s failed: {exc}"
+            self._failure = f"initialization at t = {self._start_time:.9g} s failed: {type(exc).__name__}: {exc}"
             self._values[_OUT] = np.nan
+            self._outputs_changed()
             self.log(self._failure + " (fmi2Reset, then set valid parameters)", Fmi2Status.error)
         except Exception:
             self._failure = f"initialization at t = {self._start_time:.9g} s failed: internal error"
             self._values[_OUT] = np.nan
+            self._outputs_changed()
             self.log(self._failure + "\n" + traceback.format_exc(), Fmi2Status.error)
         else:
             _flat.pack_outputs(self._plant.outputs(), self._values[_OUT])
+            self._outputs_changed()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         plant = self._plant
@@ -147,14 +162,15 @@ class DualArmPlant(Fmi2Slave):
         try:
             plant.step(self._values[_TAU], self._values[_TAU_D], step_size)
         except (ValueError, _plant.PlantError) as exc:
-            self.log(f"doStep from t = {current_time:.9g} s with h = {step_size!r} s discarded, state kept: {exc}",
-                     Fmi2Status.discard)
+            self.log(f"doStep from t = {current_time:.9g} s with h = {step_size!r} s discarded, state kept: "
+                     f"{type(exc).__name__}: {exc}", Fmi2Status.discard)
             return False
         except Exception:
             self.log(f"doStep from t = {current_time:.9g} s discarded, state kept: internal error\n"
                      + traceback.format_exc(), Fmi2Status.discard)
             return False
         _flat.pack_outputs(plant.outputs(), self._values[_OUT])
+        self._outputs_changed()
         return True
 
     # -- FMU state: the whole internal state, copied; serialised as JSON (floats round-trip) ----
@@ -176,6 +192,7 @@ class DualArmPlant(Fmi2Slave):
                     _flat.unflatten(dict(zip(_PARAMETER_NAMES, values[_PAR].tolist()))))
                 plant.set_state(state["plant"])
             self._values[:] = values
+            self._outputs_changed()
             self._plant = plant
             self._failure = state["failure"]
             self._initialized = bool(state["initialized"])

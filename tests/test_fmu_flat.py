@@ -1,0 +1,51 @@
+"""dualarm_plant.flat: one table between PlantConfig and the FMU's flat variable names."""
+
+from __future__ import annotations
+
+import numpy as np
+import pytest
+from dualarm_plant import InitialState, IntegratorSettings, Plant, PlantConfig, PlantParams, flat
+
+
+def test_flatten_unflatten_round_trip_of_a_changed_config():
+    config = PlantConfig(params=PlantParams().scaled(1.3), initial=InitialState(z=(0.55, 1.41, 0.02)),
+                         integrator=IntegratorSettings(step=5e-4, max_condition=200.0))
+    values = flat.flatten(config)
+    assert list(values) == [s.name for s in flat.PARAMETERS]
+    assert values["link_masses[2,1]"] == 1.5 * 1.3 and values["z0[3]"] == 0.02 and values["elbows[1]"] == -1.0
+    assert flat.unflatten(values) == config
+
+
+def test_unflatten_keeps_defaults_for_names_not_given():
+    assert flat.unflatten({}) == PlantConfig()
+    assert flat.unflatten({"bases[2,1]": 1.5}).params.bases == ((0.0, 0.0), (1.5, 0.0))
+
+
+def test_unflatten_reports_every_problem_at_once():
+    with pytest.raises(ValueError) as info:
+        flat.unflatten({"gravity": float("nan"), "elbows[2]": 0.0, "link_lengths[1,3]": -0.6, "mass": 1.0})
+    message = str(info.value)
+    for expected in ("unknown parameter 'mass'", "gravity: expected a finite number",
+                     "elbows[2]: expected +1 or -1", "link_lengths[1,3]: expected a positive number"):
+        assert expected in message, message
+
+
+def test_names_are_unique_and_units_are_defined():
+    scalars = [*flat.PARAMETERS, *(s for sig in (*flat.INPUTS, *flat.OUTPUTS) for s in sig.scalars())]
+    names = [s.name for s in scalars]
+    assert len(names) == len(set(names))
+    assert {s.unit for s in scalars if s.unit} <= set(flat.UNITS)
+
+
+def test_pack_outputs_follows_the_outputs_table():
+    plant = Plant(PlantConfig())
+    plant.step(np.ones(6), np.zeros(6), 1e-3)
+    outputs = plant.outputs()
+    packed = np.empty(flat.OUTPUT_SIZE)
+    flat.pack_outputs(outputs, packed)
+    k = 0
+    for signal in flat.OUTPUTS:
+        np.testing.assert_array_equal(packed[k:k + signal.size], np.ravel(getattr(outputs, signal.key)),
+                                      err_msg=f"pack_outputs: {signal.key}")
+        k += signal.size
+    assert k == flat.OUTPUT_SIZE == 31
