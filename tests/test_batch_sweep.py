@@ -69,6 +69,7 @@ def test_expansion_writes_values_and_seeds_into_each_resolved_config():
     for run in runs:
         by_point.setdefault(tuple(sorted((k, str(v)) for k, v in run.params.items())), []).append(run.seed)
     assert all(v == seeds for v in by_point.values())
+    assert [r.seed for r in runs[:4]] == [seeds[0]] * 4, "seed-major: the whole grid with the first seed first"
     ids = {run_id(r.config, "f" * 64) for r in runs}
     assert len(ids) == len(runs), "distinct configs get distinct run ids"
     assert run_id(runs[0].config, "f" * 64) != run_id(runs[0].config, "e" * 64), "the FMU hash is in the id"

@@ -9,6 +9,7 @@ local directory and sends the run directory back as a tar archive, which the cli
 
 from __future__ import annotations
 
+import contextlib
 import hashlib
 import shutil
 import tempfile
@@ -111,4 +112,5 @@ class DaskExecutor:
                     on_outcome(outcome)
             finally:
                 client.cancel(list(futures))
-                client.unregister_worker_plugin(plugin.name)
+                with contextlib.suppress(Exception):  # a lost scheduler must not hide the first error
+                    client.unregister_worker_plugin(plugin.name)

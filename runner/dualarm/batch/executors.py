@@ -24,6 +24,7 @@ from dualarm.config import ExperimentConfig
 
 POLL_SECONDS = 0.2
 SHUTDOWN_SECONDS = 10.0
+PARENT_CHECK_SECONDS = 2.0
 
 
 class Session(Protocol):
@@ -94,6 +95,11 @@ class Outcome:
     archive: bytes | None = None
 
 
+def available_cores() -> int:
+    """Cores this process may run on (its CPU affinity), the default number of workers."""
+    return len(os.sched_getaffinity(0)) if hasattr(os, "sched_getaffinity") else os.cpu_count() or 1
+
+
 def worker_name() -> str:
     """``host:pid`` of this process."""
     return f"{socket.gethostname()}:{os.getpid()}"
@@ -117,8 +123,9 @@ def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcom
     return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())
 
 
-def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: mp.Queue, slot: int) -> None:
-    """A pool worker: open the session once, then run tasks until a None arrives."""
+def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: mp.Queue, slot: int,
+                 parent: int) -> None:
+    """A pool worker: open the session once, then run tasks until a None arrives (or the parent dies)."""
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
     start = time.perf_counter()
     try:
@@ -128,10 +135,20 @@ def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, resul
         return
     results.put(("ready", slot, time.perf_counter() - start))
     try:
-        while (task := tasks.get()) is not None:
+        while (task := _next_task(tasks, parent)) is not None:
             results.put(("done", slot, execute(session, task)))
     finally:
         session.close()
+
+
+def _next_task(tasks: mp.Queue, parent: int) -> Task | None:
+    """The next task, or None when told to stop or when the parent process is gone (killed)."""
+    while True:
+        try:
+            return tasks.get(timeout=PARENT_CHECK_SECONDS)
+        except queue.Empty:
+            if os.getppid() != parent:
+                return None
 
 
 @dataclass
@@ -182,8 +199,8 @@ class ProcessExecutor:
         def spawn() -> None:
             nonlocal next_slot
             tasks_q: mp.Queue = ctx.Queue()
-            proc = ctx.Process(target=_worker_main, args=(self.factory, self.fmu_path, tasks_q, results, next_slot),
-                               daemon=True, name=f"dualarm-batch-{next_slot}")
+            proc = ctx.Process(target=_worker_main, name=f"dualarm-batch-{next_slot}", daemon=True,
+                               args=(self.factory, self.fmu_path, tasks_q, results, next_slot, os.getpid()))
             proc.start()
             workers[next_slot] = _Worker(proc, tasks_q, spawned_at=time.perf_counter())
             next_slot += 1
@@ -196,7 +213,9 @@ class ProcessExecutor:
         def handle(message: tuple) -> None:
             nonlocal init_error
             kind, slot, payload = message
-            worker = workers[slot]
+            worker = workers.get(slot)
+            if worker is None:  # sent by a worker already reported dead; its run is recorded as an error
+                return
             if kind == "ready":
                 worker.ready = True
                 self.startup_s.append(time.perf_counter() - worker.spawned_at)
@@ -212,7 +231,7 @@ class ProcessExecutor:
                 dispatch(worker)
 
         try:
-            for _ in range(min(self.jobs or os.cpu_count() or 1, len(pending))):
+            for _ in range(min(self.jobs or available_cores(), len(pending))):
                 spawn()
             while pending or any(w.task is not None for w in workers.values()):
                 if not workers:  # every worker failed to open its session

@@ -122,6 +122,11 @@ def _samples(frame: pd.DataFrame, controller: str, column: str) -> list[float]:
     return frame.loc[ok, column].astype(float).tolist() if column in frame else []
 
 
+def _fmt_value(v: Any) -> str:
+    """A swept value for a heading: floats to 6 significant digits (1.4000000000000001 -> 1.4)."""
+    return f"{v:.6g}" if isinstance(v, float) else str(v)
+
+
 def _fmt(v: float) -> str:
     return "-" if not np.isfinite(v) else f"{v:.4g}"
 
@@ -180,7 +185,7 @@ def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Pat
         if keys and controllers:
             for point, sub in group.groupby([param_column(k) for k in keys], sort=False):
                 point = point if isinstance(point, tuple) else (point,)
-                label = ", ".join(f"`{k}` = {v}" for k, v in zip(keys, point))
+                label = ", ".join(f"`{k}` = {_fmt_value(v)}" for k, v in zip(keys, point))
                 lines += ["", f"### {label}", ""] + _stats_table(sub, "rmse", controllers, UNITS.get)
                 lines += _improvement_lines(sub, controllers)
         for path in plots.get(str(file), []):

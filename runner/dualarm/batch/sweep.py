@@ -15,6 +15,9 @@ Seeds are derived with ``numpy.random.SeedSequence(entropy).spawn(seeds)``, wher
 the file's top-level ``seed`` (0 if it has none); seed k is the same at every grid point (common
 random numbers, so points differ only by their swept values). Each run's seed is written into its
 resolved config (top-level ``seed``), so a run directory reproduces on its own.
+
+Runs are ordered seed-major (every point with the first seed, then every point with the second
+...), so a batch stopped early has covered the whole grid with its first seeds.
 """
 
 from __future__ import annotations
@@ -123,7 +126,7 @@ def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
     stripped = {k: v for k, v in raw.items() if k != "sweep"}
     errors: list[str] = []
     runs: list[PlannedRun] = []
-    for index, (point, seed) in enumerate(itertools.product(sweep_points(sweep), seeds)):
+    for index, (seed, point) in enumerate(itertools.product(seeds, sweep_points(sweep))):
         label = f"{source} [run {index}: {_describe(point, seed)}]"
         run = copy.deepcopy(stripped)
         try:
