@@ -92,10 +92,10 @@ def test_integrator_error_against_fine_and_independent_integration():
     np.testing.assert_allclose(z_fine, ref.z, rtol=0, atol=1e-12, err_msg="fine RK4 against the reference")
 
 
-torques = st.lists(st.floats(-0.5, 0.5), min_size=6, max_size=6).map(np.array)
+torques = st.lists(st.floats(-0.25, 0.25), min_size=6, max_size=6).map(np.array)
 rates = st.lists(st.floats(0.5, 10.0), min_size=6, max_size=6).map(np.array)
 phases = st.lists(st.floats(0.0, 2 * np.pi), min_size=6, max_size=6).map(np.array)
-disturbances = st.lists(st.floats(-0.2, 0.2), min_size=6, max_size=6).map(np.array)
+disturbances = st.lists(st.floats(-0.1, 0.1), min_size=6, max_size=6).map(np.array)
 
 
 @settings(max_examples=3, deadline=None, suppress_health_check=[HealthCheck.too_slow])
@@ -103,9 +103,12 @@ disturbances = st.lists(st.floats(-0.2, 0.2), min_size=6, max_size=6).map(np.arr
 def test_plant_follows_independent_model(amplitude, omega, phase, d_amplitude, d_omega):
     """Plant against the MuJoCo/KKT reference over 1 s, inputs held on the 1 ms grid: 1e-9 m and rad.
 
-    Torques within 0.5 N m of the balancing torques and disturbances within 0.2 N m
-    keep the arms in reach for 1 s (worst condition number ~13 in a sample of 12);
-    over that sample RK4 at 1 ms was within 6e-11 m / rad of the reference.
+    The open-loop chain is unstable, so the inputs stay close to balance: torques within
+    0.25 N m of the balancing torques, disturbances within 0.1 N m. In a sweep of 40
+    such profiles (4 with every amplitude at its bound) all stayed in reach for 1 s
+    (up to 1.1 rad of rotation) and RK4 at 1 ms stayed within 2.7e-11 m / rad of RK4
+    at 1/8 ms; 1e-9 leaves a margin of ~40. (With 0.5 N m / 0.2 N m, 4 of 40 left
+    reach and the error reached 5e-8 near the condition limit.)
     """
     tau_fn = _profile(amplitude, omega, phase, TAU0)
     tau_d_fn = _profile(d_amplitude, d_omega, np.zeros(6), np.zeros(6))

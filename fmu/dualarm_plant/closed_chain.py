@@ -228,9 +228,6 @@ class ClosedChain:
         self._grasp_constants = tuple(
             (float(r[0]), float(r[1]), math.cos(alpha), math.sin(alpha), float(alpha))
             for r, alpha in zip(params.grasp_points, params.hand_angles))
-        self._m_o = float(params.object_mass)
-        self._I_o = float(params.object_inertia)
-        self._m_o_g = float(params.object_mass * params.gravity)
 
     # ------------------------------------------------------------------ evaluation on floats
     def evaluate(self, x: float, y: float, theta: float, dx: float, dy: float, omega: float) -> ChainState:
@@ -244,9 +241,10 @@ class ClosedChain:
             If an arm is exactly singular (``sin q2 = 0``).
         """
         c, s = math.cos(theta), math.sin(theta)
-        m00, m11, m22 = self._m_o, self._m_o, self._I_o
+        body = self.body
+        m00, m11, m22 = body.m_o, body.m_o, body.I_o
         m01 = m02 = m12 = 0.0
-        Ab0, Ab1, Ab2 = 0.0, self._m_o_g, 0.0
+        Ab0, Ab1, Ab2 = 0.0, body.weight, 0.0
         arms = []
         for a, (k, (r_x, r_y, c_alpha, s_alpha, alpha)) in enumerate(zip(self.arms.constants,
                                                                           self._grasp_constants)):
@@ -310,11 +308,12 @@ class ClosedChain:
         """Worst Frobenius-norm condition number ``||J_i||_F ||J_i^-1||_F`` of the two arms at ``state``."""
         worst = 0.0
         for k, t in zip(self.arms.constants, state.arms):
-            J = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
-            Jinv = jacobian_inverse_matrix(t.jinv)
-            nJ = sum(v * v for row in J for v in row)
-            nJinv = sum(v * v for row in Jinv for v in row)
-            worst = max(worst, nJ * nJinv)
+            (a, b, c), (d, e, f), _ = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)   # last row 1, 1, 1
+            (g, h, i), (l, m, n), (o, p, r) = jacobian_inverse_matrix(t.jinv)
+            product = ((a * a + b * b + c * c + d * d + e * e + f * f + 3.0)
+                       * (g * g + h * h + i * i + l * l + m * m + n * n + o * o + p * p + r * r))
+            if product > worst:
+                worst = product
         return math.sqrt(worst)
 
     # ------------------------------------------------------------------ array interface

@@ -166,9 +166,16 @@ class Plant:
         chain, state = self.chain, self._chain_state
         net = [a - b for a, b in zip(self._tau, self._tau_d)]
         ddz = chain.zddot(state, net)
-        terms = ChainTerms(chain, state)
-        ddz_array = np.array(ddz)
-        return PlantOutputs(z=np.array(self._z), dz=np.array(self._dz), ddz=ddz_array,
-                            q=terms.q.reshape(6), dq=terms.dq.reshape(6),
-                            F=np.array(chain.wrench_floats(state, ddz, net)),
-                            Fz=chain.body.wrench(ddz_array), condition=self._condition)
+        body = chain.body
+        arm1, arm2 = state.arms
+        omega = self._dz[2]
+        flat = np.array([
+            *self._z, *self._dz, *ddz,
+            arm1.q1, arm1.q2, arm1.q3, arm2.q1, arm2.q2, arm2.q3,
+            # qdot = T^-1 phidot
+            arm1.dphi1, arm1.dphi2 - arm1.dphi1, omega - arm1.dphi2,
+            arm2.dphi1, arm2.dphi2 - arm2.dphi1, omega - arm2.dphi2,
+            *chain.wrench_floats(state, ddz, net),
+            *body.wrench_floats(ddz)])
+        return PlantOutputs(z=flat[0:3], dz=flat[3:6], ddz=flat[6:9], q=flat[9:15], dq=flat[15:21], F=flat[21:27],
+                            Fz=flat[27:30], condition=self._condition)
