@@ -46,3 +46,7 @@ timing:
   duration: 3.0
   control_period: 0.8e-3
   plant_step: 0.8e-3
+ablations:
+  - name: Gamma_34
+    # Gamma |phi|^2 back to the paper_table1 value: 200 x 961 / 5654 = 34
+    set: {controllers.nn_ftsmc.Gamma: 34.0, controllers.nn_ftsmc.Gamma_0: 34.0}

@@ -279,7 +279,9 @@ class TimingSection(_Model):
 
     duration: Positive = Field(3.0, description="s; the last step ends at the largest k h <= duration")
     control_period: Positive = Field(1e-3, description="s; h, the zero-order hold of tau")
-    plant_step: Positive = Field(_S.step, description="s; the FMU's largest internal RK4 step")
+    plant_step: Positive = Field(_S.step, description="s; the FMU's largest internal RK4 step: each period h is "
+                                                      "split into ceil(h / plant_step) equal RK4 steps, so if h is "
+                                                      "not a multiple the plant steps by h / ceil(h / plant_step)")
 
     @model_validator(mode="after")
     def _fits(self) -> "TimingSection":
