@@ -35,7 +35,8 @@ int main(int argc, char **argv) {
     if (!lib) { fprintf(stderr, "dlopen: %s\n", dlerror()); return 2; }
     fmi2InstantiateTYPE *instantiate = (fmi2InstantiateTYPE *)dlsym(lib, "fmi2Instantiate");
     fmi2SetupExperimentTYPE *setup = (fmi2SetupExperimentTYPE *)dlsym(lib, "fmi2SetupExperiment");
-    fmi2EnterInitializationModeTYPE *enter = (fmi2EnterInitializationModeTYPE *)dlsym(lib, "fmi2EnterInitializationMode");
+    fmi2EnterInitializationModeTYPE *enter =
+        (fmi2EnterInitializationModeTYPE *)dlsym(lib, "fmi2EnterInitializationMode");
     fmi2ExitInitializationModeTYPE *leave = (fmi2ExitInitializationModeTYPE *)dlsym(lib, "fmi2ExitInitializationMode");
     fmi2SetRealTYPE *set_real = (fmi2SetRealTYPE *)dlsym(lib, "fmi2SetReal");
     fmi2GetRealTYPE *get_real = (fmi2GetRealTYPE *)dlsym(lib, "fmi2GetReal");
@@ -87,8 +88,9 @@ def _run(host: Path, fmu_path: Path, tmp_path: Path, tau: np.ndarray, env: dict[
     library = unzipped / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
     inputs = [s.name for sig in flat.INPUTS for s in sig.scalars()]
     outputs = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
-    stdin = " ".join(map(str, [STEPS, repr(H), len(inputs), *(refs[n] for n in inputs),
-                               *(repr(float(x)) for x in [*tau, *np.zeros(6)]), len(outputs), *(refs[n] for n in outputs)]))
+    u = [repr(float(x)) for x in [*tau, *np.zeros(6)]]
+    stdin = " ".join(map(str, [STEPS, repr(H), len(inputs), *(refs[n] for n in inputs), *u,
+                               len(outputs), *(refs[n] for n in outputs)]))
     return subprocess.run([str(host), str(library), (unzipped / "resources").as_uri(), md.guid], input=stdin,
                           env=env, cwd=tmp_path, capture_output=True, text=True, timeout=120)
 

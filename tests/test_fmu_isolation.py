@@ -7,7 +7,9 @@ import shutil
 import site
 import subprocess
 import sys
+from pathlib import Path
 
+import dualarm
 import numpy as np
 from dualarm_plant import InitialState, Plant, PlantConfig, flat
 
@@ -100,3 +102,38 @@ def test_two_builds_in_one_process_each_run_their_own_source(fmu_path, holding_t
     slaves = sorted(m for m in sys.modules if m.startswith("dualarm_plant_slave_"))
     assert len(slaves) >= 2 and all(sys.modules[m].__file__ != sys.modules[slaves[0]].__file__ for m in slaves[1:])
 
+
+
+_INSTALLED_CHILD = r"""
+import importlib.util, json, sys
+from pathlib import Path
+import dualarm, dualarm_plant
+from dualarm.fmi import PlantFMU
+from dualarm.fmu_build import build_fmu
+out = build_fmu(Path(sys.argv[1]))
+with PlantFMU(out) as fmu:
+    fmu.initialize()
+    fmu.step(0.0, 1e-3, json.loads(sys.argv[2]), [0.0] * 6)
+    z = fmu.read()[PlantFMU.OUTPUTS["z"]].tolist()
+print(json.dumps({"dualarm": dualarm.__file__, "dualarm_plant": dualarm_plant.__file__, "z": z}))
+"""
+
+
+def test_build_and_run_from_a_plain_install(fmu_path, holding_torque, tmp_path):
+    """Packages copied into a site folder (what a non-editable install does), no source tree, no .pth."""
+    site_dir = tmp_path / "site"
+    ignore = shutil.ignore_patterns("__pycache__")
+    shutil.copytree(PLANT_DIR, site_dir / "dualarm_plant", ignore=ignore)
+    shutil.copytree(Path(dualarm.__file__).parent, site_dir / "dualarm", ignore=ignore)
+    env = {"PYTHONPATH": ":".join([str(site_dir), *site.getsitepackages()]), "PATH": "/usr/bin:/bin",
+           "HOME": str(tmp_path)}
+    proc = subprocess.run([sys.executable, "-S", "-c", _INSTALLED_CHILD, str(tmp_path / "out" / "P.fmu"),
+                           json.dumps(holding_torque.tolist())], cwd=tmp_path, env=env, capture_output=True,
+                          text=True, timeout=180)
+    assert proc.returncode == 0, proc.stderr
+    result = json.loads(proc.stdout.splitlines()[-1])
+    assert result["dualarm"].startswith(str(site_dir)) and result["dualarm_plant"].startswith(str(site_dir))
+    plant = Plant(PlantConfig())
+    plant.step(holding_torque, np.zeros(6), H)
+    np.testing.assert_array_equal(result["z"], plant.outputs().z,
+                                  err_msg="z after one step, FMU built from a plain install")

@@ -120,5 +120,6 @@ def test_corrupt_serialized_state_is_logged_and_ignored(fmu_path, unzipdir, hold
     np.testing.assert_array_equal(inst.outputs(), before, err_msg="outputs after setting a corrupt state")
     after = _run(inst, 10, 5, holding_torque)
     inst.close()
-    assert any(m.startswith("3: setFMUstate failed") and "cannot deserialize" in m for m in inst.messages), inst.messages
+    assert any(m.startswith("3: setFMUstate failed") and "cannot deserialize" in m
+               for m in inst.messages), inst.messages
     assert np.all(np.isfinite(after)), "the instance steps on after the refused state"

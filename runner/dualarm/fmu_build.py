@@ -107,7 +107,9 @@ def build_fmu(out: Path = DEFAULT_OUT, force: bool = False, *, plant_dir: Path =
         script = stage / f"{fmu_slave.MODULE_PREFIX}{tag}.py"
         shutil.copy2(SLAVE_FILE, script)
         built = Path(tmp, "DualArmPlant.fmu")
-        cmd = [sys.executable, "-m", "dualarm.fmu_build", str(script), str(package), str(built), digest]
+        # The child imports what this process imports: same interpreter, same -S (no site) flag.
+        flags = ["-S"] if sys.flags.no_site else []
+        cmd = [sys.executable, *flags, "-m", "dualarm.fmu_build", str(script), str(package), str(built), digest]
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
             raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")

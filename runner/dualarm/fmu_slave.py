@@ -183,7 +183,8 @@ class DualArmPlant(Fmi2Slave):
     def _set_fmu_state(self, state: dict[str, Any]) -> None:
         try:
             if state.get("format") != _STATE_FORMAT:
-                raise ValueError(state.get("error") or f"not a state of this FMU build (format {state.get('format')!r})")
+                raise ValueError(state.get("error")
+                                 or f"not a state of this FMU build (format {state.get('format')!r})")
             values = np.array(state["values"], dtype=float)
             plant = None
             if state["plant"] is not None:

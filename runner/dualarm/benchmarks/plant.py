@@ -1,12 +1,13 @@
 """``dualarm bench plant``: µs per 1 ms plant step in-process and through the FMU, and the FMU's overhead.
 
-In-process: ``Plant.step`` then ``Plant.outputs()`` (the plant computes its outputs lazily, and
-the FMU must compute them every step since its host reads them; so that the overhead is the FMU's,
-both sides include them; ``Plant.step`` alone is reported too). Through the FMU: ``PlantFMU.step`` (all inputs in one ``fmi2SetReal``,
-then ``fmi2DoStep``) plus ``PlantFMU.read`` (all outputs in one ``fmi2GetReal``), i.e. fmpy's
-``FMU2Slave`` functions. Time is this process's CPU time (other processes on a shared machine
-do not count), over blocks of ``block`` steps, interleaved (plant block, FMU block, ...) so that
-cache and frequency effects hit both alike; the figures are medians over the blocks.
+In-process: ``Plant.step`` then ``Plant.outputs()``. The plant computes its outputs lazily, while
+the FMU computes them every step because its host reads them, so both sides include them and the
+overhead is the FMU's; ``Plant.step`` alone is reported too. Through the FMU: ``PlantFMU.step``
+(all inputs in one ``fmi2SetReal``, then ``fmi2DoStep``) plus ``PlantFMU.read`` (all outputs in
+one ``fmi2GetReal``), i.e. fmpy's ``FMU2Slave`` functions. Time is this process's CPU time (other
+processes on a shared machine do not count), over blocks of ``block`` steps, interleaved (plant
+block, FMU block, ...) so that cache and frequency effects hit both alike; the figures are
+medians over the blocks.
 
 The chain is held at rest (g = 0, zero torques): a step's cost does not depend on the state.
 """
