@@ -185,6 +185,8 @@ def test_interrupt_leaves_no_half_written_run_counted_and_resume_finishes(tmp_pa
     store = RunStore(out)
     finished = [d.name for d in store.runs.iterdir() if store.is_finished(d.name)]
     assert len(finished) == 1, "only the recorded run counts"
+    partial = pd.read_csv(out / "summary.csv")
+    assert sorted(partial["status"]) == ["not run"] * 5 + ["ok"], "the interrupted batch's summary says what ran"
     rest = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
     assert (rest.ran, rest.skipped, rest.failed) == (5, 1, 0)
 

@@ -73,7 +73,11 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             if outcome.status != "ok":
                 bar.write(f"run {outcome.run_id} {outcome.status}: " + (outcome.errors[-1].strip().splitlines() or [""])[-1])
 
-        executor.run(tasks, record)
+        try:
+            executor.run(tasks, record)
+        except KeyboardInterrupt:  # summarise what finished (the rest shows as "not run"), then stop
+            write_summary(planned, ids, store)
+            raise
 
     summary = write_summary(planned, ids, store)
     failed = sum(1 for rid in unique if (store.status(rid) or {}).get("status") != "ok")

@@ -10,7 +10,6 @@ Target: speed-up >= 1.8 on 2 cores.
 
 from __future__ import annotations
 
-import json
 import statistics
 import tempfile
 import time
@@ -81,7 +80,3 @@ def measure() -> dict[str, Any]:
     out["speed_up"] = round(one / two, 3)
     out["speed_up_target"] = 1.8
     return out
-
-
-if __name__ == "__main__":
-    print(json.dumps(measure()))
