@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import dataclasses
+
 import numpy as np
 import pytest
 from dualarm_plant import InitialState, IntegratorSettings, Plant, PlantConfig, PlantParams, flat
@@ -49,3 +51,10 @@ def test_pack_outputs_follows_the_outputs_table():
                                       err_msg=f"pack_outputs: {signal.key}")
         k += signal.size
     assert k == flat.OUTPUT_SIZE == 31
+
+
+def test_every_config_field_is_an_fmu_parameter():
+    """A field added to PlantParams, InitialState or IntegratorSettings must get a row in flat.FIELDS."""
+    for group, cls in (("params", PlantParams), ("initial", InitialState), ("integrator", IntegratorSettings)):
+        declared = {f.attr for f in flat.FIELDS if f.group == group}
+        assert declared == {f.name for f in dataclasses.fields(cls)}, group
