@@ -57,9 +57,8 @@ def reference_velocity(e: np.ndarray, de: np.ndarray, dz_d: np.ndarray, ddz_d: n
     dz_r : (3,)  ``zdot_d + gamma e + beta sig^a(e)``
     ddz_r : (3,)  ``zddot_d + gamma edot + beta a |e|^(a-1) edot``
     """
-    beta_abs = beta * np.abs(e) ** (a - 1.0)            # beta |e|^(a-1)
-    dz_r = dz_d + gamma * e + beta_abs * e              # |e|^(a-1) e = sig^a(e) for e != 0
-    ddz_r = ddz_d + gamma * de + a * beta_abs * de
+    dz_r = dz_d + gamma * e + beta * sig(e, a)
+    ddz_r = ddz_d + gamma * de + (a * beta) * np.abs(e) ** (a - 1.0) * de
     return dz_r, ddz_r
 
 
