@@ -113,8 +113,12 @@ def build_fmu(out: Path = DEFAULT_OUT, force: bool = False, *, plant_dir: Path =
         proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
         if proc.returncode != 0:
             raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")
-        partial = out.with_name(out.name + ".partial")
+        # A unique name in the target folder: concurrent builds (batch workers) never share a file,
+        # and os.replace makes the FMU appear whole; an open reader keeps the file it opened.
+        fd, partial = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent)
+        os.close(fd)
         shutil.copyfile(built, partial)
+        os.chmod(partial, 0o644)  # mkstemp makes it private
         os.replace(partial, out)
     return out
 
