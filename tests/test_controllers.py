@@ -179,6 +179,27 @@ def test_registry_and_user_classes():
         controller_class("dualarm.trajectory:QuinticPath")
 
 
+def test_a_user_class_is_loaded_by_module_and_name(tmp_path, monkeypatch):
+    (tmp_path / "user_ctrl.py").write_text(
+        "import numpy as np\n"
+        "from dualarm.controllers import Controller, ControllerSettings\n"
+        "class Constant(Controller):\n"
+        "    class Settings(ControllerSettings):\n"
+        "        level: float = 1.0\n"
+        "    signals = {'level': 1}\n"
+        "    def step(self, t, meas, ref):\n"
+        "        self._diagnostics[0] = self.settings.level\n"
+        "        return np.full(6, self.settings.level)\n")
+    monkeypatch.syspath_prepend(str(tmp_path))
+    cls = controller_class("user_ctrl:Constant")
+    ctrl = cls(cls.Settings(level=2.5), PlantParams(), 1e-3)
+    meas, ref, _ = _state_on_sliding_surface(0.5, np.zeros(3))
+    assert_allclose(ctrl.step(0.5, meas, ref), np.full(6, 2.5), err_msg="user controller's torque")
+    assert_allclose(ctrl.diagnostics(), [2.5], err_msg="user controller's signal")
+    with pytest.raises(ValidationError, match="extra"):
+        cls.Settings(levle=1.0)
+
+
 def test_settings_reject_unknown_keys_and_are_frozen():
     with pytest.raises(ValidationError, match="extra"):
         FTSMC.Settings(K4=(1.0, 1.0, 1.0))

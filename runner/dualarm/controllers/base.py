@@ -1,7 +1,23 @@
 """The controller interface, its inputs, and the registry that names controllers in experiment files.
 
 A user adds a controller by writing one subclass of :class:`Controller` (with its own pydantic
-``Settings``) and naming it in YAML, either by a registered name or as ``"package.module:ClassName"``.
+``Settings``) and naming it in YAML, either by a registered name or as ``"package.module:ClassName"``::
+
+    # my_controllers.py (importable, e.g. next to the experiment file or installed)
+    import numpy as np
+    from dualarm.controllers import Controller, ControllerSettings
+
+    class ConstantTorque(Controller):
+        class Settings(ControllerSettings):
+            torque: float = 0.0           # N m on every joint
+        signals = {}
+
+        def step(self, t, meas, ref):
+            return np.full(6, self.settings.torque)
+
+    # experiment.yaml
+    controllers:
+      - {name: mine, type: "my_controllers:ConstantTorque", torque: 0.5}
 """
 
 from __future__ import annotations
