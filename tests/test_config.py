@@ -109,10 +109,13 @@ def test_bad_set_path_and_malformed_override(tmp_path, capsys):
     assert all("(--set " in line for line in lines), f"override errors say which --set: {lines}"
 
 
-def test_unknown_key_through_set_is_an_error(tmp_path, capsys):
-    path = write(tmp_path, base())
-    code, out = run_cli(tmp_path, path, "timing.duraton=1.0")
-    assert_errors(capsys, code, out, ("timing.duraton", "unknown key", "1.0"))
+def test_unknown_key_through_set_is_an_error_listed_with_the_files_errors(tmp_path, capsys):
+    path = write(tmp_path, base(seed=[1]))
+    code, out = run_cli(tmp_path, path, "timing.duraton=1.0", "controllers.7.K1=1")
+    lines = assert_errors(capsys, code, out, ("timing.duraton", "unknown key", "1.0"),
+                          ("seed", "expected an integer", "[1]"),
+                          ("controllers", "expected an index 0..1", "7"))
+    assert len(lines) == 3, lines
 
 
 def test_unreachable_waypoint(tmp_path, capsys):

@@ -599,6 +599,14 @@ def apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> dict
         Listing every override that is malformed or addresses nothing, as
         ``<source> (--set KEY=VALUE): <key path>: expected ..., got ...``.
     """
+    out, errors = _apply_overrides(raw, overrides, source)
+    if errors:
+        raise ConfigError(errors)
+    return out
+
+
+def _apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> tuple[dict, list[str]]:
+    """:func:`apply_overrides` that applies the good overrides and returns the errors of the bad ones."""
     out = copy.deepcopy(dict(raw))
     errors = []
     for item in overrides:
@@ -617,9 +625,7 @@ def apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> dict
             set_key(out, key.strip(), value)
         except ValueError as exc:
             errors.append(f"{head}: {exc}")
-    if errors:
-        raise ConfigError(errors)
-    return out
+    return out, errors
 
 
 # ----------------------------------------------------------------------------- validation
@@ -904,8 +910,14 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
 def load_experiment(path: Path | str, overrides: Sequence[str] = (), *, for_run: bool = False) -> ExperimentConfig:
     """Load, override and validate an experiment file (:func:`load_raw`, :func:`apply_overrides`, :func:`validate`)."""
     source = str(path)
-    raw = apply_overrides(load_raw(path), overrides, source)
-    return validate(raw, source, for_run=for_run)
+    raw, errors = _apply_overrides(load_raw(path), overrides, source)
+    try:
+        config = validate(raw, source, for_run=for_run)
+    except ConfigError as exc:
+        errors += exc.errors
+    if errors:
+        raise ConfigError(errors)
+    return config
 
 
 # ------------------------------------------------------------------------------ the schema
