@@ -119,10 +119,12 @@ def test_unknown_key_through_set_is_an_error_listed_with_the_files_errors(tmp_pa
 
 
 def test_unreachable_waypoint(tmp_path, capsys):
-    path = write(tmp_path, base(trajectory={"waypoints": [[0.54, 1.4, 0.0], [3.5, 1.9, 0.3]], "durations": [2.0]}))
+    path = write(tmp_path, base(trajectory={"waypoints": [[0.54, 1.4, 0.0], [3.5, 1.9, 0.3]], "durations": [2.0]},
+                                outputs={"animaton": False}))
     code, out = run_cli(tmp_path, path)
     assert_errors(capsys, code, out,
-                  ("trajectory.waypoints[1]", "expected a pose both arms can reach", "[3.5, 1.9, 0.3]"))
+                  ("trajectory.waypoints[1]", "expected a pose both arms can reach", "[3.5, 1.9, 0.3]"),
+                  ("outputs.animaton", "unknown key", "false"))
 
 
 def test_path_through_singular_pose(tmp_path, capsys):

@@ -757,31 +757,48 @@ def _path_condition(chain: ClosedChain, z_d: np.ndarray) -> np.ndarray:
     return np.array([chain.terms(z, zero).condition() for z in z_d])
 
 
-def _check_path(config: ExperimentConfig, source: str) -> list[str]:
+class _PathInputs(_Model):
+    """What the path check depends on: the sections of an experiment that fix geometry and path."""
+
+    model_config = ConfigDict(extra="ignore", frozen=True)
+
+    seed: int | None = None
+    plant: PlantSection = PlantSection()
+    uncertainty: UncertaintySection = UncertaintySection()
+    trajectory: TrajectorySettings = Field(default_factory=TrajectorySettings)
+
+
+def _check_path(raw: Mapping, source: str) -> list[str]:
     """Waypoints reachable and the sampled path clear of singular poses, for nominal and plant geometry.
 
-    The path is sampled at 1000 points (2 ms apart on the paper's path), then 200 more around
-    the worst sample, so a path that grazes a singular pose between samples is still caught.
-    Results are memoised on what they depend on (ablation variants and sweeps repeat them).
+    Runs whenever the sections it needs are valid, even if other parts of the file are not
+    (so these errors are listed with the rest). The path is sampled at 1000 points (2 ms apart
+    on the paper's path), then 200 more around the worst sample, so a path that grazes a
+    singular pose between samples is still caught. Results are memoised on their inputs
+    (ablation variants and sweeps repeat them).
     """
-    key = json.dumps(config.model_dump(mode="json", include={"plant", "uncertainty", "trajectory", "seed"}),
-                     sort_keys=True)
+    try:
+        inputs = _PathInputs.model_validate(raw)
+    except ValidationError:
+        return []     # reported by the full validation
+    key = json.dumps(inputs.model_dump(mode="json"), sort_keys=True)
     if key not in _PATH_PROBLEMS:
         if len(_PATH_PROBLEMS) > 256:
             _PATH_PROBLEMS.clear()
-        _PATH_PROBLEMS[key] = _path_problems(config)
+        _PATH_PROBLEMS[key] = _path_problems(inputs)
     return [f"{source}: {problem}" for problem in _PATH_PROBLEMS[key]]
 
 
 _PATH_PROBLEMS: dict[str, list[str]] = {}
 
 
-def _path_problems(config: ExperimentConfig) -> list[str]:
+def _path_problems(config: _PathInputs) -> list[str]:
     """The problems of :func:`_check_path`, each ``<key path>: expected ..., got ...``."""
     errors: list[str] = []
     path = QuinticPath(config.trajectory)
     limit = config.plant.max_condition
-    nominal, plant = config.nominal_params(), config.plant_config().params
+    nominal = config.plant.params()
+    plant = config.uncertainty.perturb(nominal, config.seed)
     chains = [("", ClosedChain(nominal))]
     if any(getattr(nominal, f) != getattr(plant, f) for f in _KINEMATIC_FIELDS):
         chains = [(" (nominal geometry)", chains[0][1]), (" (plant geometry)", ClosedChain(plant))]
@@ -897,8 +914,8 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
                           f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
-        errors.extend(_check_path(config, source))
         errors.extend(_check_ablations(dict(raw), config, source))
+    errors.extend(_check_path(raw, source))
     if for_run and raw.get("sweep") is not None:
         errors.append(f"{source}: sweep: expected no sweep block in a file for 'dualarm run' "
                       f"(run sweeps with 'dualarm batch {source}'), got {_show(raw['sweep'])}")
