@@ -49,8 +49,7 @@ def test_model_description_has_every_variable_with_unit_description_and_default(
             assert float(v.start) == defaults[name], f"{name}: start value is the PlantConfig default"
         if causality == "output":
             assert v.initial == "exact", name
-    initial = np.empty(flat.OUTPUT_SIZE)
-    flat.pack_outputs(Plant(PlantConfig()).outputs(), initial)
+    initial = flat.output_values(Plant(PlantConfig()).outputs())
     starts = [float(variables[s.name].start) for sig in flat.OUTPUTS for s in sig.scalars()]
     np.testing.assert_array_equal(starts, initial, err_msg="output start values vs the default plant at t = 0")
     assert {u.name for u in md.unitDefinitions} == {s.unit for _, s in expected.values() if s.unit}

@@ -105,8 +105,7 @@ def test_c_host_runs_the_fmu_with_libpython_preloaded(host, fmu_path, tmp_path, 
     plant = Plant(PlantConfig())
     for _ in range(STEPS):
         plant.step(holding_torque + 0.5, np.zeros(6), H)
-    expected = np.empty(flat.OUTPUT_SIZE)
-    flat.pack_outputs(plant.outputs(), expected)
+    expected = flat.output_values(plant.outputs())
     np.testing.assert_array_equal(got, expected, err_msg="outputs through the C host vs the in-process plant")
 
 

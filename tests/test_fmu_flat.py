@@ -39,16 +39,15 @@ def test_names_are_unique_and_units_are_defined():
     assert {s.unit for s in scalars if s.unit} <= set(flat.UNITS)
 
 
-def test_pack_outputs_follows_the_outputs_table():
+def test_output_values_follow_the_outputs_table():
     plant = Plant(PlantConfig())
     plant.step(np.ones(6), np.zeros(6), 1e-3)
     outputs = plant.outputs()
-    packed = np.empty(flat.OUTPUT_SIZE)
-    flat.pack_outputs(outputs, packed)
+    packed = np.array(flat.output_values(outputs))
     k = 0
     for signal in flat.OUTPUTS:
         np.testing.assert_array_equal(packed[k:k + signal.size], np.ravel(getattr(outputs, signal.key)),
-                                      err_msg=f"pack_outputs: {signal.key}")
+                                      err_msg=f"output_values: {signal.key}")
         k += signal.size
     assert k == flat.OUTPUT_SIZE == 31
 

@@ -53,9 +53,7 @@ def _plant_outputs(config: PlantConfig, tau: np.ndarray, steps: int) -> np.ndarr
     plant = Plant(config)
     for _ in range(steps):
         plant.step(tau, np.zeros(6), H)
-    out = np.empty(flat.OUTPUT_SIZE)
-    flat.pack_outputs(plant.outputs(), out)
-    return out
+    return np.array(flat.output_values(plant.outputs()))
 
 
 def test_fmu_runs_where_this_project_is_not_importable(fmu_path, holding_torque, tmp_path):

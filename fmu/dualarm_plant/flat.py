@@ -164,7 +164,7 @@ INPUTS: tuple[Signal, ...] = (
     Signal("tau_d", 6, ("N.m",), "external disturbance torque (opposes tau), arm 1 joints 1-3 then arm 2"),
 )
 
-# In the order of PlantOutputs' fields (pack_outputs relies on it).
+# In the order of PlantOutputs' fields (output_values relies on it).
 OUTPUTS: tuple[Signal, ...] = (
     Signal("z", 3, ("m", "m", "rad"), "object pose x, y, theta"),
     Signal("dz", 3, ("m/s", "m/s", "rad/s"), "object velocity"),
@@ -179,14 +179,16 @@ OUTPUTS: tuple[Signal, ...] = (
 OUTPUT_SIZE = sum(s.size for s in OUTPUTS)
 
 
-def pack_outputs(outputs: PlantOutputs, out: np.ndarray) -> None:
-    """Write the plant's outputs into ``out`` (shape (OUTPUT_SIZE,), float) in :data:`OUTPUTS` order.
+def output_values(outputs: PlantOutputs) -> list[float]:
+    """The plant's outputs as OUTPUT_SIZE floats in :data:`OUTPUTS` order.
 
-    Called once per FMU step, so the order is spelled out (one concatenate) rather than looped;
-    ``tests/test_fmu_build.py`` checks it against :data:`OUTPUTS`.
+    Called once per FMU step, so the order is spelled out rather than looped (a list built from
+    ``tolist`` is about 3 times faster than a numpy concatenate here); ``tests/test_fmu_flat.py``
+    checks it against :data:`OUTPUTS`.
     """
     o = outputs
-    np.concatenate((o.z, o.dz, o.ddz, o.q, o.dq, o.F, o.Fz, (o.condition,)), out=out)
+    return [*o.z.tolist(), *o.dz.tolist(), *o.ddz.tolist(), *o.q.tolist(), *o.dq.tolist(), *o.F.tolist(),
+            *o.Fz.tolist(), float(o.condition)]
 
 
 def flatten(config: PlantConfig) -> dict[str, float]:

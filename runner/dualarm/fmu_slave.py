@@ -57,7 +57,7 @@ def _start_values() -> np.ndarray:
     """Start value of every variable: zero inputs, the default plant's outputs, default parameters."""
     values = np.zeros(_PAR.stop)
     values[_PAR] = [_flat.flatten(_plant.PlantConfig())[name] for name in _PARAMETER_NAMES]
-    _flat.pack_outputs(_plant.Plant(_plant.PlantConfig()).outputs(), values[_OUT])
+    values[_OUT] = _flat.output_values(_plant.Plant(_plant.PlantConfig()).outputs())
     return values
 
 
@@ -75,8 +75,10 @@ class DualArmPlant(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
+        # Inputs and parameters by value reference; the outputs live in _outputs (the slots for
+        # them in _values are unused), a list that getReal of all outputs returns as it is.
         self._values = START_VALUES.copy()
-        self._output_list = self._values[_OUT].tolist()  # = _values[_OUT], kept by _outputs_changed
+        self._outputs = START_VALUES[_OUT].tolist()
         self._plant = None          # Plant after a successful exitInitializationMode
         self._failure = None        # why exitInitializationMode failed, else None
         self._initialized = False   # exitInitializationMode was called
@@ -97,15 +99,17 @@ class DualArmPlant(Fmi2Slave):
 
     # -- values: one array, indexed by value reference ------------------------------------------
 
-    def _outputs_changed(self) -> None:
-        """Call after writing ``_values[_OUT]``: refreshes the list that getReal of all outputs returns."""
-        self._output_list = self._values[_OUT].tolist()
+    def _all_values(self) -> np.ndarray:
+        """Every variable's value by value reference (a copy)."""
+        values = self._values.copy()
+        values[_OUT] = self._outputs
+        return values
 
     def get_real(self, vrs: list[int]) -> list[float]:
         if vrs == _OUT_REFS:
-            return self._output_list
+            return self._outputs
         try:
-            return self._values[vrs].tolist()
+            return self._all_values()[vrs].tolist()
         except Exception as exc:  # an unknown value reference: never raise into pythonfmu
             self.log(f"getReal: {exc!r}; returning NaN", Fmi2Status.error)
             return [float("nan")] * len(vrs)
@@ -141,17 +145,14 @@ class DualArmPlant(Fmi2Slave):
             self._plant = _plant.Plant(config)
         except (ValueError, _plant.PlantError) as exc:
             self._failure = f"initialization at t = {self._start_time:.9g} s failed: {type(exc).__name__}: {exc}"
-            self._values[_OUT] = np.nan
-            self._outputs_changed()
+            self._outputs = [float("nan")] * len(_OUTPUTS)
             self.log(self._failure + " (fmi2Reset, then set valid parameters)", Fmi2Status.error)
         except Exception:
             self._failure = f"initialization at t = {self._start_time:.9g} s failed: internal error"
-            self._values[_OUT] = np.nan
-            self._outputs_changed()
+            self._outputs = [float("nan")] * len(_OUTPUTS)
             self.log(self._failure + "\n" + traceback.format_exc(), Fmi2Status.error)
         else:
-            _flat.pack_outputs(self._plant.outputs(), self._values[_OUT])
-            self._outputs_changed()
+            self._outputs = _flat.output_values(self._plant.outputs())
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         plant = self._plant
@@ -169,14 +170,13 @@ class DualArmPlant(Fmi2Slave):
             self.log(f"doStep from t = {current_time:.9g} s discarded, state kept: internal error\n"
                      + traceback.format_exc(), Fmi2Status.discard)
             return False
-        _flat.pack_outputs(plant.outputs(), self._values[_OUT])
-        self._outputs_changed()
+        self._outputs = _flat.output_values(plant.outputs())
         return True
 
     # -- FMU state: the whole internal state, copied; serialised as JSON (floats round-trip) ----
 
     def _get_fmu_state(self) -> dict[str, Any]:
-        return {"format": _STATE_FORMAT, "values": self._values.copy(),
+        return {"format": _STATE_FORMAT, "values": self._all_values(),
                 "plant": None if self._plant is None else self._plant.get_state(),
                 "failure": self._failure, "initialized": self._initialized, "start_time": self._start_time}
 
@@ -193,7 +193,7 @@ class DualArmPlant(Fmi2Slave):
                     _flat.unflatten(dict(zip(_PARAMETER_NAMES, values[_PAR].tolist()))))
                 plant.set_state(state["plant"])
             self._values[:] = values
-            self._outputs_changed()
+            self._outputs = values[_OUT].tolist()
             self._plant = plant
             self._failure = state["failure"]
             self._initialized = bool(state["initialized"])
