@@ -144,27 +144,38 @@ def dynamics_phi_arm(k: ArmConstants, c1: float, s1: float, c2: float, s2: float
 
 
 def jacobian_matrix(k: ArmConstants, c1: float, s1: float, c2: float, s2: float, c3: float,
-                    s3: float) -> list[list[float]]:
-    """Joint-space Jacobian ``J = Jphi T`` (3x3 nested list)."""
+                    s3: float) -> tuple[float, ...]:
+    """Joint-space Jacobian ``J = Jphi T``, 9 floats row by row."""
     x3, y3 = -k.l3 * s3, k.l3 * c3
     x2, y2 = x3 - k.l2 * s2, y3 + k.l2 * c2
-    return [[x2 - k.l1 * s1, x2, x3], [y2 + k.l1 * c1, y2, y3], [1.0, 1.0, 1.0]]
+    return x2 - k.l1 * s1, x2, x3, y2 + k.l1 * c1, y2, y3, 1.0, 1.0, 1.0
 
 
-def jacobian_inverse_matrix(jinv_phi: tuple[float, ...]) -> list[list[float]]:
-    """Joint-space ``J^-1 = T^-1 Jphi^-1`` (3x3 nested list) from :func:`jacobian_inverse_phi_arm`'s rows."""
+def jacobian_inverse_matrix(jinv_phi: tuple[float, ...]) -> tuple[float, ...]:
+    """Joint-space ``J^-1 = T^-1 Jphi^-1``, 9 floats row by row, from :func:`jacobian_inverse_phi_arm`'s rows."""
     j00, j01, j02, j10, j11, j12 = jinv_phi
-    return [[j00, j01, j02], [j10 - j00, j11 - j01, j12 - j02], [-j10, -j11, 1.0 - j12]]
+    return j00, j01, j02, j10 - j00, j11 - j01, j12 - j02, -j10, -j11, 1.0 - j12
+
+
+def t_congruence(X: tuple[float, ...]) -> tuple[float, ...]:
+    """``T^T X T`` for a 3x3 matrix X given as 9 floats row by row: entry (j, k) is ``sum_{a >= j, b >= k} X_ab``."""
+    x00, x01, x02, x10, x11, x12, x20, x21, x22 = X
+    u10, u11, u12 = x10 + x20, x11 + x21, x12 + x22          # sum over rows a >= 1
+    u00, u01, u02 = x00 + u10, x01 + u11, x02 + u12          # a >= 0
+    s01, s11, s21 = u01 + u02, u11 + u12, x21 + x22
+    return u00 + s01, s01, u02, u10 + s11, s11, u12, x20 + s21, s21, x22
 
 
 def dynamics_matrices(k: ArmConstants, dyn: tuple[float, ...], dphi1: float, dphi2: float,
-                      dphi3: float) -> tuple[np.ndarray, np.ndarray, list[float]]:
-    """Joint-space ``H`` (3, 3), ``C`` (3, 3) and ``G`` (3) from :func:`dynamics_phi_arm` and ``phidot``."""
+                      dphi3: float) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, float, float]]:
+    """Joint-space ``H``, ``C`` (9 floats each, row by row) and ``G`` (3) from :func:`dynamics_phi_arm` and ``phidot``.
+
+    ``H = T^T Mphi T``, ``C = T^T Cphi T`` with ``Cphi_jk = kappa_jk phidot_k``, ``G = T^T Gphi``.
+    """
     m12, m13, m23, k12, k13, k23, G1, G2, G3 = dyn
-    Mphi = np.array([[k.c11, m12, m13], [m12, k.c22, m23], [m13, m23, k.c33]])
-    Cphi = np.array([[0.0, k12 * dphi2, k13 * dphi3], [-k12 * dphi1, 0.0, k23 * dphi3],
-                     [-k13 * dphi1, -k23 * dphi2, 0.0]])
-    return T.T @ Mphi @ T, T.T @ Cphi @ T, [G1 + G2 + G3, G2 + G3, G3]
+    Mphi = (k.c11, m12, m13, m12, k.c22, m23, m13, m23, k.c33)
+    Cphi = (0.0, k12 * dphi2, k13 * dphi3, -k12 * dphi1, 0.0, k23 * dphi3, -k13 * dphi1, -k23 * dphi2, 0.0)
+    return t_congruence(Mphi), t_congruence(Cphi), (G1 + G2 + G3, G2 + G3, G3)
 
 
 class PlanarArms:
@@ -226,14 +237,14 @@ class PlanarArms:
     def jacobian(self, q: np.ndarray) -> np.ndarray:
         """Hand Jacobians ``J = d p / d q``, shape (2, 3, 3); rows (m, m, 1) per rad."""
         _, links = self._links(q)
-        return np.array([jacobian_matrix(k, *l) for k, l in zip(self.constants, links)])
+        return np.array([jacobian_matrix(k, *l) for k, l in zip(self.constants, links)]).reshape(2, 3, 3)
 
     def jacobian_inverse(self, q: np.ndarray) -> np.ndarray:
         """``J^-1``, shape (2, 3, 3), in closed form (singular at ``sin q2 = 0``)."""
         _, links = self._links(q)
         q2 = np.asarray(q, dtype=float)[:, 1].tolist()
         return np.array([jacobian_inverse_matrix(jacobian_inverse_phi_arm(k, *l, math.sin(s)))
-                         for k, l, s in zip(self.constants, links, q2)])
+                         for k, l, s in zip(self.constants, links, q2)]).reshape(2, 3, 3)
 
     def jacobian_dot(self, q: np.ndarray, dq: np.ndarray) -> np.ndarray:
         """Time derivative of the Jacobian, shape (2, 3, 3), for joint rates dq (2, 3) rad/s."""
@@ -254,5 +265,6 @@ class PlanarArms:
         H, C, G = np.empty((2, 3, 3)), np.empty((2, 3, 3)), np.empty((2, 3))
         for a, (k, l) in enumerate(zip(self.constants, links)):
             dyn = dynamics_phi_arm(k, *l, math.cos(q[a, 1]), math.sin(q[a, 1]))
-            H[a], C[a], G[a] = dynamics_matrices(k, dyn, *dphi[a])
+            Ha, Ca, G[a] = dynamics_matrices(k, dyn, *dphi[a])
+            H[a], C[a] = np.reshape(Ha, (3, 3)), np.reshape(Ca, (3, 3))
         return H, C, G

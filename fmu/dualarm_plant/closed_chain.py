@@ -23,7 +23,6 @@ size); :class:`ChainTerms` builds the documented arrays from those floats on fir
 from __future__ import annotations
 
 import math
-from functools import cached_property
 from typing import NamedTuple
 
 import numpy as np
@@ -31,7 +30,7 @@ import numpy as np
 from .arm import (PlanarArms, dynamics_matrices, dynamics_phi_arm, inverse_kinematics_arm,
                   jacobian_inverse_matrix, jacobian_inverse_phi_arm, jacobian_matrix)
 from .errors import SingularPoseError, UnreachablePoseError
-from .grasp import Grasp, point_maps
+from .grasp import Grasp
 from .params import PlantParams
 from .rigid_object import RigidObject
 
@@ -94,6 +93,11 @@ class ChainState(NamedTuple):
     Ab: tuple       # A^T b + g_z, N and N m
 
 
+_MATRIX_FIELDS = ("W", "J", "Jinv", "A", "H", "C")
+_VECTOR_FIELDS = ("q", "dq", "phi", "dphi", "Adz", "G", "b")
+_OTHER_FIELDS = ("z", "dz", "lever", "M")
+
+
 class ChainTerms:
     """Everything about the closed chain at one state ``(z, dz)`` that does not depend on torque.
 
@@ -120,86 +124,58 @@ class ChainTerms:
         self.chain = chain
         self.state = state
 
-    @cached_property
-    def z(self) -> np.ndarray:
+    def __getattr__(self, name: str) -> np.ndarray:
+        # Called only for attributes not yet set: build the group that holds ``name``, once.
+        if name in _MATRIX_FIELDS:
+            self.__dict__.update(zip(_MATRIX_FIELDS, self._matrices()))
+        elif name in _VECTOR_FIELDS:
+            self.__dict__.update(zip(_VECTOR_FIELDS, self._vectors()))
+        elif name in _OTHER_FIELDS:
+            self.__dict__[name] = getattr(self, "_" + name)()
+        else:
+            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
+        return self.__dict__[name]
+
+    def _matrices(self) -> np.ndarray:
+        """W, J, Jinv, A, H, C stacked: (6, 2, 3, 3), built with one array call from a flat list."""
+        omega = self.state.dz[2]
+        W, J, Jinv, A, H, C = [], [], [], [], [], []
+        for k, t in zip(self.chain.arms.constants, self.state.arms):
+            H_i, C_i, _ = dynamics_matrices(k, t.dyn, t.dphi1, t.dphi2, omega)
+            W += (1.0, 0.0, -t.lever_y, 0.0, 1.0, t.lever_x, 0.0, 0.0, 1.0)
+            J += jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
+            Jinv += jacobian_inverse_matrix(t.jinv)
+            # A = T^-1 Aphi; Aphi's third row is [0, 0, 1].
+            A += (t.a00, t.a01, t.a02, t.a10 - t.a00, t.a11 - t.a01, t.a12 - t.a02, -t.a10, -t.a11, 1.0 - t.a12)
+            H += H_i
+            C += C_i
+        return np.fromiter(W + J + Jinv + A + H + C, float, 108).reshape(6, 2, 3, 3)
+
+    def _vectors(self) -> np.ndarray:
+        """q, dq, phi, dphi, Adz, G, b stacked: (7, 2, 3), built with one array call from a flat list."""
+        theta, omega = self.state.z[2], self.state.dz[2]
+        q, dq, phi, dphi, Adz, G, b = [], [], [], [], [], [], []
+        for t, alpha in zip(self.state.arms, self.chain.grasp.hand_angles.tolist()):
+            q += (t.q1, t.q2, t.q3)
+            dq += (t.dphi1, t.dphi2 - t.dphi1, omega - t.dphi2)                 # qdot = T^-1 phidot
+            phi += (t.q1, t.q1 + t.q2, theta + alpha)
+            dphi += (t.dphi1, t.dphi2, omega)
+            Adz += (t.ddphi1, t.ddphi2 - t.ddphi1, -t.ddphi2)
+            G1, G2, G3 = t.dyn[6:]
+            G += (G1 + G2 + G3, G2 + G3, G3)                                     # G = T^T Gphi
+            b += (t.b1 + t.b2 + t.b3, t.b2 + t.b3, t.b3)                         # b = T^T bphi
+        return np.fromiter(q + dq + phi + dphi + Adz + G + b, float, 42).reshape(7, 2, 3)
+
+    def _z(self) -> np.ndarray:
         return np.array(self.state.z)
 
-    @cached_property
-    def dz(self) -> np.ndarray:
+    def _dz(self) -> np.ndarray:
         return np.array(self.state.dz)
 
-    @cached_property
-    def q(self) -> np.ndarray:
-        return np.array([[t.q1, t.q2, t.q3] for t in self.state.arms])
-
-    @cached_property
-    def dq(self) -> np.ndarray:
-        omega = self.state.dz[2]
-        return np.array([[t.dphi1, t.dphi2 - t.dphi1, omega - t.dphi2] for t in self.state.arms])
-
-    @cached_property
-    def phi(self) -> np.ndarray:
-        theta = self.state.z[2]
-        return np.array([[t.q1, t.q1 + t.q2, theta + alpha] for t, alpha in
-                         zip(self.state.arms, self.chain.grasp.hand_angles.tolist())])
-
-    @cached_property
-    def dphi(self) -> np.ndarray:
-        omega = self.state.dz[2]
-        return np.array([[t.dphi1, t.dphi2, omega] for t in self.state.arms])
-
-    @cached_property
-    def lever(self) -> np.ndarray:
+    def _lever(self) -> np.ndarray:
         return np.array([[t.lever_x, t.lever_y] for t in self.state.arms])
 
-    @cached_property
-    def W(self) -> np.ndarray:
-        return point_maps(self.lever)
-
-    @cached_property
-    def J(self) -> np.ndarray:
-        return np.array([jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
-                         for k, t in zip(self.chain.arms.constants, self.state.arms)])
-
-    @cached_property
-    def Jinv(self) -> np.ndarray:
-        return np.array([jacobian_inverse_matrix(t.jinv) for t in self.state.arms])
-
-    @cached_property
-    def A(self) -> np.ndarray:
-        # A = T^-1 Aphi; Aphi's third row is [0, 0, 1].
-        return np.array([[[t.a00, t.a01, t.a02], [t.a10 - t.a00, t.a11 - t.a01, t.a12 - t.a02],
-                          [-t.a10, -t.a11, 1.0 - t.a12]] for t in self.state.arms])
-
-    @cached_property
-    def Adz(self) -> np.ndarray:
-        return np.array([[t.ddphi1, t.ddphi2 - t.ddphi1, -t.ddphi2] for t in self.state.arms])
-
-    @cached_property
-    def _dynamics(self) -> list:
-        omega = self.state.dz[2]
-        return [dynamics_matrices(k, t.dyn, t.dphi1, t.dphi2, omega)
-                for k, t in zip(self.chain.arms.constants, self.state.arms)]
-
-    @cached_property
-    def H(self) -> np.ndarray:
-        return np.array([d[0] for d in self._dynamics])
-
-    @cached_property
-    def C(self) -> np.ndarray:
-        return np.array([d[1] for d in self._dynamics])
-
-    @cached_property
-    def G(self) -> np.ndarray:
-        return np.array([d[2] for d in self._dynamics])
-
-    @cached_property
-    def b(self) -> np.ndarray:
-        # b = T^T bphi
-        return np.array([[t.b1 + t.b2 + t.b3, t.b2 + t.b3, t.b3] for t in self.state.arms])
-
-    @cached_property
-    def M(self) -> np.ndarray:
+    def _M(self) -> np.ndarray:
         m00, m01, m02, m11, m12, m22 = self.state.M
         return np.array([[m00, m01, m02], [m01, m11, m12], [m02, m12, m22]])
 
@@ -308,8 +284,8 @@ class ClosedChain:
         """Worst Frobenius-norm condition number ``||J_i||_F ||J_i^-1||_F`` of the two arms at ``state``."""
         worst = 0.0
         for k, t in zip(self.arms.constants, state.arms):
-            (a, b, c), (d, e, f), _ = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)   # last row 1, 1, 1
-            (g, h, i), (l, m, n), (o, p, r) = jacobian_inverse_matrix(t.jinv)
+            a, b, c, d, e, f, *_ = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)   # last row 1, 1, 1
+            g, h, i, l, m, n, o, p, r = jacobian_inverse_matrix(t.jinv)
             product = ((a * a + b * b + c * c + d * d + e * e + f * f + 3.0)
                        * (g * g + h * h + i * i + l * l + m * m + n * n + o * o + p * p + r * r))
             if product > worst:
@@ -336,15 +312,15 @@ class ClosedChain:
 
         ``qddot_r = A zddot_r + Adot zdot_r`` in the controllers; ``terms.Adz`` is ``Adot zdot``.
         """
-        y0, y1, y2 = (float(v) for v in y)
+        y0, y1, y2 = np.asarray(y, dtype=float).tolist()
         omega = terms.state.dz[2]
-        out = np.empty((2, 3))
-        for a, (k, t) in enumerate(zip(self.arms.constants, terms.state.arms)):
+        out = []
+        for k, t in zip(self.arms.constants, terms.state.arms):
             d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
                                    t.dphi1, t.dphi2, omega, t.a00 * y0 + t.a01 * y1 + t.a02 * y2,
                                    t.a10 * y0 + t.a11 * y1 + t.a12 * y2, y2)
-            out[a] = d1, d2 - d1, -d2                     # T^-1 (Aphi_dot y)
-        return out
+            out += (d1, d2 - d1, -d2)                     # T^-1 (Aphi_dot y)
+        return np.fromiter(out, float, 6).reshape(2, 3)
 
     def acceleration(self, terms: ChainTerms, tau_net: np.ndarray) -> np.ndarray:
         """Object acceleration zddot (3,), (m/s^2, m/s^2, rad/s^2).
