@@ -78,6 +78,7 @@ class PlantFMU:
     def __init__(self, fmu_path: Path, instance_name: str = "plant") -> None:
         self.messages: list[str] = []
         self._used = False
+        self._fatal = False
         self._unzipdir = None
         self._fmu = None
         md = read_model_description(str(fmu_path))
@@ -116,6 +117,9 @@ class PlantFMU:
         self.messages.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
 
     def _fail(self, exc: FMICallException, time: float, first: int) -> FMUError:
+        # After fmi2Fatal pythonfmu has already released the Python instance: any further call on
+        # it (even terminate or free) would touch freed memory, so the instance is abandoned.
+        self._fatal = self._fatal or exc.status >= 4
         return FMUError(exc.function, exc.status, time, self.messages[first:])
 
     def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0) -> None:
@@ -132,6 +136,9 @@ class PlantFMU:
         unknown = sorted(set(parameters) - set(self._parameter_refs))
         if unknown:
             raise ValueError(f"unknown FMU parameters {unknown}; known: {sorted(self._parameter_refs)}")
+        if self._fatal:
+            raise FMUError("fmi2Reset", 4, start_time, ["the instance was lost to an earlier fmi2Fatal; "
+                                                        "make a new PlantFMU"])
         first = len(self.messages)
         fmu = self._fmu
         try:
@@ -179,7 +186,7 @@ class PlantFMU:
     def close(self) -> None:
         """Terminate and free the instance, unload the library, remove the extracted files."""
         fmu, self._fmu = self._fmu, None
-        if fmu is not None:
+        if fmu is not None and not self._fatal:
             try:
                 if self._used:
                     fmu.terminate()
