@@ -128,9 +128,9 @@ class _CachedModel:
         return self.adot_result
 
 
-def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> tuple[float, float]:
-    """Median µs per ``step`` of a controller on a short stretch of the paper's reference: the whole
-    step, and the step with its nominal-model calls served from a cache (the controller's own part)."""
+def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds per ``step`` of a controller on a short stretch of the paper's reference, one sample per call:
+    the whole step, and the step with its nominal-model calls served from a cache (the controller's own part)."""
     path = QuinticPath()
     t = 0.5 + np.arange(repeats) * period
     z_d, dz_d, ddz_d = path.evaluate(t)
@@ -156,43 +156,48 @@ def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) ->
         t0 = time.perf_counter()
         ctrl.step(t[k], meas[k], refs[k])
         own[k] = time.perf_counter() - t0
-    return float(np.median(whole) * 1e6), float(np.median(own) * 1e6)
+    return whole, own
 
 
-def _time_model(nominal: PlantParams, repeats: int) -> tuple[float, float]:
-    """Median µs of one ``ClosedChain.terms`` call and of one ``ClosedChain.adot_times`` call.
+def _us(samples: np.ndarray) -> dict[str, float]:
+    """Median and minimum of timing samples (s) in µs; on a shared machine the minimum is the steadier figure."""
+    return {"median": round(float(np.median(samples)) * 1e6, 2), "min": round(float(np.min(samples)) * 1e6, 2)}
 
-    These are the plant-model parts of a controller step (every controller calls ``terms`` once;
-    FTSMC and NN-FTSMC call ``adot_times`` once for ``Adot zdot_r``).
-    """
+
+def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
+    """Seconds per call of the plant-model work in a controller step: ``ClosedChain.terms``, then reading
+    the arrays the controllers use (A, H, C, G, J, W, built on first access), and ``adot_times``."""
     chain = ClosedChain(nominal)
     z_d, dz_d, _ = QuinticPath().evaluate(np.linspace(0.5, 1.5, repeats))
-    terms_s, adot_s = np.empty(repeats), np.empty(repeats)
+    terms_s, arrays_s, adot_s = np.empty(repeats), np.empty(repeats), np.empty(repeats)
     for k in range(repeats):
         t0 = time.perf_counter()
         terms = chain.terms(z_d[k], dz_d[k])
         t1 = time.perf_counter()
-        chain.adot_times(terms, dz_d[k])
+        terms.A, terms.H, terms.C, terms.G, terms.J, terms.W
         t2 = time.perf_counter()
-        terms_s[k], adot_s[k] = t1 - t0, t2 - t1
-    return float(np.median(terms_s) * 1e6), float(np.median(adot_s) * 1e6)
+        chain.adot_times(terms, dz_d[k])
+        t3 = time.perf_counter()
+        terms_s[k], arrays_s[k], adot_s[k] = t1 - t0, t2 - t1, t3 - t2
+    return terms_s, arrays_s, adot_s
 
 
 def measure(repeats: int = 2000) -> dict:
     """µs per control step of each registered controller at its default (the paper's) settings.
 
-    Returns ``{"repeats", "load_average_1min", "terms_us", "adot_times_us", "controllers": {name: {"step_us", "own_us"}}}``, medians over
-    ``repeats`` calls: ``step_us`` the whole ``step``; ``own_us`` the same step with the plant-model calls
-    (``ClosedChain.terms``, and ``adot_times`` in FTSMC / NN-FTSMC) served from a cache, i.e. the
-    controller's own work; ``terms_us`` / ``adot_times_us`` those model calls alone.
+    Every figure is ``{"median", "min"}`` over ``repeats`` calls. ``model``: ``terms`` (``ClosedChain.terms``),
+    ``arrays`` (reading A, H, C, G, J, W from its result), ``adot_times``. Per controller: ``step`` the whole
+    ``step``; ``own`` the same step with the plant-model calls served from a cache, i.e. the controller's
+    own work (the rest of ``step`` is the model part).
     """
     nominal = PlantParams()
-    terms_us, adot_us = _time_model(nominal, repeats)
+    terms_s, arrays_s, adot_s = _time_model(nominal, repeats)
     result: dict[str, Any] = {"repeats": repeats, "load_average_1min": round(os.getloadavg()[0], 2),
-                              "terms_us": round(terms_us, 2), "adot_times_us": round(adot_us, 2), "controllers": {}}
+                              "model_us": {"terms": _us(terms_s), "arrays": _us(arrays_s), "adot_times": _us(adot_s)},
+                              "controllers_us": {}}
     for name in ("ftsmc", "nn_ftsmc", "computed_torque"):
-        step_us, own_us = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
-        result["controllers"][name] = {"step_us": round(step_us, 2), "own_us": round(own_us, 2)}
+        whole, own = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
+        result["controllers_us"][name] = {"step": _us(whole), "own": _us(own)}
     return result
 
 
