@@ -109,8 +109,9 @@ def test_unknown_parameter_is_refused_before_any_call(fmu):
         fmu.initialize({"gravityy": 0.0})
 
 
-def test_setting_an_output_is_logged_and_ignored(fmu_path):
-    """A host that writes an output gets an error log line; the value stays the plant's."""
+def test_setting_an_output_or_unknown_reference_is_logged_and_ignored(fmu_path):
+    """A host that writes an output or a fixed parameter, or uses an unknown value reference, gets an
+    error log line; values stay as they were and nothing is fatal."""
     from fmpy import read_model_description
 
     refs = {v.name: v.valueReference for v in read_model_description(str(fmu_path)).modelVariables}
@@ -121,4 +122,9 @@ def test_setting_an_output_is_logged_and_ignored(fmu_path):
         np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after setReal on z[1]")
         assert any("z[1] is an output and cannot be set" in m for m in fmu.messages), fmu.messages
         assert any("gravity is a fixed parameter after initialization" in m for m in fmu.messages), fmu.messages
+        fmu._fmu.setReal([9999], [1.0])
+        assert any("no variable has value reference 9999" in m for m in fmu.messages), fmu.messages
+        assert math.isnan(fmu._fmu.getReal([9999])[0])
+        assert fmu.messages[-1].startswith("[error]") and "getReal" in fmu.messages[-1], fmu.messages
+        np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after the refused calls")
     assert set(flat.flatten(PlantConfig())) <= set(refs)

@@ -97,7 +97,7 @@ class DualArmPlant(Fmi2Slave):
         """Queue a log message; '%' is doubled (FMI log messages are printf formats)."""
         super().log(msg.replace("%", "%%"), status, category)
 
-    # -- values: one array, indexed by value reference ------------------------------------------
+    # -- values: inputs and parameters in one array, outputs in one list -----------------------
 
     def _all_values(self) -> np.ndarray:
         """Every variable's value by value reference (a copy)."""
@@ -125,10 +125,11 @@ class DualArmPlant(Fmi2Slave):
             for vr, value in zip(vrs, values):
                 if vr < _IN.stop or (_PAR.start <= vr < _PAR.stop and not self._initialized):
                     self._values[vr] = value
-                else:
+                elif vr in self.vars:
                     what = "an output" if _OUT.start <= vr < _OUT.stop else "a fixed parameter after initialization"
-                    name = self.vars[vr].name if vr in self.vars else f"value reference {vr}"
-                    self.log(f"setReal: {name} is {what} and cannot be set; ignored", Fmi2Status.error)
+                    self.log(f"setReal: {self.vars[vr].name} is {what} and cannot be set; ignored", Fmi2Status.error)
+                else:
+                    self.log(f"setReal: no variable has value reference {vr}; ignored", Fmi2Status.error)
         except Exception as exc:
             self.log(f"setReal: {exc!r}; ignored", Fmi2Status.error)
 
