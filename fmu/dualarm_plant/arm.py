@@ -166,16 +166,23 @@ def t_congruence(X: tuple[float, ...]) -> tuple[float, ...]:
     return u00 + s01, s01, u02, u10 + s11, s11, u12, x20 + s21, s21, x22
 
 
-def dynamics_matrices(k: ArmConstants, dyn: tuple[float, ...], dphi1: float, dphi2: float,
-                      dphi3: float) -> tuple[tuple[float, ...], tuple[float, ...], tuple[float, float, float]]:
-    """Joint-space ``H``, ``C`` (9 floats each, row by row) and ``G`` (3) from :func:`dynamics_phi_arm` and ``phidot``.
+def mass_matrix(k: ArmConstants, dyn: tuple[float, ...]) -> tuple[float, ...]:
+    """Joint-space ``H = T^T Mphi T`` (9 floats, row by row) from :func:`dynamics_phi_arm`."""
+    m12, m13, m23 = dyn[:3]
+    return t_congruence((k.c11, m12, m13, m12, k.c22, m23, m13, m23, k.c33))
 
-    ``H = T^T Mphi T``, ``C = T^T Cphi T`` with ``Cphi_jk = kappa_jk phidot_k``, ``G = T^T Gphi``.
-    """
-    m12, m13, m23, k12, k13, k23, G1, G2, G3 = dyn
-    Mphi = (k.c11, m12, m13, m12, k.c22, m23, m13, m23, k.c33)
-    Cphi = (0.0, k12 * dphi2, k13 * dphi3, -k12 * dphi1, 0.0, k23 * dphi3, -k13 * dphi1, -k23 * dphi2, 0.0)
-    return t_congruence(Mphi), t_congruence(Cphi), (G1 + G2 + G3, G2 + G3, G3)
+
+def coriolis_matrix(dyn: tuple[float, ...], dphi1: float, dphi2: float, dphi3: float) -> tuple[float, ...]:
+    """Joint-space ``C = T^T Cphi T``, ``Cphi_jk = kappa_jk phidot_k`` (9 floats, row by row)."""
+    k12, k13, k23 = dyn[3:6]
+    return t_congruence((0.0, k12 * dphi2, k13 * dphi3, -k12 * dphi1, 0.0, k23 * dphi3,
+                         -k13 * dphi1, -k23 * dphi2, 0.0))
+
+
+def gravity_torques(dyn: tuple[float, ...]) -> tuple[float, float, float]:
+    """Joint-space ``G = T^T Gphi`` (3 floats, N m) from :func:`dynamics_phi_arm`."""
+    G1, G2, G3 = dyn[6:]
+    return G1 + G2 + G3, G2 + G3, G3
 
 
 class PlanarArms:
@@ -265,6 +272,7 @@ class PlanarArms:
         H, C, G = np.empty((2, 3, 3)), np.empty((2, 3, 3)), np.empty((2, 3))
         for a, (k, l) in enumerate(zip(self.constants, links)):
             dyn = dynamics_phi_arm(k, *l, math.cos(q[a, 1]), math.sin(q[a, 1]))
-            Ha, Ca, G[a] = dynamics_matrices(k, dyn, *dphi[a])
-            H[a], C[a] = np.reshape(Ha, (3, 3)), np.reshape(Ca, (3, 3))
+            H[a] = np.reshape(mass_matrix(k, dyn), (3, 3))
+            C[a] = np.reshape(coriolis_matrix(dyn, *dphi[a]), (3, 3))
+            G[a] = gravity_torques(dyn)
         return H, C, G

@@ -27,8 +27,8 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .arm import (PlanarArms, dynamics_matrices, dynamics_phi_arm, inverse_kinematics_arm,
-                  jacobian_inverse_matrix, jacobian_inverse_phi_arm, jacobian_matrix)
+from .arm import (PlanarArms, coriolis_matrix, dynamics_phi_arm, gravity_torques, inverse_kinematics_arm,
+                  jacobian_inverse_matrix, jacobian_inverse_phi_arm, jacobian_matrix, mass_matrix)
 from .errors import SingularPoseError, UnreachablePoseError
 from .grasp import Grasp
 from .params import PlantParams
@@ -93,11 +93,6 @@ class ChainState(NamedTuple):
     Ab: tuple       # A^T b + g_z, N and N m
 
 
-_MATRIX_FIELDS = ("W", "J", "Jinv", "A", "H", "C")
-_VECTOR_FIELDS = ("q", "dq", "phi", "dphi", "Adz", "G", "b")
-_OTHER_FIELDS = ("z", "dz", "lever", "M")
-
-
 class ChainTerms:
     """Everything about the closed chain at one state ``(z, dz)`` that does not depend on torque.
 
@@ -125,55 +120,72 @@ class ChainTerms:
         self.state = state
 
     def __getattr__(self, name: str) -> np.ndarray:
-        # Called only for attributes not yet set: build the group that holds ``name``, once.
-        if name in _MATRIX_FIELDS:
-            self.__dict__.update(zip(_MATRIX_FIELDS, self._matrices()))
-        elif name in _VECTOR_FIELDS:
-            self.__dict__.update(zip(_VECTOR_FIELDS, self._vectors()))
-        elif name in _OTHER_FIELDS:
-            self.__dict__[name] = getattr(self, "_" + name)()
-        else:
+        # Called only for attributes not yet set: build the array ``name`` once, keep it.
+        build = _BUILDERS.get(name)
+        if build is None:
             raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        return self.__dict__[name]
+        value = self.__dict__[name] = build(self)
+        return value
 
-    def _matrices(self) -> np.ndarray:
-        """W, J, Jinv, A, H, C stacked: (6, 2, 3, 3), built with one array call from a flat list."""
+    def _per_arm(self, entries, size: int) -> np.ndarray:
+        """Array (2, size) or (2, 3, 3) from ``entries(constants, arm_terms)`` (a tuple of floats) per arm."""
+        k1, k2 = self.chain.arms.constants
+        t1, t2 = self.state.arms
+        flat = entries(k1, t1) + entries(k2, t2)
+        return np.fromiter(flat, float, len(flat)).reshape((2, 3, 3) if size == 9 else (2, size))
+
+    def _W(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (1.0, 0.0, -t.lever_y, 0.0, 1.0, t.lever_x, 0.0, 0.0, 1.0), 9)
+
+    def _J(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3), 9)
+
+    def _Jinv(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: jacobian_inverse_matrix(t.jinv), 9)
+
+    def _A(self) -> np.ndarray:
+        # A = T^-1 Aphi; Aphi's third row is [0, 0, 1].
+        return self._per_arm(lambda k, t: (t.a00, t.a01, t.a02, t.a10 - t.a00, t.a11 - t.a01, t.a12 - t.a02,
+                                           -t.a10, -t.a11, 1.0 - t.a12), 9)
+
+    def _H(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: mass_matrix(k, t.dyn), 9)
+
+    def _C(self) -> np.ndarray:
         omega = self.state.dz[2]
-        W, J, Jinv, A, H, C = [], [], [], [], [], []
-        for k, t in zip(self.chain.arms.constants, self.state.arms):
-            H_i, C_i, _ = dynamics_matrices(k, t.dyn, t.dphi1, t.dphi2, omega)
-            W += (1.0, 0.0, -t.lever_y, 0.0, 1.0, t.lever_x, 0.0, 0.0, 1.0)
-            J += jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)
-            Jinv += jacobian_inverse_matrix(t.jinv)
-            # A = T^-1 Aphi; Aphi's third row is [0, 0, 1].
-            A += (t.a00, t.a01, t.a02, t.a10 - t.a00, t.a11 - t.a01, t.a12 - t.a02, -t.a10, -t.a11, 1.0 - t.a12)
-            H += H_i
-            C += C_i
-        return np.fromiter(W + J + Jinv + A + H + C, float, 108).reshape(6, 2, 3, 3)
+        return self._per_arm(lambda k, t: coriolis_matrix(t.dyn, t.dphi1, t.dphi2, omega), 9)
 
-    def _vectors(self) -> np.ndarray:
-        """q, dq, phi, dphi, Adz, G, b stacked: (7, 2, 3), built with one array call from a flat list."""
-        theta, omega = self.state.z[2], self.state.dz[2]
-        q, dq, phi, dphi, Adz, G, b = [], [], [], [], [], [], []
-        for t, alpha in zip(self.state.arms, self.chain.grasp.hand_angles.tolist()):
-            q += (t.q1, t.q2, t.q3)
-            dq += (t.dphi1, t.dphi2 - t.dphi1, omega - t.dphi2)                 # qdot = T^-1 phidot
-            phi += (t.q1, t.q1 + t.q2, theta + alpha)
-            dphi += (t.dphi1, t.dphi2, omega)
-            Adz += (t.ddphi1, t.ddphi2 - t.ddphi1, -t.ddphi2)
-            G1, G2, G3 = t.dyn[6:]
-            G += (G1 + G2 + G3, G2 + G3, G3)                                     # G = T^T Gphi
-            b += (t.b1 + t.b2 + t.b3, t.b2 + t.b3, t.b3)                         # b = T^T bphi
-        return np.fromiter(q + dq + phi + dphi + Adz + G + b, float, 42).reshape(7, 2, 3)
+    def _G(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: gravity_torques(t.dyn), 3)
+
+    def _q(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (t.q1, t.q2, t.q3), 3)
+
+    def _dq(self) -> np.ndarray:
+        omega = self.state.dz[2]
+        return self._per_arm(lambda k, t: (t.dphi1, t.dphi2 - t.dphi1, omega - t.dphi2), 3)   # T^-1 phidot
+
+    def _phi(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (t.q1, t.q1 + t.q2, t.q1 + t.q2 + t.q3), 3)
+
+    def _dphi(self) -> np.ndarray:
+        omega = self.state.dz[2]
+        return self._per_arm(lambda k, t: (t.dphi1, t.dphi2, omega), 3)
+
+    def _Adz(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (t.ddphi1, t.ddphi2 - t.ddphi1, -t.ddphi2), 3)
+
+    def _b(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (t.b1 + t.b2 + t.b3, t.b2 + t.b3, t.b3), 3)          # T^T bphi
+
+    def _lever(self) -> np.ndarray:
+        return self._per_arm(lambda k, t: (t.lever_x, t.lever_y), 2)
 
     def _z(self) -> np.ndarray:
         return np.array(self.state.z)
 
     def _dz(self) -> np.ndarray:
         return np.array(self.state.dz)
-
-    def _lever(self) -> np.ndarray:
-        return np.array([[t.lever_x, t.lever_y] for t in self.state.arms])
 
     def _M(self) -> np.ndarray:
         m00, m01, m02, m11, m12, m22 = self.state.M
@@ -186,6 +198,10 @@ class ChainTerms:
         and grows as ``1 / |sin q_i2|`` near the elbow singularity.
         """
         return self.chain.condition(self.state)
+
+
+_BUILDERS = {name: getattr(ChainTerms, "_" + name) for name in
+             ("z", "dz", "q", "dq", "phi", "dphi", "lever", "W", "J", "Jinv", "A", "Adz", "H", "C", "G", "b", "M")}
 
 
 class ClosedChain:
