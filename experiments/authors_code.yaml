@@ -6,7 +6,8 @@ description: >-
   the authors' disturbance applied identically to both controllers, K2 = 5, K3 = 50, nominal +
   network object wrench). The controls engineer measured this variant unstable for NN-FTSMC
   at 0.8 ms: its adaptive gain Gamma |phi|^2 is about 6 x larger (|phi|^2 = 5654 vs 961); the
-  run stops it at the divergence bound and records the time and cause.
+  run stops it at the divergence bound (exit code 1) and records the time and cause. The
+  ablation Gamma_25 scales Gamma so that Gamma N equals paper_table1's (200 x 1000 / 8000).
 seed: 1
 uncertainty:
   mass_factor: 1.3
@@ -47,6 +48,6 @@ timing:
   control_period: 0.8e-3
   plant_step: 0.8e-3
 ablations:
-  - name: Gamma_34
-    # Gamma |phi|^2 back to the paper_table1 value: 200 x 961 / 5654 = 34
-    set: {controllers.nn_ftsmc.Gamma: 34.0, controllers.nn_ftsmc.Gamma_0: 34.0}
+  - name: Gamma_25
+    # Gamma N as in paper_table1: 200 x 1000 / 8000 = 25 (controller-findings: stable, 3.9e-7 m RMSE x)
+    set: {controllers.nn_ftsmc.Gamma: 25.0, controllers.nn_ftsmc.Gamma_0: 25.0}
