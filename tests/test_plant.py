@@ -73,7 +73,8 @@ def test_integrator_error_against_fine_and_independent_integration():
     """Default RK4 at 1 ms against RK4 at 1/16 ms and against the MuJoCo/KKT reference (DOP853, rtol 1e-12).
 
     Measured here (vigorous profile, 1 s): max |error| 9.6e-9 m in position,
-    1.5e-8 rad in theta, 3.9e-7 rad in the joints (which amplify z errors by |A|);
+    1.5e-8 rad in theta, 3.9e-7 rad in the joints (q = IK(z) amplifies z errors by up
+    to max |A| = 22 on this path, whose worst Jacobian condition number is 86);
     the fine RK4 and the reference agree to 2e-13. The error is deterministic, so the
     bounds are the measurement rounded up by less than 2x: a change that degrades the
     integrator's order or the dynamics shows up far above them.

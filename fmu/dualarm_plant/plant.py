@@ -14,7 +14,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from .closed_chain import ChainState, ChainTerms, ClosedChain
+from .closed_chain import ChainState, ClosedChain
 from .errors import NonFiniteError, PlantError, SingularPoseError
 from .integrator import rk4_step
 from .params import PlantConfig
