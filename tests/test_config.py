@@ -230,3 +230,11 @@ def test_schema_command_prints_json_schema(capsys):
     assert schema["additionalProperties"] is False, "unknown top-level keys are errors for editors too"
     titles = {v["title"] for v in schema["$defs"]["ControllerSpec"]["oneOf"]}
     assert {"ftsmc", "nn_ftsmc", "computed_torque"} <= titles
+
+
+def test_scalable_fields_are_the_plant_packages():
+    import typing
+
+    from dualarm.config import Scalable
+    from dualarm_plant import params
+    assert set(typing.get_args(Scalable)) == params._SCALABLE, "uncertainty factors name what PlantParams can scale"

@@ -121,7 +121,6 @@ def _number(kind: str) -> Any:
 
 Number = _number("")
 Positive = _number("positive")
-NonNegative = _number("non-negative")
 
 
 def _vector_check(n: int, kind: str, what: str) -> Callable[[Any], tuple[float, ...]]:
@@ -232,8 +231,6 @@ def _as_tuple(v: Any) -> Any:
     return tuple(_as_tuple(x) for x in v) if isinstance(v, (list, tuple)) else v
 
 
-_SCALABLE_FIELDS = ("link_masses", "link_inertias", "link_com", "link_lengths", "object_mass", "object_inertia",
-                    "gravity")
 Scalable = Literal["link_masses", "link_inertias", "link_com", "link_lengths", "object_mass", "object_inertia",
                    "gravity"]
 
