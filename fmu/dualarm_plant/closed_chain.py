@@ -83,6 +83,10 @@ def _adot_phi_arm(k, c1: float, s1: float, c2: float, s2: float, c3: float, s3: 
     return j00 * u_x + j01 * u_y, j10 * u_x + j11 * u_y
 
 
+#: Builds a NamedTuple from a tuple of its fields without the keyword-capable constructor (faster).
+_new_tuple = tuple.__new__
+
+
 class ChainState(NamedTuple):
     """Result of one closed-chain evaluation (Python floats)."""
 
@@ -217,9 +221,10 @@ class ClosedChain:
         self.arms = PlanarArms(params)
         self.grasp = Grasp(params)
         self.body = RigidObject(params)
-        self._grasp_constants = tuple(
+        # Per arm: its constants and its grasp's r_x, r_y, cos alpha, sin alpha, alpha.
+        self._arms_and_grasps = tuple(enumerate(zip(self.arms.constants, (
             (float(r[0]), float(r[1]), math.cos(alpha), math.sin(alpha), float(alpha))
-            for r, alpha in zip(params.grasp_points, params.hand_angles))
+            for r, alpha in zip(params.grasp_points, params.hand_angles)))))
 
     # ------------------------------------------------------------------ evaluation on floats
     def evaluate(self, x: float, y: float, theta: float, dx: float, dy: float, omega: float) -> ChainState:
@@ -238,8 +243,7 @@ class ClosedChain:
         m01 = m02 = m12 = 0.0
         Ab0, Ab1, Ab2 = 0.0, body.weight, 0.0
         arms = []
-        for a, (k, (r_x, r_y, c_alpha, s_alpha, alpha)) in enumerate(zip(self.arms.constants,
-                                                                          self._grasp_constants)):
+        for a, (k, (r_x, r_y, c_alpha, s_alpha, alpha)) in self._arms_and_grasps:
             lx, ly = c * r_x - s * r_y, s * r_x + c * r_y
             c3, s3 = c * c_alpha - s * s_alpha, s * c_alpha + c * s_alpha
             try:
@@ -263,8 +267,9 @@ class ClosedChain:
             b1 = k.c11 * dd1 + m12_ * dd2 + k12 * w2 + k13 * w3 + G1
             b2 = m12_ * dd1 + k.c22 * dd2 - k12 * w1 + k23 * w3 + G2
             b3 = m13_ * dd1 + m23_ * dd2 - k13 * w1 - k23 * w2 + G3
-            arms.append(ArmTerms(c1, s1, c2, s2, c3, s3, cos_q2, sin_q2, q1, q2, theta + alpha - q1 - q2, lx, ly,
-                                 jinv, j00, j01, a02, j10, j11, a12, dphi1, dphi2, dd1, dd2, dyn, b1, b2, b3))
+            arms.append(_new_tuple(ArmTerms, (c1, s1, c2, s2, c3, s3, cos_q2, sin_q2, q1, q2, theta + alpha - q1 - q2,
+                                              lx, ly, jinv, j00, j01, a02, j10, j11, a12, dphi1, dphi2, dd1, dd2,
+                                              dyn, b1, b2, b3)))
             # X = Mphi Aphi (rows 1-2 and X22), then M += Aphi^T X.
             X00, X01, X02 = k.c11 * j00 + m12_ * j10, k.c11 * j01 + m12_ * j11, k.c11 * a02 + m12_ * a12 + m13_
             X10, X11, X12 = m12_ * j00 + k.c22 * j10, m12_ * j01 + k.c22 * j11, m12_ * a02 + k.c22 * a12 + m23_
@@ -278,8 +283,8 @@ class ClosedChain:
             Ab0 += j00 * b1 + j10 * b2
             Ab1 += j01 * b1 + j11 * b2
             Ab2 += a02 * b1 + a12 * b2 + b3
-        return ChainState((x, y, theta), (dx, dy, omega), tuple(arms), (m00, m01, m02, m11, m12, m22),
-                          (Ab0, Ab1, Ab2))
+        return _new_tuple(ChainState, ((x, y, theta), (dx, dy, omega), tuple(arms), (m00, m01, m02, m11, m12, m22),
+                                       (Ab0, Ab1, Ab2)))
 
     def zddot(self, state: ChainState, tau_net: list[float]) -> tuple[float, float, float]:
         """Object acceleration (3 floats) for joint torques minus disturbances ``tau_net`` (6 floats, N m).
