@@ -89,3 +89,32 @@ def test_adot_against_finite_differences():
         fd = (CHAIN.terms(z + eps * dz, dz).A - CHAIN.terms(z - eps * dz, dz).A) @ y / (2 * eps)
         np.testing.assert_allclose(CHAIN.adot_times(t, y), fd, rtol=0, atol=1e-7, err_msg=f"Adot y at z = {z.tolist()}")
         np.testing.assert_allclose(t.Adz, CHAIN.adot_times(t, dz), rtol=0, atol=1e-14, err_msg="Adz != Adot zdot")
+
+
+def test_chain_terms_arrays_agree_with_their_definitions():
+    """The arrays of ChainTerms against math.md's definitions, assembled here with numpy (1e-12 absolute).
+
+    ``J^-1 J = I``, ``A = J^-1 W``, ``qdot = A zdot``, ``phi = T q``, H, C, G as PlanarArms.dynamics(q, qdot),
+    ``b = H Adot zdot + C qdot + G``, ``M = A^T H A + H_z``, hands at FK(q) = grasp poses.
+    """
+    for z, dz, _ in _random_states(10, seed=13):
+        t = CHAIN.terms(z, dz)
+        H, C, G = CHAIN.arms.dynamics(t.q, t.dq)
+        A6 = t.A.reshape(6, 3)
+        HB = np.zeros((6, 6))
+        HB[:3, :3], HB[3:, 3:] = H
+        checks = {
+            "Jinv J": (t.Jinv @ t.J, np.broadcast_to(np.eye(3), (2, 3, 3))),
+            "A = J^-1 W": (t.A, t.Jinv @ t.W),
+            "dq = A dz": (t.dq, t.A @ dz),
+            "phi = T q": (t.phi, np.cumsum(t.q, axis=1)),
+            "dphi = T dq": (t.dphi, np.cumsum(t.dq, axis=1)),
+            "H": (t.H, H), "C": (t.C, C), "G": (t.G, G),
+            "b": (t.b, (H @ t.Adz[:, :, None])[:, :, 0] + (C @ t.dq[:, :, None])[:, :, 0] + G),
+            "M": (t.M, A6.T @ HB @ A6 + CHAIN.body.H_z),
+            "hand poses": (CHAIN.arms.forward_kinematics(t.q), CHAIN.grasp.hand_poses(z, t.lever)),
+            "z, dz": (np.concatenate([t.z, t.dz]), np.concatenate([z, dz])),
+        }
+        for name, (got, expected) in checks.items():
+            np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()),
+                                       err_msg=f"{name} at z = {z.tolist()}, dz = {dz.tolist()}")

@@ -27,7 +27,7 @@ from typing import NamedTuple
 
 import numpy as np
 
-from .arm import (PlanarArms, coriolis_matrix, dynamics_phi_arm, gravity_torques, inverse_kinematics_arm,
+from .arm import (ArmConstants, PlanarArms, coriolis_matrix, dynamics_phi_arm, gravity_torques, inverse_kinematics_arm,
                   jacobian_inverse_matrix, jacobian_inverse_phi_arm, jacobian_matrix, mass_matrix)
 from .errors import SingularPoseError, UnreachablePoseError
 from .grasp import Grasp
@@ -68,7 +68,7 @@ class ArmTerms(NamedTuple):
     b3: float
 
 
-def _adot_phi_arm(k, c1: float, s1: float, c2: float, s2: float, c3: float, s3: float, lever_x: float,
+def _adot_phi_arm(k: ArmConstants, c1: float, s1: float, c2: float, s2: float, c3: float, s3: float, lever_x: float,
                   lever_y: float, jinv: tuple, dphi1: float, dphi2: float, omega: float, v1: float, v2: float,
                   y_theta: float) -> tuple[float, float]:
     """``(Aphi_dot y)_1, (Aphi_dot y)_2`` for ``Aphi y = [v1, v2, y_theta]`` (the third entry is 0).
