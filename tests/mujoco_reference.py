@@ -89,7 +89,8 @@ class MujocoChain:
         self.hand_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in HAND_SITES]
         self.grasp_ids = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_SITE, n) for n in GRASP_SITES]
 
-    def _load(self, nu: np.ndarray, dnu: np.ndarray) -> None:
+    def load(self, nu: np.ndarray, dnu: np.ndarray) -> None:
+        """Set ``nu``, ``nudot`` (9,) and run MuJoCo's position and velocity stages (kinematics, M, bias)."""
         d = self.data
         d.qpos[:] = nu
         d.qvel[:] = dnu
@@ -108,14 +109,14 @@ class MujocoChain:
 
     def mass_matrix(self, nu: np.ndarray) -> np.ndarray:
         """MuJoCo's 9x9 mass matrix of the open tree at ``nu``."""
-        self._load(nu, np.zeros(9))
+        self.load(nu, np.zeros(9))
         M = np.zeros((9, 9))
         mujoco.mj_fullM(self.model, self.data, M)
         return M
 
     def constraint(self, nu: np.ndarray) -> np.ndarray:
         """Grasp constraint residual (6,): hand minus grasp-site position (m) and angle (rad), per arm."""
-        self._load(nu, np.zeros(9))
+        self.load(nu, np.zeros(9))
         d = self.data
         out = []
         for hand, grasp in zip(self.hand_ids, self.grasp_ids):
@@ -137,7 +138,7 @@ class MujocoChain:
 
         ``tau_net`` (6,): joint torques minus disturbance torques, N m.
         """
-        self._load(nu, dnu)
+        self.load(nu, dnu)
         m, d = self.model, self.data
         M = np.zeros((9, 9))
         mujoco.mj_fullM(m, d, M)
@@ -165,7 +166,7 @@ class MujocoChain:
         residual = self.constraint(nu)
         if not np.max(np.abs(residual)) < 1e-12:
             raise AssertionError(f"initial grasp residual {residual} from the plant's IK")
-        self._load(nu, np.zeros(9))
+        self.load(nu, np.zeros(9))
         Jc, _ = self.constraint_jacobian()
         dq = np.linalg.solve(Jc[:, :6], -Jc[:, 6:] @ np.asarray(dz0, dtype=float))
         return nu, np.concatenate([dq, dz0])

@@ -118,3 +118,25 @@ def test_chain_terms_arrays_agree_with_their_definitions():
         for name, (got, expected) in checks.items():
             np.testing.assert_allclose(got, expected, rtol=0, atol=1e-12 * max(1.0, np.abs(expected).max()),
                                        err_msg=f"{name} at z = {z.tolist()}, dz = {dz.tolist()}")
+
+
+def test_reference_model_grasp_jacobians_against_finite_differences():
+    """The reference's own inputs: Jc = dc/dnu and Jcdot = dJc/dt (mj_jacSite, mj_jacDot) by central differences.
+
+    Step 1e-6: truncation ~1e-12, rounding ~1e-16 / 1e-6 = 1e-10 for entries of order 1; bound 1e-8.
+    """
+    mj = MujocoChain(PARAMS)
+    eps = 1e-6
+    for z, dz, _ in _random_states(5, seed=17):
+        nu, dnu = mj.initial_state(z, dz)
+        mj.load(nu, dnu)
+        Jc, Jcdot = mj.constraint_jacobian()
+        fd = np.column_stack([(mj.constraint(nu + eps * e) - mj.constraint(nu - eps * e)) / (2 * eps)
+                              for e in np.eye(9)])
+        np.testing.assert_allclose(Jc, fd, rtol=0, atol=1e-8, err_msg="Jc against finite differences")
+        mj.load(nu + eps * dnu, dnu)
+        J_plus, _ = mj.constraint_jacobian()
+        mj.load(nu - eps * dnu, dnu)
+        J_minus, _ = mj.constraint_jacobian()
+        np.testing.assert_allclose(Jcdot, (J_plus - J_minus) / (2 * eps), rtol=0, atol=1e-8,
+                                   err_msg="Jcdot (mj_jacDot) against finite differences")
