@@ -97,6 +97,20 @@ class ChainState(NamedTuple):
     Ab: tuple       # A^T b + g_z, N and N m
 
 
+class _Lazy:
+    """Non-data descriptor: computes an attribute on first access and stores it in the instance (no lock,
+    unlike functools.cached_property in Python 3.11, which costs several times more per first access)."""
+
+    def __init__(self, build, name: str) -> None:
+        self.build, self.name = build, name
+
+    def __get__(self, obj, owner=None):
+        if obj is None:
+            return self
+        value = obj.__dict__[self.name] = self.build(obj)
+        return value
+
+
 class ChainTerms:
     """Everything about the closed chain at one state ``(z, dz)`` that does not depend on torque.
 
@@ -122,14 +136,6 @@ class ChainTerms:
     def __init__(self, chain: "ClosedChain", state: ChainState) -> None:
         self.chain = chain
         self.state = state
-
-    def __getattr__(self, name: str) -> np.ndarray:
-        # Called only for attributes not yet set: build the array ``name`` once, keep it.
-        build = _BUILDERS.get(name)
-        if build is None:
-            raise AttributeError(f"{type(self).__name__!r} object has no attribute {name!r}")
-        value = self.__dict__[name] = build(self)
-        return value
 
     def _per_arm(self, entries, size: int) -> np.ndarray:
         """Array (2, size) or (2, 3, 3) from ``entries(constants, arm_terms)`` (a tuple of floats) per arm."""
@@ -204,8 +210,10 @@ class ChainTerms:
         return self.chain.condition(self.state)
 
 
-_BUILDERS = {name: getattr(ChainTerms, "_" + name) for name in
-             ("z", "dz", "q", "dq", "phi", "dphi", "lever", "W", "J", "Jinv", "A", "Adz", "H", "C", "G", "b", "M")}
+# Each documented array ``X`` of ChainTerms is built by its method ``_X`` on first access.
+for _name in ("z", "dz", "q", "dq", "phi", "dphi", "lever", "W", "J", "Jinv", "A", "Adz", "H", "C", "G", "b", "M"):
+    setattr(ChainTerms, _name, _Lazy(getattr(ChainTerms, "_" + _name), _name))
+del _name
 
 
 class ClosedChain:
