@@ -212,6 +212,8 @@ class Variant:
 
 
 
+_AUTHORS = {"common": {"gamma": (300.0, 600.0, 900.0), "exponent": 2.0}}   # the authors' code's FTSMC gains
+
 VARIANTS: tuple[Variant, ...] = (
     Variant("defaults (0.8 ms, a = 5/3, K2 = 5, K3 = 50, layers 0.1, nominal + network wrench)"),
     Variant("period 1 ms (the paper's)", period=1e-3),
@@ -229,9 +231,16 @@ VARIANTS: tuple[Variant, ...] = (
     Variant("object wrench network only, 0.5 ms", period=0.5e-3, nn={"object_wrench": "network"}),
     Variant("object inputs [e_p, edot_p]", nn={"object_inputs": "e_de"}),
     Variant("printed adaptation sign", nn={"adaptation_sign": "printed"}),
-    Variant("authors' code: theta gain 900, a = 2, 8000 nodes, width 10",
-            common={"gamma": (300.0, 600.0, 900.0), "exponent": 2.0},
+    Variant("authors' code: theta gain 900, a = 2, 8000 nodes, width 10", **_AUTHORS,
             nn={"rbf": {"nodes": 8000, "width": 10.0}}),
+    Variant("period 0.92 ms", period=0.92e-3),
+    Variant("period 0.95 ms", period=0.95e-3),
+    Variant("K2 = K3 = 0, 0.2 ms", period=0.2e-3, common={"K2": (0.0,) * 6, "K3": (0.0,) * 3}),
+    Variant("authors' code, Gamma = Gamma_0 = 25 (Gamma N as ours)", **_AUTHORS,
+            nn={"rbf": {"nodes": 8000, "width": 10.0}, "Gamma": 25.0, "Gamma_0": 25.0}),
+    Variant("authors' code, 0.4 ms", period=0.4e-3, **_AUTHORS, nn={"rbf": {"nodes": 8000, "width": 10.0}}),
+    Variant("1 ms, Gamma = 100, object wrench network only", period=1e-3,
+            nn={"Gamma": 100.0, "Gamma_0": 100.0, "object_wrench": "network"}),
 )
 
 
