@@ -141,13 +141,17 @@ def test_constant_joint_disturbance_is_learned_and_beats_ftsmc():
     assert ftsmc.status == arm_only.status == both.status == "ok", (ftsmc.error, arm_only.error, both.error)
     nn = NNFTSMC.signals
     dhat = slice(9, 9 + nn["Dhat"])
-    # the arm network alone learns the disturbance itself (the exact model leaves D = tau_d; Dhat moves
-    # only along range(A), where tau_d was put); measured: settled to 1e-6 N m by 0.2 s, the adaptive integral gain is Gamma N ~ 2e5
-    assert_allclose(arm_only.diagnostics[-1, dhat], tau_c, rtol=1e-4, atol=1e-4, err_msg="Dhat vs tau_d")
+    # the arm network alone learns the disturbance itself (the exact model leaves D = tau_d). Dhat moves
+    # along A s_0, so it matches tau_d exactly in object space (A^T, measured 3e-11) and, as tau_d was put
+    # in range(A), nearly in joint space: what it picked up while A moved during the ~1e-5 m transient lies
+    # in the squeeze space null(A^T) and is never corrected (measured 5.6e-5 N m of 6.6 N m).
+    dhat_end = arm_only.diagnostics[-1, dhat]
+    assert_allclose(A.T @ dhat_end, A.T @ tau_c, rtol=0, atol=1e-8, err_msg="A^T Dhat vs A^T tau_d")
+    assert_allclose(dhat_end, tau_c, rtol=0, atol=1e-3, err_msg="Dhat vs tau_d")
     # with both networks the work is shared; at rest on the path the object's balance is
-    # A^T Dhat + (F_z^d - g_z0) = A^T tau_d in object space
+    # A^T Dhat + (F_z^d - g_z0) = A^T tau_d in object space (measured 4e-8 N: the K_1 s left at s ~ 1e-10)
     fz_d = both.diagnostics[-1, 15:18] - np.array([0.0, 9.81, 0.0])
-    assert_allclose(A.T @ both.diagnostics[-1, dhat] + fz_d, A.T @ tau_c, rtol=1e-4, atol=1e-4,
+    assert_allclose(A.T @ both.diagnostics[-1, dhat] + fz_d, A.T @ tau_c, rtol=0, atol=1e-6,
                     err_msg="object-space compensation of both networks vs A^T tau_d")
     # FTSMC keeps a steady error (tens of um: K_1 and the boundary layer only); adaptation removes it
     tail = slice(-50, None)
