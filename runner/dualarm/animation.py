@@ -97,7 +97,7 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
         rows = _sample_rows(t, np.all(np.isfinite(q), axis=1) & np.all(np.isfinite(z), axis=1), times)
         chains = np.array([joint_points(arms, q[k].reshape(2, 3)) for k in rows])          # (F, 2, 4, 2)
         boxes = np.array([object_outline(params, z[k]) for k in rows])                      # (F, 5, 2)
-        contacts = np.array([z[k, :2] + grasp.lever_arms(float(z[k, 2])) for k in rows])    # (F, 2, 2)
+        contacts = z[rows, None, :2] + grasp.lever_arms(z[rows, 2])                         # (F, 2, 2)
         panels.append((name, t[rows], chains, boxes, contacts, z[rows, :2], columns(frame, "z_d", 3)))
 
     everything = np.concatenate([np.concatenate([p[2].reshape(-1, 2), p[3].reshape(-1, 2)]) for p in panels])

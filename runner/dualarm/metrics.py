@@ -65,12 +65,8 @@ def internal_wrenches(theta: np.ndarray, F: np.ndarray, params: PlantParams) -> 
     -------
     F_int : ndarray, shape (N, 6)
     """
-    grasp = Grasp(params)
-    out = np.empty_like(F, dtype=float)
-    for k in range(theta.shape[0]):   # the grasp functions are single-pose
-        E = grasp_matrix(point_maps(grasp.lever_arms(float(theta[k]))))
-        out[k] = internal_wrench(E, grasp_pseudoinverse(E), F[k])
-    return out
+    E = grasp_matrix(point_maps(Grasp(params).lever_arms(theta)))      # (N, 3, 6)
+    return internal_wrench(E, grasp_pseudoinverse(E), F)
 
 
 def rms_internal_force(F_int: np.ndarray) -> float:
