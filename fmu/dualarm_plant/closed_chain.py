@@ -83,6 +83,11 @@ def _adot_phi_arm(k: ArmConstants, c1: float, s1: float, c2: float, s2: float, c
     return j00 * u_x + j01 * u_y, j10 * u_x + j11 * u_y
 
 
+def _aphi_times(t: ArmTerms, y0: float, y1: float, y2: float) -> tuple[float, float]:
+    """``(Aphi y)_1, (Aphi y)_2`` for an object-space vector ``y``; the third entry of ``Aphi y`` is ``y2``."""
+    return t.a00 * y0 + t.a01 * y1 + t.a02 * y2, t.a10 * y0 + t.a11 * y1 + t.a12 * y2
+
+
 #: Builds a NamedTuple from a tuple of its fields without the keyword-capable constructor (faster).
 _new_tuple = tuple.__new__
 
@@ -346,9 +351,68 @@ class ClosedChain:
         out = []
         for k, t in zip(self.arms.constants, terms.state.arms):
             d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
-                                   t.dphi1, t.dphi2, omega, t.a00 * y0 + t.a01 * y1 + t.a02 * y2,
-                                   t.a10 * y0 + t.a11 * y1 + t.a12 * y2, y2)
+                                   t.dphi1, t.dphi2, omega, *_aphi_times(t, y0, y1, y2), y2)
             out += (d1, d2 - d1, -d2)                     # T^-1 (Aphi_dot y)
+        return np.fromiter(out, float, 6).reshape(2, 3)
+
+    # ------------------------------------------------------------------ products the controllers need
+    # Each equals a product of ChainTerms arrays (tests/test_chain_products.py) without building them.
+    def joint_rates(self, terms: ChainTerms, y: np.ndarray) -> np.ndarray:
+        """``A y`` (2, 3) for an object-space vector y (3,): the joint rates of object velocity y.
+
+        Equals ``terms.A @ y``; ``A zdot`` is ``terms.dq``.
+        """
+        y0, y1, y2 = np.asarray(y, dtype=float).tolist()
+        out = []
+        for t in terms.state.arms:
+            p1, p2 = _aphi_times(t, y0, y1, y2)
+            out += (p1, p2 - p1, y2 - p2)                 # T^-1 (Aphi y)
+        return np.fromiter(out, float, 6).reshape(2, 3)
+
+    def reference_torques(self, terms: ChainTerms, dz_r: np.ndarray, ddz_r: np.ndarray) -> np.ndarray:
+        """``f = H qddot_r + C qdot_r + G`` (2, 3), N m, for object-space reference motion ``dz_r``, ``ddz_r`` (3,).
+
+        ``qdot_r = A zdot_r`` and ``qddot_r = A zddot_r + Adot zdot_r``; H, C (at the state's velocity),
+        G, A and Adot are those of ``terms``. In absolute link angles ``f = T^T (Mphi phiddot_r +
+        Cphi phidot_r + Gphi)`` with ``phidot_r = Aphi zdot_r``, ``phiddot_r = Aphi zddot_r +
+        Aphi_dot zdot_r``. With ``zdot_r = zdot`` and ``zddot_r = 0`` it is ``terms.b``.
+        """
+        v0, v1, v2 = np.asarray(dz_r, dtype=float).tolist()
+        w0, w1, w2 = np.asarray(ddz_r, dtype=float).tolist()
+        omega = terms.state.dz[2]
+        out = []
+        for k, t in zip(self.arms.constants, terms.state.arms):
+            r1, r2 = _aphi_times(t, v0, v1, v2)           # phidot_r (third entry v2)
+            d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
+                                   t.dphi1, t.dphi2, omega, r1, r2, v2)
+            u1, u2 = _aphi_times(t, w0, w1, w2)
+            a1, a2 = u1 + d1, u2 + d2                     # phiddot_r (third entry w2)
+            m12, m13, m23, k12, k13, k23, G1, G2, G3 = t.dyn
+            f1 = k.c11 * a1 + m12 * a2 + m13 * w2 + k12 * t.dphi2 * r2 + k13 * omega * v2 + G1
+            f2 = m12 * a1 + k.c22 * a2 + m23 * w2 - k12 * t.dphi1 * r1 + k23 * omega * v2 + G2
+            f3 = m13 * a1 + m23 * a2 + k.c33 * w2 - k13 * t.dphi1 * r1 - k23 * t.dphi2 * r2 + G3
+            out += (f1 + f2 + f3, f2 + f3, f3)            # T^T (...)
+        return np.fromiter(out, float, 6).reshape(2, 3)
+
+    def contact_torques(self, terms: ChainTerms, F_z: np.ndarray) -> np.ndarray:
+        """``J_B^T E^+ F_z`` (2, 3), N m: joint torques that apply the least-norm contact wrenches
+        ``E^+ F_z`` whose total at the object centre is ``F_z`` (3,), (N, N, N m).
+
+        ``E E^T = sum_i W_i^T W_i = [[2, 0, -Sy], [0, 2, Sx], [-Sy, Sx, 2 + |R r_1|^2 + |R r_2|^2]]``
+        (``S = R r_1 + R r_2``), ``F_i = W_i (E E^T)^-1 F_z`` and ``J_i^T F_i = T^T Jphi_i^T F_i``.
+        Equals ``J^T`` (per arm) times ``grasp_pseudoinverse(grasp_matrix(terms.W)) @ F_z``.
+        """
+        t_1, t_2 = terms.state.arms
+        m22 = 2.0 + t_1.lever_x ** 2 + t_1.lever_y ** 2 + t_2.lever_x ** 2 + t_2.lever_y ** 2
+        y0, y1, y2 = _solve_spd3(2.0, 0.0, -(t_1.lever_y + t_2.lever_y), 2.0, t_1.lever_x + t_2.lever_x, m22,
+                                 *np.asarray(F_z, dtype=float).tolist())
+        out = []
+        for k, t in zip(self.arms.constants, terms.state.arms):
+            fx, fy = y0 - t.lever_y * y2, y1 + t.lever_x * y2       # F_i = W_i y (moment y2)
+            u2 = k.l2 * (t.c2 * fy - t.s2 * fx)
+            u3 = k.l3 * (t.c3 * fy - t.s3 * fx) + y2
+            u23 = u2 + u3
+            out += (k.l1 * (t.c1 * fy - t.s1 * fx) + u23, u23, u3)   # T^T Jphi^T F_i
         return np.fromiter(out, float, 6).reshape(2, 3)
 
     def acceleration(self, terms: ChainTerms, tau_net: np.ndarray) -> np.ndarray:

@@ -111,21 +111,33 @@ def closed_loop(controller_type: str, settings: Mapping[str, Any] | None = None,
 class _CachedModel:
     """Stands in for a controller's ``ClosedChain`` to time the controller's own work alone.
 
-    ``terms`` and ``adot_times`` return results computed beforehand by the real chain; ``body``
-    and everything else are the real chain's.
+    ``terms`` and the products (``joint_rates``, ``reference_torques``, ``contact_torques``) return
+    results computed beforehand by the real chain (at stand-in arguments, of the right shapes);
+    ``body`` is the real chain's.
     """
 
     def __init__(self, chain: ClosedChain) -> None:
-        self._chain = chain
         self.body = chain.body
         self.terms_result = None
-        self.adot_result = None
+        self.products = (None, None, None)
 
     def terms(self, z: np.ndarray, dz: np.ndarray):
         return self.terms_result
 
-    def adot_times(self, terms, y: np.ndarray) -> np.ndarray:
-        return self.adot_result
+    def joint_rates(self, terms, y: np.ndarray) -> np.ndarray:
+        return self.products[0].copy()
+
+    def reference_torques(self, terms, dz_r: np.ndarray, ddz_r: np.ndarray) -> np.ndarray:
+        return self.products[1].copy()
+
+    def contact_torques(self, terms, F_z: np.ndarray) -> np.ndarray:
+        return self.products[2].copy()
+
+
+def _products(chain: ClosedChain, terms, dz_d: np.ndarray, ddz_d: np.ndarray, F_z: np.ndarray):
+    """The chain's products a controller step calls, at stand-in arguments (reference motion, a wrench)."""
+    return (chain.joint_rates(terms, dz_d), chain.reference_torques(terms, dz_d, ddz_d),
+            chain.contact_torques(terms, F_z))
 
 
 def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) -> tuple[np.ndarray, np.ndarray]:
@@ -139,7 +151,8 @@ def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) ->
     dz = dz_d + 1e-3 * rng.standard_normal(dz_d.shape)
     chain = ClosedChain(nominal)
     terms = [chain.terms(z[k], dz[k]) for k in range(repeats)]
-    adot = [chain.adot_times(terms[k], dz_d[k]) for k in range(repeats)]
+    F_z = chain.body.wrench(np.zeros(3))
+    products = [_products(chain, terms[k], dz_d[k], ddz_d[k], F_z) for k in range(repeats)]
     meas = [Measurement(z[k], dz[k], terms[k].q.reshape(6), terms[k].dq.reshape(6)) for k in range(repeats)]
     refs = [Reference(z_d[k], dz_d[k], ddz_d[k]) for k in range(repeats)]
     whole, own = np.empty(repeats), np.empty(repeats)
@@ -152,7 +165,7 @@ def _time_steps(cls: type, nominal: PlantParams, period: float, repeats: int) ->
     cache = _CachedModel(ctrl.chain)
     ctrl.chain = cache
     for k in range(repeats):
-        cache.terms_result, cache.adot_result = terms[k], adot[k]
+        cache.terms_result, cache.products = terms[k], products[k]
         t0 = time.perf_counter()
         ctrl.step(t[k], meas[k], refs[k])
         own[k] = time.perf_counter() - t0
@@ -164,36 +177,35 @@ def _us(samples: np.ndarray) -> dict[str, float]:
     return {"median": round(float(np.median(samples)) * 1e6, 2), "min": round(float(np.min(samples)) * 1e6, 2)}
 
 
-def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndarray, np.ndarray]:
-    """Seconds per call of the plant-model work in a controller step: ``ClosedChain.terms``, then reading
-    the arrays the controllers use (A, H, C, G, J, W, built on first access), and ``adot_times``."""
+def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndarray]:
+    """Seconds per call of the plant-model work in a controller step: ``ClosedChain.terms``, then the
+    products FTSMC calls on its result (``joint_rates``, ``reference_torques``, ``contact_torques``)."""
     chain = ClosedChain(nominal)
-    z_d, dz_d, _ = QuinticPath().evaluate(np.linspace(0.5, 1.5, repeats))
-    terms_s, arrays_s, adot_s = np.empty(repeats), np.empty(repeats), np.empty(repeats)
+    z_d, dz_d, ddz_d = QuinticPath().evaluate(np.linspace(0.5, 1.5, repeats))
+    F_z = chain.body.wrench(np.zeros(3))
+    terms_s, products_s = np.empty(repeats), np.empty(repeats)
     for k in range(repeats):
         t0 = time.perf_counter()
         terms = chain.terms(z_d[k], dz_d[k])
         t1 = time.perf_counter()
-        terms.A, terms.H, terms.C, terms.G, terms.J, terms.W
+        _products(chain, terms, dz_d[k], ddz_d[k], F_z)
         t2 = time.perf_counter()
-        chain.adot_times(terms, dz_d[k])
-        t3 = time.perf_counter()
-        terms_s[k], arrays_s[k], adot_s[k] = t1 - t0, t2 - t1, t3 - t2
-    return terms_s, arrays_s, adot_s
+        terms_s[k], products_s[k] = t1 - t0, t2 - t1
+    return terms_s, products_s
 
 
 def measure(repeats: int = 2000) -> dict:
     """µs per control step of each registered controller at its default (the paper's) settings.
 
     Every figure is ``{"median", "min"}`` over ``repeats`` calls. ``model``: ``terms`` (``ClosedChain.terms``),
-    ``arrays`` (reading A, H, C, G, J, W from its result), ``adot_times``. Per controller: ``step`` the whole
-    ``step``; ``own`` the same step with the plant-model calls served from a cache, i.e. the controller's
-    own work (the rest of ``step`` is the model part).
+    ``products`` (``joint_rates``, ``reference_torques`` and ``contact_torques`` on its result). Per controller:
+    ``step`` the whole ``step``; ``own`` the same step with the plant-model calls served from a cache, i.e. the
+    controller's own work (the rest of ``step`` is the model part).
     """
     nominal = PlantParams()
-    terms_s, arrays_s, adot_s = _time_model(nominal, repeats)
+    terms_s, products_s = _time_model(nominal, repeats)
     result: dict[str, Any] = {"repeats": repeats, "load_average_1min": round(os.getloadavg()[0], 2),
-                              "model_us": {"terms": _us(terms_s), "arrays": _us(arrays_s), "adot_times": _us(adot_s)},
+                              "model_us": {"terms": _us(terms_s), "products": _us(products_s)},
                               "controllers_us": {}}
     for name in ("ftsmc", "nn_ftsmc", "computed_torque"):
         whole, own = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)

@@ -8,10 +8,10 @@ from .base import CONTROLLERS, Controller, ControllerSettings, Measurement, Refe
 from .computed_torque import ComputedTorque, ComputedTorqueSettings
 from .ftsmc import FTSMC, FTSMCSettings
 from .nn_ftsmc import NNFTSMC, NNFTSMCSettings
-from .rbf import RBFNetwork, RBFSettings
+from .rbf import RBFLayer, RBFNetwork, RBFSettings
 
 __all__ = [
     "CONTROLLERS", "ComputedTorque", "ComputedTorqueSettings", "Controller", "ControllerSettings", "FTSMC",
-    "FTSMCSettings", "Measurement", "NNFTSMC", "NNFTSMCSettings", "RBFNetwork", "RBFSettings", "Reference",
+    "FTSMCSettings", "Measurement", "NNFTSMC", "NNFTSMCSettings", "RBFLayer", "RBFNetwork", "RBFSettings", "Reference",
     "controller_class", "register",
 ]

@@ -13,8 +13,7 @@ from __future__ import annotations
 
 import numpy as np
 
-from dualarm_plant import ClosedChain, PlantParams, grasp_matrix
-from dualarm_plant.closed_chain import solve_spd3
+from dualarm_plant import ClosedChain, PlantParams
 
 from .base import Controller, ControllerSettings, Measurement, Reference, register
 from .ftsmc import Vec3
@@ -48,14 +47,13 @@ class ComputedTorque(Controller):
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m."""
-        terms = self.chain.terms(meas.z, meas.dz)
+        chain = self.chain
+        terms = chain.terms(meas.z, meas.dz)
         ddz_c = ref.ddz_d + self._Kd * (ref.dz_d - meas.dz) + self._Kp * (ref.z_d - meas.z)
-        body = self.chain.body
-        Fz_d = body.H_z.diagonal() * ddz_c + body.g_z
-        E = grasp_matrix(terms.W)
-        F_d = E.T @ solve_spd3(E @ E.T, Fz_d)
-        JtF = (terms.J.transpose(0, 2, 1) @ F_d.reshape(2, 3, 1))[:, :, 0]
-        tau = (terms.H @ (terms.A @ ddz_c)[:, :, None])[:, :, 0] + terms.b + JtF
+        Fz_d = chain.body.wrench(ddz_c)
+        # H A zddot_c + b = H (A zddot_c + Adot zdot) + C qdot + G: the reference torques of (zdot, zddot_c)
+        tau = chain.reference_torques(terms, meas.dz, ddz_c)
+        tau += chain.contact_torques(terms, Fz_d)
         self._diagnostics[:3] = ddz_c
         self._diagnostics[3:] = Fz_d
         return tau.reshape(6)

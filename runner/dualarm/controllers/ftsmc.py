@@ -9,7 +9,9 @@
 - control law (eq. 21, dimensions fixed, ``sat`` for ``sgn``):
   ``tau = f_0 + Dhat + J_B^T E^+ (F_z^d - K_3 sat(s_0)) - K_1 s - K_2 sat(s)`` with ``Dhat = 0``.
 
-All model terms come from the plant package's :class:`ClosedChain` with nominal parameters.
+All model terms come from the plant package's :class:`ClosedChain` with nominal parameters, as the
+products the law needs (``ClosedChain.joint_rates``: ``A y``; ``reference_torques``: ``f_0``;
+``contact_torques``: ``J_B^T E^+ F``), evaluated on floats without building the matrices.
 """
 
 from __future__ import annotations
@@ -19,8 +21,7 @@ from typing import Annotated
 import numpy as np
 from pydantic import Field
 
-from dualarm_plant import ChainTerms, ClosedChain, PlantParams, grasp_matrix
-from dualarm_plant.closed_chain import solve_spd3
+from dualarm_plant import ClosedChain, PlantParams
 
 from .base import Controller, ControllerSettings, Measurement, Reference, register
 
@@ -104,40 +105,28 @@ class FTSMC(Controller):
         self._K3 = np.array(st.K3)
         self._gamma = np.array(st.gamma)
         self._beta = np.array(st.beta)
-        self._Y = np.empty((3, 3))
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m, by eq. 21."""
         st = self.settings
-        terms = self.chain.terms(meas.z, meas.dz)
+        chain = self.chain
+        terms = chain.terms(meas.z, meas.dz)
         e = ref.z_d - meas.z
         de = ref.dz_d - meas.dz
         dz_r, ddz_r = reference_velocity(e, de, ref.dz_d, ref.ddz_d, self._gamma, self._beta, st.exponent)
         s_0 = meas.dz - dz_r
-        Y = self._Y                                   # columns s_0, zdot_r, zddot_r: one batched product with A
-        Y[:, 0], Y[:, 1], Y[:, 2] = s_0, dz_r, ddz_r
-        AY = terms.A @ Y                              # (2, 3, 3)
-        s = AY[:, :, 0]                               # A s_0 = qdot - qdot_r, (2, 3)
-        ddq_r = AY[:, :, 2] + self.chain.adot_times(terms, dz_r)
-        f_0 = (terms.H @ ddq_r[:, :, None] + terms.C @ AY[:, :, 1:2])[:, :, 0] + terms.G
-        Dhat = self._joint_estimate(meas, s)
-        Fz_d = self._object_wrench(meas, e, de, dz_r, ddz_r, s_0)
-        E = grasp_matrix(terms.W)
-        F_d = E.T @ solve_spd3(E @ E.T, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # E^+ (...), (6,)
-        tau = (terms.J.transpose(0, 2, 1) @ F_d.reshape(2, 3, 1))[:, :, 0]               # J_B^T F^d
-        tau += f_0 + Dhat - self._K1 * s - self._K2 * sat(s, st.boundary_layer)
+        s = chain.joint_rates(terms, s_0)                  # A s_0 = qdot - qdot_r, (2, 3)
+        Dhat, Fz_d = self._estimates(meas, e, de, dz_r, ddz_r, s, s_0)
+        tau = chain.contact_torques(terms, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # J_B^T E^+ (...)
+        tau += chain.reference_torques(terms, dz_r, ddz_r) + Dhat - self._K1 * s - self._K2 * sat(s, st.boundary_layer)
         self._record(s, s_0, Dhat, Fz_d)
         return tau.reshape(6)
 
-    def _joint_estimate(self, meas: Measurement, s: np.ndarray) -> np.ndarray | float:
-        """``Dhat`` (2, 3), N m: zero for FTSMC."""
-        return 0.0
-
-    def _object_wrench(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray,
-                       ddz_r: np.ndarray, s_0: np.ndarray) -> np.ndarray:
-        """``F_z^d`` (3,): the nominal object model ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``)."""
-        body = self.chain.body
-        return body.H_z.diagonal() * ddz_r + body.g_z
+    def _estimates(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray, ddz_r: np.ndarray,
+                   s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray | float, np.ndarray]:
+        """``Dhat`` (2, 3) N m, zero for FTSMC, and ``F_z^d`` (3,): the nominal object model
+        ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``)."""
+        return 0.0, self.chain.body.wrench(ddz_r)
 
     def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray | float, Fz_d: np.ndarray) -> None:
         d = self._diagnostics

@@ -22,7 +22,7 @@ from dualarm_plant import PlantParams
 
 from .base import Measurement, register
 from .ftsmc import FTSMC, FTSMCSettings
-from .rbf import RBFNetwork, RBFSettings
+from .rbf import RBFLayer, RBFNetwork, RBFSettings
 
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 
@@ -61,6 +61,7 @@ class NNFTSMC(FTSMC):
         super().__init__(settings, nominal, period)
         self.arm_net = RBFNetwork(settings.rbf, 12, 6)
         self.object_net = RBFNetwork(settings.rbf, 6, 3)
+        self.layer = RBFLayer(settings.rbf, (12, 6))     # both networks' features in one evaluation
         sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
         self._arm_rate = sign * settings.Gamma * self.period       # What += rate * phi s^T
         self._object_rate = sign * settings.Gamma_0 * self.period
@@ -73,30 +74,23 @@ class NNFTSMC(FTSMC):
         self.arm_net.reset()
         self.object_net.reset()
 
-    def _joint_estimate(self, meas: Measurement, s: np.ndarray) -> np.ndarray:
-        x = self._x
-        x[:6] = meas.q
-        x[6:] = meas.dq
-        net = self.arm_net
-        phi = net.features(x)
-        Dhat = net.output(phi).reshape(2, 3)
-        net.adapt(phi, self._arm_rate * s.reshape(6))
-        return Dhat
-
-    def _object_wrench(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray,
-                       ddz_r: np.ndarray, s_0: np.ndarray) -> np.ndarray:
-        x = self._x0
+    def _estimates(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray, ddz_r: np.ndarray,
+                   s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """``Dhat = What^T phi(xbar)`` (2, 3) and ``F_z^d`` (3,), then one adaptation step of both networks."""
+        x, x0 = self._x, self._x0
+        x[:6], x[6:] = meas.q, meas.dq
         if self.settings.object_inputs == "z_dz":
-            x[:3], x[3:] = meas.z, meas.dz
+            x0[:3], x0[3:] = meas.z, meas.dz
         else:
-            x[:3], x[3:] = e, de
-        net = self.object_net
-        phi = net.features(x)
-        Fz_d = net.output(phi)
-        net.adapt(phi, self._object_rate * s_0)
+            x0[:3], x0[3:] = e, de
+        phi, phi_0 = self.layer.features(x, x0)
+        Dhat = self.arm_net.output(phi).reshape(2, 3)
+        Fz_d = self.object_net.output(phi_0)
+        self.arm_net.adapt(phi, self._arm_rate * s.reshape(6))
+        self.object_net.adapt(phi_0, self._object_rate * s_0)
         if self.settings.object_wrench == "nominal+network":
-            Fz_d = Fz_d + super()._object_wrench(meas, e, de, dz_r, ddz_r, s_0)
-        return Fz_d
+            Fz_d = Fz_d + super()._estimates(meas, e, de, dz_r, ddz_r, s, s_0)[1]
+        return Dhat, Fz_d
 
     def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray, Fz_d: np.ndarray) -> None:
         d = self._diagnostics

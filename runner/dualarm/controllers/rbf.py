@@ -2,8 +2,10 @@
 
 Features ``phi_j(x) = exp(-||x - c_j 1||^2 / (2 b^2))``, j = 1..N, where every centre has
 the same value ``c_j`` in every input coordinate (the paper's ``linspace(-2, 2, N)``).
-That structure makes the features O(N) vector work without an (N, n) matrix:
-``||x - c_j 1||^2 = sum(x^2) - 2 c_j sum(x) + n c_j^2``.
+That structure makes the exponents of one input the product of its moments ``[sum(x), x^T x, n]``
+with a fixed (3, N) basis, ``||x - c_j 1||^2 = sum(x^2) - 2 c_j sum(x) + n c_j^2``, so
+:class:`RBFLayer` evaluates the features of several inputs (networks sharing centres and width)
+in one matrix product and one ``exp``.
 Optionally the features are normalised, ``phi / sum(phi)`` (the authors' code).
 Output ``y = W^T phi`` with weights W (N, m).
 """
@@ -43,6 +45,39 @@ class RBFSettings(BaseModel):
         return self
 
 
+class RBFLayer:
+    """The hidden layer of one or more networks with the same settings, evaluated together.
+
+    Parameters
+    ----------
+    settings : RBFSettings
+    n_inputs : tuple of int
+        Dimension of each network's input, in the order :meth:`features` takes them.
+    """
+
+    def __init__(self, settings: RBFSettings, n_inputs: tuple[int, ...]) -> None:
+        self.settings = settings
+        self.centres = c = np.linspace(settings.centres[0], settings.centres[1], settings.nodes)
+        inv_2b2 = 1.0 / (2.0 * settings.width**2)
+        # exponent_j = -(x^T x - 2 c_j sum(x) + n c_j^2) / (2 b^2) = [sum(x), x^T x, n] @ basis[:, j]
+        self._basis = np.stack([2.0 * inv_2b2 * c, np.full_like(c, -inv_2b2), -inv_2b2 * c**2])
+        self._moments = np.zeros((len(n_inputs), 3))
+        self._moments[:, 2] = n_inputs
+        self.phi = np.zeros((len(n_inputs), settings.nodes))
+
+    def features(self, *x: np.ndarray) -> np.ndarray:
+        """``phi(x_i)`` (k, N), row i for input ``x_i`` (n_i,); the returned array is reused by the next call."""
+        moments, phi = self._moments, self.phi
+        for i, x_i in enumerate(x):
+            moments[i, 0] = x_i.sum()
+            moments[i, 1] = x_i @ x_i
+        np.matmul(moments, self._basis, out=phi)
+        np.exp(phi, out=phi)
+        if self.settings.normalised:
+            phi /= phi.sum(axis=1, keepdims=True)
+        return phi
+
+
 class RBFNetwork:
     """Features, output and weights of one network.
 
@@ -58,14 +93,9 @@ class RBFNetwork:
     def __init__(self, settings: RBFSettings, n_inputs: int, n_outputs: int) -> None:
         self.settings = settings
         self.n_inputs = n_inputs
-        c = np.linspace(settings.centres[0], settings.centres[1], settings.nodes)
-        inv_2b2 = 1.0 / (2.0 * settings.width**2)
-        self.centres = c
-        self._gain = 2.0 * inv_2b2 * c                     # multiplies sum(x)
-        self._offset = -inv_2b2 * n_inputs * c**2          # constant part of the exponent
-        self._inv_2b2 = inv_2b2
+        self.layer = RBFLayer(settings, (n_inputs,))
+        self.centres = self.layer.centres
         self.weights = np.zeros((settings.nodes, n_outputs), order="F")   # Fortran order: BLAS rank-1 update in place
-        self.phi = np.zeros(settings.nodes)
 
     def reset(self) -> None:
         """Zero the weights."""
@@ -73,13 +103,7 @@ class RBFNetwork:
 
     def features(self, x: np.ndarray) -> np.ndarray:
         """``phi(x)`` (N,) for one input x (n,); the returned array is reused by the next call."""
-        phi = self.phi
-        np.multiply(self._gain, x.sum(), out=phi)
-        phi += self._offset - self._inv_2b2 * (x @ x)
-        np.exp(phi, out=phi)
-        if self.settings.normalised:
-            phi /= phi.sum()
-        return phi
+        return self.layer.features(x)[0]
 
     def output(self, phi: np.ndarray) -> np.ndarray:
         """``W^T phi`` (m,)."""
