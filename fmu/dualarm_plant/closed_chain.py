@@ -337,9 +337,9 @@ class ClosedChain:
 
     def terms(self, z: np.ndarray, dz: np.ndarray) -> ChainTerms:
         """All torque-independent terms at state z (3,), dz (3,). Raises as :meth:`evaluate`."""
-        x, y, theta = z
-        dx, dy, omega = dz
-        return ChainTerms(self, self.evaluate(float(x), float(y), float(theta), float(dx), float(dy), float(omega)))
+        x, y, theta = np.asarray(z, dtype=float).tolist()       # Python floats; cheaper than float() per entry
+        dx, dy, omega = np.asarray(dz, dtype=float).tolist()
+        return ChainTerms(self, self.evaluate(x, y, theta, dx, dy, omega))
 
     def adot_times(self, terms: ChainTerms, y: np.ndarray) -> np.ndarray:
         """``Adot y`` (2, 3) for an object-space vector y (3,), with Wdot and Jdot at the state's velocities.
@@ -382,15 +382,16 @@ class ClosedChain:
         omega = terms.state.dz[2]
         out = []
         for k, t in zip(self.arms.constants, terms.state.arms):
+            dphi1, dphi2 = t.dphi1, t.dphi2
             r1, r2 = _aphi_times(t, v0, v1, v2)           # phidot_r (third entry v2)
             d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
-                                   t.dphi1, t.dphi2, omega, r1, r2, v2)
+                                   dphi1, dphi2, omega, r1, r2, v2)
             u1, u2 = _aphi_times(t, w0, w1, w2)
             a1, a2 = u1 + d1, u2 + d2                     # phiddot_r (third entry w2)
             m12, m13, m23, k12, k13, k23, G1, G2, G3 = t.dyn
-            f1 = k.c11 * a1 + m12 * a2 + m13 * w2 + k12 * t.dphi2 * r2 + k13 * omega * v2 + G1
-            f2 = m12 * a1 + k.c22 * a2 + m23 * w2 - k12 * t.dphi1 * r1 + k23 * omega * v2 + G2
-            f3 = m13 * a1 + m23 * a2 + k.c33 * w2 - k13 * t.dphi1 * r1 - k23 * t.dphi2 * r2 + G3
+            f1 = k.c11 * a1 + m12 * a2 + m13 * w2 + k12 * dphi2 * r2 + k13 * omega * v2 + G1
+            f2 = m12 * a1 + k.c22 * a2 + m23 * w2 - k12 * dphi1 * r1 + k23 * omega * v2 + G2
+            f3 = m13 * a1 + m23 * a2 + k.c33 * w2 - k13 * dphi1 * r1 - k23 * dphi2 * r2 + G3
             out += (f1 + f2 + f3, f2 + f3, f3)            # T^T (...)
         return np.fromiter(out, float, 6).reshape(2, 3)
 

@@ -65,8 +65,6 @@ class NNFTSMC(FTSMC):
         sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
         self._arm_rate = sign * settings.Gamma * self.period       # What += rate * phi s^T
         self._object_rate = sign * settings.Gamma_0 * self.period
-        self._x = np.empty(12)
-        self._x0 = np.empty(6)
 
     def reset(self) -> None:
         """Zero both networks' weights."""
@@ -77,17 +75,13 @@ class NNFTSMC(FTSMC):
     def _estimates(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray, ddz_r: np.ndarray,
                    s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Dhat = What^T phi(xbar)`` (2, 3) and ``F_z^d`` (3,), then one adaptation step of both networks."""
-        x, x0 = self._x, self._x0
-        x[:6], x[6:] = meas.q, meas.dq
-        if self.settings.object_inputs == "z_dz":
-            x0[:3], x0[3:] = meas.z, meas.dz
-        else:
-            x0[:3], x0[3:] = e, de
+        x = meas.q.tolist() + meas.dq.tolist()
+        x0 = meas.z.tolist() + meas.dz.tolist() if self.settings.object_inputs == "z_dz" else e.tolist() + de.tolist()
         phi, phi_0 = self.layer.features(x, x0)
         Dhat = self.arm_net.output(phi).reshape(2, 3)
         Fz_d = self.object_net.output(phi_0)
-        self.arm_net.adapt(phi, self._arm_rate * s.reshape(6))
-        self.object_net.adapt(phi_0, self._object_rate * s_0)
+        self.arm_net.adapt(phi, s.reshape(6), self._arm_rate)
+        self.object_net.adapt(phi_0, s_0, self._object_rate)
         if self.settings.object_wrench == "nominal+network":
             Fz_d = Fz_d + super()._estimates(meas, e, de, dz_r, ddz_r, s, s_0)[1]
         return Dhat, Fz_d

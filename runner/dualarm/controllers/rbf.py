@@ -65,12 +65,13 @@ class RBFLayer:
         self._moments[:, 2] = n_inputs
         self.phi = np.zeros((len(n_inputs), settings.nodes))
 
-    def features(self, *x: np.ndarray) -> np.ndarray:
-        """``phi(x_i)`` (k, N), row i for input ``x_i`` (n_i,); the returned array is reused by the next call."""
+    def features(self, *x: list[float]) -> np.ndarray:
+        """``phi(x_i)`` (k, N), row i for input ``x_i`` (n_i Python floats: the two moments are cheaper on
+        floats than as numpy reductions at this size); the returned array is reused by the next call."""
         moments, phi = self._moments, self.phi
         for i, x_i in enumerate(x):
-            moments[i, 0] = x_i.sum()
-            moments[i, 1] = x_i @ x_i
+            moments[i, 0] = sum(x_i)
+            moments[i, 1] = sum([v * v for v in x_i])
         np.matmul(moments, self._basis, out=phi)
         np.exp(phi, out=phi)
         if self.settings.normalised:
@@ -103,7 +104,7 @@ class RBFNetwork:
 
     def features(self, x: np.ndarray) -> np.ndarray:
         """``phi(x)`` (N,) for one input x (n,); the returned array is reused by the next call."""
-        return self.layer.features(x)[0]
+        return self.layer.features(np.asarray(x, dtype=float).tolist())[0]
 
     def output(self, phi: np.ndarray) -> np.ndarray:
         """``W^T phi`` (m,)."""
@@ -112,8 +113,9 @@ class RBFNetwork:
     def weight_norm(self) -> float:
         """Frobenius norm of W."""
         w = self.weights.ravel(order="K")
-        return math.sqrt(w @ w)
+        return math.sqrt(np.dot(w, w))                  # np.dot: less call overhead than @ here
 
-    def adapt(self, phi: np.ndarray, rate: np.ndarray) -> None:
-        """``W += phi rate^T``, in place: one forward-Euler step of the weight law (rate (m,) per unit feature)."""
-        self.weights = dger(1.0, phi, rate, a=self.weights, overwrite_a=1)
+    def adapt(self, phi: np.ndarray, rate: np.ndarray, gain: float = 1.0) -> None:
+        """``W += gain phi rate^T``, in place: one forward-Euler step of the weight law (rate (m,) per unit
+        feature; BLAS forms ``gain * rate_j`` once per column, as the caller would)."""
+        self.weights = dger(gain, phi, rate, a=self.weights, overwrite_a=1)
