@@ -210,7 +210,7 @@ def test_summary_statistics_match_hand_computed_values(tmp_path, fake_fmu):
     section = text.split("`uncertainty.mass_factor` = 1.5")[1]
     row = next(line for line in section.splitlines() if line.startswith("| ftsmc | x"))
     assert row == f"| ftsmc | x (m) | 4 | {stats.mean:.4g} | {stats.std:.4g} | [{stats.lo:.4g}, {stats.hi:.4g}] |"
-    assert "| nn_ftsmc | x | 4 of 4 |" in section
+    assert "| nn_ftsmc | x | 4 of 4 finished | 0 |" in section
     for name in ("fake_rmse_distribution", "fake_rmse_vs_uncertainty.mass_factor",
                  "fake_improvement_vs_uncertainty.mass_factor"):
         assert (tmp_path / "b" / "plots" / f"{name}.png").stat().st_size > 1000

@@ -147,11 +147,12 @@ def _improvement_lines(frame: pd.DataFrame, controllers: Sequence[str]) -> list[
         return []
     lines = ["", "Improvement over the baseline, % (positive: lower RMSE than the baseline):", ""]
     lines += _stats_table(frame, "improvement_pct", improved, lambda axis: "%")
-    lines += ["", "| controller | axis | runs better than the baseline |", "|---|---|---|"]
+    lines += ["", "| controller | axis | runs better than the baseline | runs it diverged in |", "|---|---|---|---|"]
     for name in improved:
+        diverged = int((frame[f"{name}.status"] == "diverged").sum())
         for axis in AXES:
             v = np.asarray(_samples(frame, name, f"{name}.improvement_pct.{axis}"))
-            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} |")
+            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} finished | {diverged} |")
     return lines
 
 
@@ -223,6 +224,7 @@ def plot_distributions(frame: pd.DataFrame, controllers: Sequence[str], title: s
         for i, values in enumerate(data, start=1):
             ax.plot(np.full(len(values), float(i)), values, "o", alpha=0.5, markersize=3)
         ax.set_ylabel(f"RMSE {axis} ({UNITS[axis]})")
+        ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{title}: RMSE per controller ({len(frame)} runs)")
     return fig
@@ -250,6 +252,8 @@ def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: st
         ax.set_ylabel(f"{'improvement' if metric == 'improvement_pct' else 'RMSE'} {axis} ({unit})")
         if metric == "improvement_pct":
             ax.axhline(0.0, color="k", linewidth=0.8)
+        else:
+            ax.set_yscale("log")  # controllers' RMSEs differ by orders of magnitude
         ax.grid(True, alpha=0.3)
         ax.legend(fontsize="small")
     what = "improvement over the baseline" if metric == "improvement_pct" else "RMSE"
