@@ -72,7 +72,7 @@ class RBFLayer:
         for i, x_i in enumerate(x):
             moments[i, 0] = sum(x_i)
             moments[i, 1] = sum([v * v for v in x_i])
-        np.matmul(moments, self._basis, out=phi)
+        np.dot(moments, self._basis, out=phi)           # np.dot: less call overhead than np.matmul here
         np.exp(phi, out=phi)
         if self.settings.normalised:
             phi /= phi.sum(axis=1, keepdims=True)
@@ -108,7 +108,7 @@ class RBFNetwork:
 
     def output(self, phi: np.ndarray) -> np.ndarray:
         """``W^T phi`` (m,)."""
-        return phi @ self.weights
+        return np.dot(phi, self.weights)
 
     def weight_norm(self) -> float:
         """Frobenius norm of W."""
