@@ -37,14 +37,19 @@ def sat(x: np.ndarray, width: float) -> np.ndarray:
     return np.minimum(np.maximum(x * (1.0 / width), -1.0), 1.0)   # np.clip costs twice as much here
 
 
-def sig(e: np.ndarray, a: float) -> np.ndarray:
-    """``sig^a(e) = |e|^a sign(e)``, element-wise: the paper's ``e^(m/n)`` with odd m, n."""
-    return np.abs(e) ** a * np.sign(e)
+def sig(e: np.ndarray | float, a: float) -> np.ndarray | float:
+    """``sig^a(e) = |e|^a sign(e) = |e|^(a-1) e`` (a >= 1), element-wise on an array or on one float:
+    the paper's ``e^(m/n)`` with odd m, n."""
+    return abs(e) ** (a - 1.0) * e
 
 
-def reference_velocity(e: np.ndarray, de: np.ndarray, dz_d: np.ndarray, ddz_d: np.ndarray,
-                       gamma: np.ndarray, beta: np.ndarray, a: float) -> tuple[np.ndarray, np.ndarray]:
-    """Reference velocity and acceleration of eq. 6 and its time derivative.
+def reference_velocity(e: np.ndarray | float, de: np.ndarray | float, dz_d: np.ndarray | float,
+                       ddz_d: np.ndarray | float, gamma: np.ndarray | float, beta: np.ndarray | float,
+                       a: float) -> tuple[np.ndarray | float, np.ndarray | float]:
+    """Reference velocity and acceleration of eq. 6 and its time derivative, element-wise.
+
+    Every argument is either an array (3,) or the Python float of one coordinate (the controller's
+    step works coordinate by coordinate on floats: cheaper than numpy calls on 3-vectors).
 
     Parameters
     ----------
@@ -59,7 +64,7 @@ def reference_velocity(e: np.ndarray, de: np.ndarray, dz_d: np.ndarray, ddz_d: n
     ddz_r : (3,)  ``zddot_d + gamma edot + beta a |e|^(a-1) edot``
     """
     dz_r = dz_d + gamma * e + beta * sig(e, a)
-    ddz_r = ddz_d + gamma * de + (a * beta) * np.abs(e) ** (a - 1.0) * de
+    ddz_r = ddz_d + gamma * de + (a * beta) * abs(e) ** (a - 1.0) * de
     return dz_r, ddz_r
 
 
@@ -103,18 +108,25 @@ class FTSMC(Controller):
         self._K1 = np.array(st.K1).reshape(2, 3)
         self._K2 = np.array(st.K2).reshape(2, 3)
         self._K3 = np.array(st.K3)
-        self._gamma = np.array(st.gamma)
-        self._beta = np.array(st.beta)
+        self._gamma = [float(v) for v in st.gamma]
+        self._beta = [float(v) for v in st.beta]
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m, by eq. 21."""
         st = self.settings
         chain = self.chain
         terms = chain.terms(meas.z, meas.dz)
-        e = ref.z_d - meas.z
-        de = ref.dz_d - meas.dz
-        dz_r, ddz_r = reference_velocity(e, de, ref.dz_d, ref.ddz_d, self._gamma, self._beta, st.exponent)
-        s_0 = meas.dz - dz_r
+        e, de, dz_r, ddz_r = [], [], [], []               # object-space signals, coordinate by coordinate
+        for z_i, dz_i, z_d, dz_d, ddz_d, gamma, beta in zip(meas.z.tolist(), meas.dz.tolist(), ref.z_d.tolist(),
+                                                             ref.dz_d.tolist(), ref.ddz_d.tolist(), self._gamma,
+                                                             self._beta):
+            e_i, de_i = z_d - z_i, dz_d - dz_i
+            v, w = reference_velocity(e_i, de_i, dz_d, ddz_d, gamma, beta, st.exponent)
+            e.append(e_i)
+            de.append(de_i)
+            dz_r.append(v)
+            ddz_r.append(w)
+        s_0 = meas.dz - np.array(dz_r)
         s = chain.joint_rates(terms, s_0)                  # A s_0 = qdot - qdot_r, (2, 3)
         Dhat, Fz_d = self._estimates(meas, e, de, dz_r, ddz_r, s, s_0)
         tau = chain.contact_torques(terms, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # J_B^T E^+ (...)
@@ -122,10 +134,11 @@ class FTSMC(Controller):
         self._record(s, s_0, Dhat, Fz_d)
         return tau.reshape(6)
 
-    def _estimates(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray, ddz_r: np.ndarray,
+    def _estimates(self, meas: Measurement, e: list[float], de: list[float], dz_r: list[float], ddz_r: list[float],
                    s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray | float, np.ndarray]:
         """``Dhat`` (2, 3) N m, zero for FTSMC, and ``F_z^d`` (3,): the nominal object model
-        ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``)."""
+        ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``). ``e, de, dz_r, ddz_r``: 3 floats each; ``s`` (2, 3)
+        and ``s_0`` (3,) arrays."""
         return 0.0, self.chain.body.wrench(ddz_r)
 
     def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray | float, Fz_d: np.ndarray) -> None:

@@ -72,11 +72,11 @@ class NNFTSMC(FTSMC):
         self.arm_net.reset()
         self.object_net.reset()
 
-    def _estimates(self, meas: Measurement, e: np.ndarray, de: np.ndarray, dz_r: np.ndarray, ddz_r: np.ndarray,
+    def _estimates(self, meas: Measurement, e: list[float], de: list[float], dz_r: list[float], ddz_r: list[float],
                    s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Dhat = What^T phi(xbar)`` (2, 3) and ``F_z^d`` (3,), then one adaptation step of both networks."""
         x = meas.q.tolist() + meas.dq.tolist()
-        x0 = meas.z.tolist() + meas.dz.tolist() if self.settings.object_inputs == "z_dz" else e.tolist() + de.tolist()
+        x0 = meas.z.tolist() + meas.dz.tolist() if self.settings.object_inputs == "z_dz" else e + de
         phi, phi_0 = self.layer.features(x, x0)
         Dhat = self.arm_net.output(phi).reshape(2, 3)
         Fz_d = self.object_net.output(phi_0)
