@@ -2,7 +2,7 @@
 
 - :func:`measure` (``dualarm bench controllers``): microseconds per control step of each registered
   controller at its default (paper) settings, split into the nominal-model part
-  (``ClosedChain.terms``) and the controller's own part.
+  (``ClosedChain.terms`` and the chain products the law calls) and the controller's own part.
 - :func:`closed_loop`: one controller against the in-process :class:`dualarm_plant.Plant`
   (the FMU's physics) with zero-order hold of tau over the control period; the tests use it.
 - :func:`evidence` (``python -m dualarm.benchmarks.controllers evidence``): the table of RMSE per

@@ -71,7 +71,7 @@ class RBFLayer:
         moments, phi = self._moments, self.phi
         for i, x_i in enumerate(x):
             moments[i, 0] = sum(x_i)
-            moments[i, 1] = sum([v * v for v in x_i])
+            moments[i, 1] = math.hypot(*x_i) ** 2         # x^T x; hypot is one C call, accurate to ~1 ulp
         np.dot(moments, self._basis, out=phi)           # np.dot: less call overhead than np.matmul here
         np.exp(phi, out=phi)
         if self.settings.normalised:
