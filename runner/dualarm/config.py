@@ -44,7 +44,7 @@ from pydantic_core import PydanticCustomError
 
 from dualarm.controllers import CONTROLLERS, Controller, controller_class
 from dualarm.disturbance import DisturbanceSettings
-from dualarm.plots import PLOT_NAMES
+from dualarm.plot_names import PLOT_NAMES
 from dualarm.trajectory import QuinticPath, TrajectorySettings
 from dualarm_plant import (ClosedChain, InitialState, IntegratorSettings, PlantConfig, PlantError, PlantParams)
 

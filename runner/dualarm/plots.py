@@ -11,17 +11,17 @@ from __future__ import annotations
 import os
 from dataclasses import dataclass
 from pathlib import Path
-from typing import Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
-import pandas as pd
-from matplotlib.axes import Axes
-from matplotlib.backends.backend_agg import FigureCanvasAgg
-from matplotlib.figure import Figure
 
-#: Plot names accepted in a config's ``outputs.plots`` list, in drawing order.
-PLOT_NAMES = ("disturbance", "x", "y", "theta", "object_wrench", "torques", "contact_forces",
-              "internal_forces", "estimates", "sliding")
+from dualarm.plot_names import PLOT_NAMES
+
+if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a run may draw none)
+    import pandas as pd
+    from matplotlib.axes import Axes
+    from matplotlib.figure import Figure
+
 
 #: Largest number of points drawn per line (a min/max envelope above it).
 MAX_POINTS = 1500
@@ -110,6 +110,9 @@ def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
 def _new_figure(rows: int, cols: int, size: tuple[float, float],
                 height_ratios: Sequence[float] | None = None) -> tuple[Figure, np.ndarray]:
     """A figure of size ``size`` (inches) with a (rows, cols) grid of axes sharing x, on an Agg canvas."""
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from matplotlib.figure import Figure
+
     w, h = size
     fig = Figure(figsize=size, dpi=DPI)
     FigureCanvasAgg(fig)

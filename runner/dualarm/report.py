@@ -21,7 +21,6 @@ import pandas as pd
 import yaml
 from pydantic import ValidationError
 
-from dualarm.animation import write_animation
 from dualarm.config import OutputsSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
 from dualarm.plots import PlotData, columns, write_plots
@@ -457,6 +456,8 @@ def write_report(run_dir: Path) -> Path:
             stale.unlink()
     gif = record.run_dir / "animation.gif"
     if outputs.animation:
+        from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
+
         write_animation(record.runs, params, gif, title=data.experiment)
     elif gif.exists():
         gif.unlink()
