@@ -11,6 +11,7 @@ from dualarm.benchmarks.controllers import closed_loop
 from dualarm.controllers import (CONTROLLERS, FTSMC, NNFTSMC, ComputedTorque, Controller, Measurement, RBFNetwork,
                                  RBFSettings, Reference, controller_class)
 from dualarm.controllers.ftsmc import reference_velocity, sat, sig
+from dualarm.controllers.rbf import MIN_EXPONENT
 from dualarm.disturbance import DisturbanceSettings
 from dualarm.trajectory import QuinticPath, TrajectorySettings
 from dualarm_plant import ClosedChain, PlantParams, grasp_matrix, grasp_pseudoinverse
@@ -72,6 +73,32 @@ def test_rbf_features_match_a_direct_evaluation():
     assert_allclose(net.weights, 2 * np.outer(phi, [1.0, -2.0, 0.5]), rtol=1e-15, err_msg="two rank-1 updates")
     assert_allclose(net.output(phi), 2 * (phi @ phi) * np.array([1.0, -2.0, 0.5]), rtol=1e-14, err_msg="W^T phi")
     assert_allclose(net.weight_norm(), np.linalg.norm(net.weights), rtol=1e-14, err_msg="weight norm")
+
+
+def test_rbf_features_far_from_every_centre_stay_normal_floats():
+    """Far-off features are floored at exp(MIN_EXPONENT) ~ 1e-100 instead of underflowing to subnormals.
+
+    Subnormal features leak into the weights through the adaptation law and make every later
+    product ~100x slower; features above the floor are untouched (exact same formula).
+    """
+    settings = RBFSettings(nodes=8000, centres=(-2.0, 2.0), width=10.0)
+    net = RBFNetwork(settings, n_inputs=12, n_outputs=6)
+    x = np.full(12, 60.0)                       # exponents from -201.8 (c = 2) to -230.6 (c = -2)
+    phi = net.features(x).copy()
+    c = np.linspace(-2.0, 2.0, 8000)
+    exponent = -np.sum((x[None, :] - c[:, None]) ** 2, axis=1) / (2 * 10.0**2)
+    floored = exponent < MIN_EXPONENT
+    assert floored.any() and (~floored).any(), "the input must put features on both sides of the floor"
+    assert np.all(phi >= np.finfo(float).tiny), "a feature is subnormal or zero"
+    assert_allclose(phi[floored], np.exp(MIN_EXPONENT), rtol=1e-12, err_msg="floored features")
+    # the expansion sums terms of ~4e4 (x^T x = 43200) to ~1 ulp, ~1e-11, then / (2 b^2) = 200:
+    # ~5e-14 absolute in the exponent, so ~5e-14 relative in phi; 1e-11 leaves a margin
+    assert_allclose(phi[~floored], np.exp(exponent[~floored]), rtol=1e-11, err_msg="features above the floor")
+    # Farther out every exponent is below -708 (-835 to -893): unfloored, each feature would be
+    # subnormal or zero.
+    phi = net.features(np.full(12, 120.0))
+    assert np.all(phi >= np.finfo(float).tiny), "a feature is subnormal or zero"
+    assert_allclose(phi, np.exp(MIN_EXPONENT), rtol=1e-12, err_msg="features far from every centre")
 
 
 def _state_on_sliding_surface(t, offset):

@@ -33,6 +33,7 @@ from pathlib import Path
 from typing import Any
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment, validate, variant_raw
 from dualarm.controllers import Measurement, Reference
@@ -105,6 +106,9 @@ class _Grid:
         return cls(t=t, z_d=z_d, dz_d=dz_d, ddz_d=ddz_d, tau_d=tau_d, parameters=flatten(config.plant_config()))
 
 
+# One BLAS thread in the time loop: its vectors are small, and on a busy machine OpenBLAS threads
+# spin-waiting for each other made an 8000-node NN-FTSMC step 25x slower (9 ms instead of 0.4 ms).
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid: _Grid,
              progress: Any = None) -> ControllerRun:
     """Run one controller through the FMU over the config's grid and score it.

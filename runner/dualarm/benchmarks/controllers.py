@@ -22,6 +22,7 @@ from dataclasses import dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
+from threadpoolctl import threadpool_limits
 
 from dualarm_plant import (ClosedChain, IntegratorSettings, Plant, PlantConfig, PlantError, PlantParams)
 
@@ -61,6 +62,7 @@ class LoopResult:
         return {"x": float(r[0]), "y": float(r[1]), "theta": float(r[2])}
 
 
+@threadpool_limits.wrap(limits=1, user_api="blas")  # as dualarm.experiment.simulate: small vectors, no threads
 def closed_loop(controller_type: str, settings: Mapping[str, Any] | None = None, *, period: float = 0.8e-3,
                 duration: float = 3.0, mass_factor: float = 1.3, nominal: PlantParams | None = None,
                 disturbance: DisturbanceSettings | None = None, trajectory: TrajectorySettings | None = None,
@@ -194,6 +196,7 @@ def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndar
     return terms_s, products_s
 
 
+@threadpool_limits.wrap(limits=1, user_api="blas")  # measured as the time loops run it
 def measure(repeats: int = 2000) -> dict:
     """µs per control step of each registered controller at its default (the paper's) settings.
 

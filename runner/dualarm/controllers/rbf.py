@@ -45,6 +45,14 @@ class RBFSettings(BaseModel):
         return self
 
 
+#: Features are floored at exp(-230) ~ 1e-100. Far from every centre (narrow widths, many nodes:
+#: the authors' 8000 nodes of width 10) a feature underflows into the subnormal range, the weight
+#: law copies it into the weights, and from then on every product with them runs ~100x slower on
+#: x86 (measured: 12 ms for one weight norm of 8000 x 6). The floor keeps every operand normal and
+#: changes an output by less than 1e-100 |W|.
+MIN_EXPONENT = -230.0
+
+
 class RBFLayer:
     """The hidden layer of one or more networks with the same settings, evaluated together.
 
@@ -73,6 +81,7 @@ class RBFLayer:
             moments[i, 0] = sum(x_i)
             moments[i, 1] = math.hypot(*x_i) ** 2         # x^T x; hypot is one C call, accurate to ~1 ulp
         np.dot(moments, self._basis, out=phi)           # np.dot: less call overhead than np.matmul here
+        np.maximum(phi, MIN_EXPONENT, out=phi)
         np.exp(phi, out=phi)
         if self.settings.normalised:
             phi /= phi.sum(axis=1, keepdims=True)
