@@ -46,10 +46,11 @@ class RBFSettings(BaseModel):
 
 
 #: Features are floored at exp(-230) ~ 1e-100. Far from every centre (narrow widths, many nodes:
-#: the authors' 8000 nodes of width 10) a feature underflows into the subnormal range, the weight
-#: law copies it into the weights, and from then on every product with them runs ~100x slower on
-#: x86 (measured: 12 ms for one weight norm of 8000 x 6). The floor keeps every operand normal and
-#: changes an output by less than 1e-100 |W|.
+#: the authors' 8000 nodes of width 10) a feature underflows into the subnormal range and the
+#: weight law copies it into the weights; subnormal arithmetic is slow on x86 (measured here:
+#: np.exp of 16000 values 1.7 ms with subnormal results vs 18 µs; the 8000 x 6 BLAS rank-1 update
+#: 275 µs with subnormal operands vs 10 µs). The floor keeps every operand normal and changes an
+#: output by less than 1e-100 |W|.
 MIN_EXPONENT = -230.0
 
 
