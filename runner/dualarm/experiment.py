@@ -3,7 +3,8 @@
 The co-simulation loop, per controller (same FMU instance, re-initialised for each):
 
 - the FMU gets the *perturbed* plant parameters (``ExperimentConfig.plant_config``), the
-  controller the nominal ones;
+  controller the nominal ones (``simulate`` also takes :class:`dualarm.inprocess_plant.InProcessPlant`,
+  the FMU's physics behind the same interface, for loops that need no FMU);
 - fixed control period h, grid ``t_k = t0 + k h`` (k = 0..K, K = floor(duration / h));
 - at each t_k: read all FMU outputs (one call), check divergence, ``tau_k = controller.step``,
   then one FMU step over ``[t_k, t_k + h)`` with ``tau_k`` held (zero-order hold) and the
@@ -40,6 +41,7 @@ from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
 from dualarm.fmu_build import build_fmu, fmu_sha256
+from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
 from dualarm.results import (atomic_run_dir, column_names, write_config, write_json, write_metrics_csv,
@@ -109,17 +111,18 @@ class _Grid:
 # One BLAS thread in the time loop: its vectors are small, and on a busy machine OpenBLAS threads
 # spin-waiting for each other made an 8000-node NN-FTSMC step 25x slower (9 ms instead of 0.4 ms).
 @threadpool_limits.wrap(limits=1, user_api="blas")
-def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid: _Grid,
-             progress: Any = None) -> ControllerRun:
-    """Run one controller through the FMU over the config's grid and score it.
+def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: ExperimentConfig,
+             grid: _Grid | None = None, progress: Any = None) -> ControllerRun:
+    """Run one controller through the plant FMU over the config's grid and score it.
 
     Parameters
     ----------
-    fmu : PlantFMU
+    fmu : PlantFMU or InProcessPlant
         Re-initialised here with ``grid.parameters`` (the perturbed plant).
     spec : ControllerSpec
     config : ExperimentConfig
-    grid : _Grid
+    grid : _Grid, optional
+        ``_Grid.of(config)`` (made here if not given; callers running several controllers share one).
     progress : tqdm bar or None, advanced by one per control period
 
     Returns
@@ -128,13 +131,14 @@ def simulate(fmu: PlantFMU, spec: ControllerSpec, config: ExperimentConfig, grid
         ``data`` (rows 0..k_end, columns ``header``) and ``metrics`` with status, error, t_end.
     """
     started = time.perf_counter()
+    grid = grid if grid is not None else _Grid.of(config)
     h, K = config.timing.control_period, config.timing.steps
     nominal = config.nominal_params()
     controller = spec.cls(spec.settings, nominal, h)
     controller.reset()
     signals = dict(controller.signals)
     n_diag = sum(signals.values())
-    outputs = PlantFMU.OUTPUTS
+    outputs = fmu.OUTPUTS
     sz, sdz, sq, sdq = outputs["z"], outputs["dz"], outputs["q"], outputs["dq"]
     bound = np.asarray(config.divergence.max_abs_error)
     t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d

@@ -3,8 +3,9 @@
 - :func:`measure` (``dualarm bench controllers``): microseconds per control step of each registered
   controller at its default (paper) settings, split into the nominal-model part
   (``ClosedChain.terms`` and the chain products the law calls) and the controller's own part.
-- :func:`closed_loop`: one controller against the in-process :class:`dualarm_plant.Plant`
-  (the FMU's physics) with zero-order hold of tau over the control period; the tests use it.
+- :func:`closed_loop`: one controller in the loop of ``dualarm run`` (:func:`dualarm.experiment.simulate`),
+  configured by keyword arguments, by default against the in-process plant
+  (:class:`dualarm.inprocess_plant.InProcessPlant`, the FMU's physics without the FMU); the tests use it.
 - :func:`evidence` (``python -m dualarm.benchmarks.controllers evidence``): the table of RMSE per
   variant (period, normalisation, exponent, Gamma, object wrench, adaptation sign, the authors'
   variant) printed as Markdown.
@@ -18,32 +19,39 @@ import math
 import os
 import sys
 import time
-from dataclasses import dataclass, field
+from dataclasses import asdict, dataclass, field
 from typing import Any, Mapping
 
 import numpy as np
 from threadpoolctl import threadpool_limits
 
-from dualarm_plant import (ClosedChain, IntegratorSettings, Plant, PlantConfig, PlantError, PlantParams)
+from dualarm_plant import ClosedChain, PlantParams
 
-from ..controllers import CONTROLLERS, Measurement, Reference, controller_class
-from ..disturbance import DisturbanceSettings, make_disturbance
+from ..config import validate
+from ..controllers import CONTROLLERS, Measurement, Reference
+from ..disturbance import DisturbanceSettings
+from ..experiment import BASE_COLUMNS, ControllerRun, simulate
+from ..fmi import PlantFMU
+from ..inprocess_plant import InProcessPlant
 from ..trajectory import QuinticPath, TrajectorySettings
 
 
 @dataclass(frozen=True)
 class LoopResult:
-    """A closed-loop run on the in-process plant.
+    """A closed-loop run: the arrays of a :class:`dualarm.experiment.ControllerRun` the research loops use.
 
     Attributes
     ----------
-    t : (K,) s, control instants reached
-    e : (K, 3) tracking error ``z_d - z`` at those instants
+    t : (K,) s, control instants reached: ``k * period`` up to the end, or up to the instant the
+        run was stopped as diverged (that row holds the outputs there; its torque is NaN if the
+        controller gave none)
+    e : (K, 3) tracking error ``z_d - z`` at those instants, (m, m, rad)
     tau : (K, 6) N m, torque applied from each instant
     tau_d : (K, 6) N m, disturbance applied from each instant
-    diagnostics : (K, n) the controller's signals
+    diagnostics : (K, n) the controller's signals, in its ``signals`` order
     status : "ok" | "diverged"
     error : why it diverged (None if ok)
+    metrics : the run's metrics, as ``dualarm run`` writes them for one controller
     """
 
     t: np.ndarray
@@ -53,61 +61,74 @@ class LoopResult:
     diagnostics: np.ndarray
     status: str
     error: str | None
+    metrics: dict
+
+    @classmethod
+    def of(cls, run: ControllerRun) -> "LoopResult":
+        """The columns of ``run``'s timeseries table."""
+        column = {name: i for i, name in enumerate(run.header)}
+
+        def block(name: str, size: int) -> np.ndarray:
+            first = column[f"{name}[1]"]
+            return run.data[:, first:first + size]
+
+        n_base = sum(size for _, size in BASE_COLUMNS)
+        return cls(t=run.data[:, column["t"]], e=block("e", 3), tau=block("tau", 6), tau_d=block("tau_d", 6),
+                   diagnostics=run.data[:, n_base:], status=run.metrics["status"], error=run.metrics["error"],
+                   metrics=run.metrics)
 
     def rmse(self) -> dict[str, float]:
         """RMSE of x (m), y (m), theta (rad) over the samples (NaN if diverged)."""
         if self.status != "ok":
             return {"x": math.nan, "y": math.nan, "theta": math.nan}
-        r = np.sqrt(np.mean(self.e**2, axis=0))
-        return {"x": float(r[0]), "y": float(r[1]), "theta": float(r[2])}
+        return dict(self.metrics["rmse"])
 
 
-@threadpool_limits.wrap(limits=1, user_api="blas")  # as dualarm.experiment.simulate: small vectors, no threads
 def closed_loop(controller_type: str, settings: Mapping[str, Any] | None = None, *, period: float = 0.8e-3,
                 duration: float = 3.0, mass_factor: float = 1.3, nominal: PlantParams | None = None,
                 disturbance: DisturbanceSettings | None = None, trajectory: TrajectorySettings | None = None,
-                plant_step: float = 1e-3, error_bound: float = 0.5) -> LoopResult:
-    """Run one controller against ``Plant(nominal.scaled(mass_factor))`` for ``duration`` seconds.
+                plant_step: float = 1e-3, error_bound: float = 0.5,
+                plant: PlantFMU | InProcessPlant | None = None) -> LoopResult:
+    """Run one controller against ``nominal.scaled(mass_factor)`` by :func:`dualarm.experiment.simulate`.
 
-    The controller runs at ``t_k = k * period``; its torque and the disturbance at ``t_k`` are held
-    over ``[t_k, t_k + period)`` (zero-order hold). The run stops as diverged on a plant error, a
-    non-finite torque, or a tracking error beyond ``error_bound`` (m or rad).
+    The loop of ``dualarm run``: the controller runs at ``t_k = k * period``, k = 0..floor(duration /
+    period); its torque and the disturbance at ``t_k`` are held over ``[t_k, t_k + period)``
+    (zero-order hold). The run stops as diverged on a plant error, a non-finite output or torque,
+    or a tracking error beyond ``error_bound`` (m or rad) on any axis.
 
     Parameters
     ----------
     controller_type : registered name or "package.module:ClassName"
     settings : the controller's settings as a mapping (validated by its ``Settings``)
     period : s;  duration : s;  mass_factor : plant masses and inertias / nominal
+    nominal : the controller's model, default ``PlantParams()``
     disturbance : default the authors' signals;  trajectory : default the paper's path
     plant_step : s, the plant's largest internal RK4 step
+    error_bound : m or rad, divergence bound on ``|z_d - z|`` per axis
+    plant : the plant to run against, default a new :class:`dualarm.inprocess_plant.InProcessPlant`
+        (a ``PlantFMU`` gives the same numbers)
+
+    Raises
+    ------
+    ConfigError
+        If an argument or a setting is invalid (each problem named as ``closed_loop: <key>: ...``).
     """
-    nominal = nominal if nominal is not None else PlantParams()
-    cls = controller_class(controller_type)
-    ctrl = cls(cls.Settings(**(settings or {})), nominal, period)
-    plant = Plant(PlantConfig(params=nominal.scaled(mass_factor), integrator=IntegratorSettings(step=plant_step)))
-    n = int(round(duration / period))
-    t = np.arange(n) * period
-    z_d, dz_d, ddz_d = QuinticPath(trajectory).evaluate(t)
-    tau_d = make_disturbance(disturbance if disturbance is not None else DisturbanceSettings()).evaluate(t)
-    e = np.zeros((n, 3))
-    tau = np.zeros((n, 6))
-    diag = np.zeros((n, sum(cls.signals.values())))
-    status, error, k = "ok", None, 0
-    for k in range(n):
-        out = plant.outputs()
-        e[k] = z_d[k] - out.z
-        if not np.all(np.abs(e[k]) <= error_bound):
-            status, error = "diverged", f"tracking error {e[k].tolist()} beyond {error_bound} at t = {t[k]:.4g} s"
-            break
-        tau[k] = ctrl.step(t[k], Measurement(out.z, out.dz, out.q, out.dq), Reference(z_d[k], dz_d[k], ddz_d[k]))
-        diag[k] = ctrl.diagnostics()
-        try:
-            plant.step(tau[k], tau_d[k], period)
-        except PlantError as exc:
-            status, error = "diverged", f"{type(exc).__name__} at t = {t[k]:.4g} s: {exc}"
-            break
-    m = n if status == "ok" else k
-    return LoopResult(t[:m], e[:m], tau[:m], tau_d[:m], diag[:m], status, error)
+    raw: dict[str, Any] = {
+        "name": "closed_loop",
+        "controllers": [{"name": "controller", "type": controller_type, **(settings or {})}],
+        "timing": {"duration": duration, "control_period": period, "plant_step": plant_step},
+        "uncertainty": {"mass_factor": mass_factor},
+        "divergence": {"max_abs_error": [error_bound] * 3},
+    }
+    if nominal is not None:
+        raw["plant"] = asdict(nominal)
+    if disturbance is not None:
+        raw["disturbance"] = disturbance.model_dump(mode="json")
+    if trajectory is not None:
+        raw["trajectory"] = trajectory.model_dump(mode="json")
+    config = validate(raw, source="closed_loop")
+    run = simulate(plant if plant is not None else InProcessPlant(), config.controllers[0], config)
+    return LoopResult.of(run)
 
 
 class _CachedModel:
