@@ -25,9 +25,8 @@ def _usage_error(message: str) -> int:
 
 def cli_batch(args: argparse.Namespace) -> int:
     """``dualarm batch FILE...``: exit 0 all runs ok, 1 a run failed, 2 bad input (nothing written)."""
-    from dualarm.batch.driver import plan_ids, run_batch
     from dualarm.batch.executors import FMUSession, ProcessExecutor
-    from dualarm.batch.store import RunStore
+    from dualarm.batch.store import RunStore, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.fmu_build import build_fmu, fmu_sha256
 
@@ -69,8 +68,17 @@ def cli_batch(args: argparse.Namespace) -> int:
         executor = DaskExecutor(FMUSession, fmu_path, args.scheduler)
     else:
         executor = ProcessExecutor(FMUSession, fmu_path, args.jobs)
-    result = run_batch(planned, out, executor, sha, force=args.force,
-                       progress=not args.json and sys.stderr.isatty())
+        todo = len(RunStore(out).todo(plan_ids(planned, sha), args.force))
+        if todo:
+            executor.start(min(executor.size, todo))   # workers start up while this process imports the rest
+    try:
+        from dualarm.batch.driver import run_batch   # the summary's pandas, matplotlib, scipy.stats
+
+        result = run_batch(planned, out, executor, sha, force=args.force,
+                           progress=not args.json and sys.stderr.isatty())
+    finally:
+        if isinstance(executor, ProcessExecutor):
+            executor.shutdown()
     if args.json:
         print(json.dumps(result.as_json()))
     else:

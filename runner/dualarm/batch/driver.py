@@ -9,7 +9,7 @@ from typing import Callable, Iterable, Protocol, Sequence
 from tqdm import tqdm
 
 from dualarm.batch.executors import Outcome, Task
-from dualarm.batch.store import FINISHED_STATUSES, RunStore, run_id
+from dualarm.batch.store import RunStore, plan_ids
 from dualarm.batch.summary import write_summary
 from dualarm.batch.sweep import PlannedRun
 
@@ -36,11 +36,6 @@ class BatchResult:
                 "summary": str(self.summary)}
 
 
-def plan_ids(planned: Sequence[PlannedRun], fmu_sha256: str) -> list[str]:
-    """The run id of every planned run (equal configs share an id and run once)."""
-    return [run_id(run.config, fmu_sha256) for run in planned]
-
-
 def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_sha256: str, *,
               force: bool = False, progress: bool = False) -> BatchResult:
     """Run a batch into ``out``: every planned run not yet finished (all with ``force``), then the summary.
@@ -57,7 +52,7 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
     store = RunStore(out)
     ids = plan_ids(planned, fmu_sha256)
     unique = dict(zip(ids, planned))
-    todo = [rid for rid in unique if force or not store.is_finished(rid)]
+    todo = store.todo(ids, force)
     tasks = [Task(rid, unique[rid].config, store.clear(rid)) for rid in todo]
 
     with tqdm(total=len(tasks), unit="run", desc="batch", disable=not progress) as bar:

@@ -16,6 +16,7 @@ import signal
 import socket
 import time
 import traceback
+from collections import deque
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Callable, Iterable, Protocol
@@ -25,6 +26,8 @@ from dualarm.config import ExperimentConfig
 POLL_SECONDS = 0.2
 SHUTDOWN_SECONDS = 10.0
 PARENT_CHECK_SECONDS = 2.0
+PREFETCH = 2        # tasks held by a worker: the one it runs and the next
+_CONTEXT = mp.get_context("spawn")
 
 
 class Session(Protocol):
@@ -50,15 +53,15 @@ class FMUSession:
     """
 
     def __init__(self, fmu_path: Path) -> None:
+        from dualarm.experiment import run_experiment   # here, so a worker's start-up includes every import
         from dualarm.fmi import PlantFMU
 
+        self._run_experiment = run_experiment
         self.fmu_path = Path(fmu_path)
         self.fmu = PlantFMU(self.fmu_path, instance_name=f"plant-{os.getpid()}")
 
     def run(self, config: ExperimentConfig, out_dir: Path) -> object:
-        from dualarm.experiment import run_experiment
-
-        return run_experiment(config, out_dir, fmu=self.fmu, fmu_path=self.fmu_path)
+        return self._run_experiment(config, out_dir, fmu=self.fmu, fmu_path=self.fmu_path)
 
     def close(self) -> None:
         self.fmu.close()
@@ -155,7 +158,7 @@ def _next_task(tasks: mp.Queue, parent: int) -> Task | None:
 class _Worker:
     process: mp.Process
     tasks: mp.Queue
-    task: Task | None = None
+    inflight: deque[Task] = field(default_factory=deque)   # sent, not yet reported; the first is running
     ready: bool = False
     spawned_at: float = 0.0
 
@@ -165,7 +168,11 @@ class ProcessExecutor:
     """A pool of spawned worker processes, each with one session for all its runs.
 
     A worker that dies (segfault, kill, ``os._exit``) costs only the run it was doing, which is
-    reported as an ``error`` outcome; a new worker takes its place.
+    reported as an ``error`` outcome; the task queued behind it goes back to the pool and a new
+    worker takes its place. Each worker holds up to :data:`PREFETCH` tasks (the one it runs and the
+    next), so it never waits for the parent to record an outcome; near the end of a batch tasks go
+    one at a time to whichever worker is free. :meth:`start` spawns the workers before the tasks
+    are known, so their start-up overlaps the caller's own work (expanding the sweep).
 
     Parameters
     ----------
@@ -176,7 +183,7 @@ class ProcessExecutor:
     Attributes
     ----------
     startup_s : per worker, wall time from spawn to ready (interpreter start, imports, session), s
-    session_open_s : per worker, time spent opening the session (FMU load) inside the worker, s
+    session_open_s : per worker, time spent opening the session (imports, FMU load) inside the worker, s
     """
 
     factory: SessionFactory
@@ -184,31 +191,51 @@ class ProcessExecutor:
     jobs: int | None = None
     startup_s: list[float] = field(default_factory=list)
     session_open_s: list[float] = field(default_factory=list)
+    _workers: dict[int, _Worker] | None = field(default=None, init=False, repr=False)
+    _results: mp.Queue | None = field(default=None, init=False, repr=False)
+    _next_slot: int = field(default=0, init=False, repr=False)
+
+    @property
+    def size(self) -> int:
+        """Number of workers the pool runs (``jobs``, default all cores)."""
+        return self.jobs or available_cores()
+
+    def start(self, count: int | None = None) -> None:
+        """Spawn ``count`` workers (default :attr:`size`) now; no-op if the pool is already started."""
+        if self._workers is not None:
+            return
+        self._results = _CONTEXT.Queue()
+        self._workers = {}
+        for _ in range(count or self.size):
+            self._spawn()
+
+    def _spawn(self) -> None:
+        tasks_q: mp.Queue = _CONTEXT.Queue()
+        slot = self._next_slot
+        proc = _CONTEXT.Process(target=_worker_main, name=f"dualarm-batch-{slot}", daemon=True,
+                                args=(self.factory, self.fmu_path, tasks_q, self._results, slot, os.getpid()))
+        proc.start()
+        self._workers[slot] = _Worker(proc, tasks_q, spawned_at=time.perf_counter())
+        self._next_slot += 1
 
     def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
-        """Run every task, calling ``on_outcome`` in this process as each one ends (in any order)."""
+        """Run every task, calling ``on_outcome`` in this process as each one ends (in any order).
+
+        The pool is started if :meth:`start` was not called, and shut down when this returns.
+        """
         pending = list(tasks)[::-1]
         if not pending:
+            self.shutdown()
             return
-        ctx = mp.get_context("spawn")
-        results: mp.Queue = ctx.Queue()
-        workers: dict[int, _Worker] = {}
+        self.start(min(self.size, len(pending)))
+        results, workers = self._results, self._workers
         init_error: str | None = None
-        next_slot = 0
-
-        def spawn() -> None:
-            nonlocal next_slot
-            tasks_q: mp.Queue = ctx.Queue()
-            proc = ctx.Process(target=_worker_main, name=f"dualarm-batch-{next_slot}", daemon=True,
-                               args=(self.factory, self.fmu_path, tasks_q, results, next_slot, os.getpid()))
-            proc.start()
-            workers[next_slot] = _Worker(proc, tasks_q, spawned_at=time.perf_counter())
-            next_slot += 1
 
         def dispatch(worker: _Worker) -> None:
-            if pending:
-                worker.task = pending.pop()
-                worker.tasks.put(worker.task)
+            while pending and (not worker.inflight or (len(worker.inflight) < PREFETCH
+                                                       and len(pending) >= len(workers))):
+                worker.inflight.append(pending.pop())
+                worker.tasks.put(worker.inflight[-1])
 
         def handle(message: tuple) -> None:
             nonlocal init_error
@@ -226,14 +253,12 @@ class ProcessExecutor:
                 worker.process.join()
                 del workers[slot]
             else:
-                worker.task = None
+                worker.inflight.popleft()
                 on_outcome(payload)
                 dispatch(worker)
 
         try:
-            for _ in range(min(self.jobs or available_cores(), len(pending))):
-                spawn()
-            while pending or any(w.task is not None for w in workers.values()):
+            while pending or any(w.inflight for w in workers.values()):
                 if not workers:  # every worker failed to open its session
                     while pending:
                         task = pending.pop()
@@ -251,31 +276,40 @@ class ProcessExecutor:
                     if slot not in workers:
                         continue
                     dead = workers.pop(slot)
-                    if dead.task is not None:
-                        on_outcome(Outcome(dead.task.run_id, "error",
+                    if dead.inflight:
+                        task = dead.inflight.popleft()
+                        on_outcome(Outcome(task.run_id, "error",
                                            [f"worker process died (exit code {dead.process.exitcode}) during this run"],
                                            worker=f"{socket.gethostname()}:{dead.process.pid}"))
+                        pending.extend(reversed(dead.inflight))   # queued behind it, never started: run elsewhere
                     if not dead.ready:
                         init_error = f"worker process died during start-up (exit code {dead.process.exitcode})"
                     elif pending:
-                        spawn()
-        finally:  # idle workers close their session and exit; busy ones (an interrupt) are stopped
-            for worker in workers.values():
-                if worker.ready and worker.task is None:
-                    worker.tasks.put(None)
-                else:
-                    worker.process.terminate()
-            for worker in workers.values():
-                worker.process.join(timeout=SHUTDOWN_SECONDS)
-                if worker.process.is_alive():
-                    worker.process.kill()
-                    worker.process.join()
+                        self._spawn()
+        finally:
+            self.shutdown()
+
+    def shutdown(self) -> None:
+        """Stop the pool: idle workers close their session and exit; busy ones (an interrupt) are stopped."""
+        if self._workers is None:
+            return
+        workers, self._workers = self._workers, None
+        for worker in workers.values():
+            if worker.ready and not worker.inflight:
+                worker.tasks.put(None)
+            else:
+                worker.process.terminate()
+        for worker in workers.values():
+            worker.process.join(timeout=SHUTDOWN_SECONDS)
+            if worker.process.is_alive():
+                worker.process.kill()
+                worker.process.join()
 
     @staticmethod
     def _drain(results: mp.Queue, handle: Callable[[tuple], None], slot: int, workers: dict) -> None:
-        """Handle what a dead worker sent before it died (its last result may still be in the queue)."""
+        """Handle what a dead worker sent before it died (its last results may still be in the queue)."""
         deadline = time.monotonic() + POLL_SECONDS
-        while slot in workers and workers[slot].task is not None and time.monotonic() < deadline:
+        while slot in workers and workers[slot].inflight and time.monotonic() < deadline:
             try:
                 handle(results.get(timeout=0.05))
             except queue.Empty:

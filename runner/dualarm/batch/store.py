@@ -26,9 +26,12 @@ import shutil
 import tarfile
 import tempfile
 from pathlib import Path
-from typing import Any, Mapping
+from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from dualarm.config import ExperimentConfig
+
+if TYPE_CHECKING:
+    from dualarm.batch.sweep import PlannedRun
 
 MARKER = "batch.json"
 FINISHED_STATUSES = ("ok", "failed")
@@ -44,6 +47,11 @@ def run_id(config: ExperimentConfig, fmu_sha256: str) -> str:
     """The run's directory name: 16 hex digits of sha256(canonical config JSON + "\\n" + FMU sha256)."""
     digest = hashlib.sha256((canonical_json(config) + "\n" + fmu_sha256).encode()).hexdigest()
     return digest[:RUN_ID_DIGITS]
+
+
+def plan_ids(planned: Sequence["PlannedRun"], fmu_sha256: str) -> list[str]:
+    """The run id of every planned run (equal configs share an id and run once)."""
+    return [run_id(run.config, fmu_sha256) for run in planned]
 
 
 def write_text_atomic(path: Path, text: str) -> None:
@@ -101,6 +109,10 @@ class RunStore:
         """True if the run produced its results (status ``ok`` or ``failed``)."""
         status = self.status(rid)
         return status is not None and status.get("status") in FINISHED_STATUSES
+
+    def todo(self, ids: Sequence[str], force: bool = False) -> list[str]:
+        """The distinct ids among ``ids``, in order, that still have to run (all of them with ``force``)."""
+        return [rid for rid in dict.fromkeys(ids) if force or not self.is_finished(rid)]
 
     def clear(self, rid: str) -> Path:
         """Remove whatever an earlier attempt left of run ``rid``; returns its (absent) directory."""

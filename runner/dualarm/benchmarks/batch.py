@@ -1,11 +1,13 @@
 """``dualarm bench batch``: 16 short runs through the batch with 1 worker and with 2.
 
-Figures: wall time of the runs phase (worker start-up included, the summary excluded) per worker
-count, the speed-up, and the per-run overhead: worker start-up (spawn to ready: interpreter,
-imports, FMU load), FMU load alone (``PlantFMU`` in the worker), the mean time of one run inside
-a worker, and the batch's own cost per run (dispatch, recording: runs-phase time per run x
-workers, minus the mean run time). The summary's time (CSV, Markdown, plots) is reported apart.
-Target: speed-up >= 1.8 on 2 cores.
+Figures: wall time of the runs phase (from spawning the workers to the last outcome: worker
+start-up included, the summary excluded) per worker count, the speed-up, and the per-run
+overhead: worker start-up (spawn to ready: interpreter, imports, FMU load), the session's part of
+it (imports of the run loop and the FMU layer, FMU load, in the worker), FMU load alone (measured
+in this process), the mean time of one run inside a worker, and the batch's own cost per run
+(dispatch, recording: runs-phase time per run x workers, minus the mean run time). Also the
+speed-up with each pool's start-up taken out of its runs phase (what longer batches approach).
+The summary's time (CSV, Markdown, plots) is reported apart. Target: speed-up >= 1.8 on 2 cores.
 """
 
 from __future__ import annotations
@@ -20,6 +22,7 @@ from dualarm.batch.driver import run_batch
 from dualarm.batch.executors import FMUSession, Outcome, ProcessExecutor, Task
 from dualarm.batch.store import RunStore
 from dualarm.batch.sweep import expand_raw
+from dualarm.fmi import PlantFMU
 from dualarm.fmu_build import build_fmu, fmu_sha256
 
 RUNS = 16
@@ -71,12 +74,25 @@ def measure() -> dict[str, Any]:
             "summary_s": round(total - timed.seconds, 3),
             "failed": result.failed,
             "startup_s_per_worker": round(statistics.mean(pool.startup_s), 3),
-            "fmu_load_s_per_worker": round(statistics.mean(pool.session_open_s), 3),
+            "session_open_s_per_worker": round(statistics.mean(pool.session_open_s), 3),
             "run_s_mean": round(run_s, 3),
             "batch_overhead_s_per_run": round(
                 (timed.seconds - statistics.mean(pool.startup_s)) * jobs / len(planned) - run_s, 4),
         }
-    one, two = out["workers_1"]["runs_phase_s"], out["workers_2"]["runs_phase_s"]
-    out["speed_up"] = round(one / two, 3)
+    one, two = out["workers_1"], out["workers_2"]
+    out["speed_up"] = round(one["runs_phase_s"] / two["runs_phase_s"], 3)
     out["speed_up_target"] = 1.8
+    out["speed_up_without_startup"] = round((one["runs_phase_s"] - one["startup_s_per_worker"])
+                                            / (two["runs_phase_s"] - two["startup_s_per_worker"]), 3)
+    out["fmu_load_s"] = round(_fmu_load_seconds(fmu_path), 3)
     return out
+
+
+def _fmu_load_seconds(fmu_path: Path, repeats: int = 3) -> float:
+    """Fastest of ``repeats`` opens of the FMU in this process (extract, load, instantiate, close), s."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        PlantFMU(fmu_path).close()
+        best = min(best, time.perf_counter() - start)
+    return best
