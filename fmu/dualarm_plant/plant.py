@@ -121,10 +121,17 @@ class Plant:
         UnreachablePoseError, SingularPoseError
             If the motion takes an arm out of reach, or too close to a singular pose.
         """
+        self.step_floats(np.asarray(tau, dtype=float).ravel().tolist(), np.asarray(tau_d, dtype=float).ravel().tolist(),
+                         h)
+
+    def step_floats(self, tau: list[float], tau_d: list[float], h: float) -> None:
+        """:meth:`step` for inputs that are already Python floats: tau and tau_d, 6 each, N m.
+
+        For callers that hold the inputs as floats (the FMU slave gets them so from its host);
+        no numpy conversion. Raises as :meth:`step`.
+        """
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f"step size must be a positive finite number of seconds, got {h!r}")
-        tau = np.asarray(tau, dtype=float).ravel().tolist()
-        tau_d = np.asarray(tau_d, dtype=float).ravel().tolist()
         if len(tau) != 6 or len(tau_d) != 6:
             raise ValueError(f"tau and tau_d need 6 entries, got {len(tau)} and {len(tau_d)}")
         # Any NaN or infinite input makes its entry of tau - tau_d NaN or infinite.
@@ -146,7 +153,7 @@ class Plant:
                 if not all(map(math.isfinite, z + dz)):
                     raise NonFiniteError("the state became non-finite")
                 state = evaluate(*z, *dz)
-            self._commit(self._t + h, z, dz, tau, tau_d, state)
+            self._commit(self._t + h, z, dz, list(tau), list(tau_d), state)
         except PlantError as error:
             raise type(error)(f"{error} (in the step from t = {self._t:.6g} s to {self._t + h:.6g} s)") from error
 
@@ -162,20 +169,29 @@ class Plant:
         self._t, self._z, self._dz, self._tau, self._tau_d = t, z, dz, tau, tau_d
         self._chain_state, self._condition, self._outputs = state, condition, None
 
-    def _compute_outputs(self) -> PlantOutputs:
+    def output_floats(self) -> list[float]:
+        """The outputs at the current time as 31 Python floats: :class:`PlantOutputs`' fields in order.
+
+        z (3), dz (3), ddz (3), q (6), dq (6), F (6), Fz (3), condition (1), units as there.
+        Computed on each call, no numpy: for callers that pass the outputs on as numbers (the FMU
+        slave); :meth:`outputs` holds the same values as arrays.
+        """
         chain, state = self.chain, self._chain_state
         net = [a - b for a, b in zip(self._tau, self._tau_d)]
         ddz = chain.zddot(state, net)
-        body = chain.body
         arm1, arm2 = state.arms
         omega = self._dz[2]
-        flat = np.array([
+        return [
             *self._z, *self._dz, *ddz,
             arm1.q1, arm1.q2, arm1.q3, arm2.q1, arm2.q2, arm2.q3,
             # qdot = T^-1 phidot
             arm1.dphi1, arm1.dphi2 - arm1.dphi1, omega - arm1.dphi2,
             arm2.dphi1, arm2.dphi2 - arm2.dphi1, omega - arm2.dphi2,
             *chain.wrench_floats(state, ddz, net),
-            *body.wrench_floats(ddz)])
+            *chain.body.wrench_floats(ddz),
+            self._condition]
+
+    def _compute_outputs(self) -> PlantOutputs:
+        flat = np.array(self.output_floats())
         return PlantOutputs(z=flat[0:3], dz=flat[3:6], ddz=flat[6:9], q=flat[9:15], dq=flat[15:21], F=flat[21:27],
                             Fz=flat[27:30], condition=self._condition)

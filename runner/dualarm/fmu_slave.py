@@ -57,7 +57,7 @@ def _start_values() -> np.ndarray:
     """Start value of every variable: zero inputs, the default plant's outputs, default parameters."""
     values = np.zeros(_PAR.stop)
     values[_PAR] = [_flat.flatten(_plant.PlantConfig())[name] for name in _PARAMETER_NAMES]
-    values[_OUT] = _flat.output_values(_plant.Plant(_plant.PlantConfig()).outputs())
+    values[_OUT] = _plant.Plant(_plant.PlantConfig()).output_floats()
     return values
 
 
@@ -75,10 +75,12 @@ class DualArmPlant(Fmi2Slave):
 
     def __init__(self, **kwargs: Any) -> None:
         super().__init__(**kwargs)
-        # Inputs and parameters by value reference; the outputs live in _outputs (the slots for
-        # them in _values are unused), a list that getReal of all outputs returns as it is.
-        self._values = START_VALUES.copy()
+        # Values as lists of Python floats, one per group, in value-reference order: setReal of all
+        # inputs keeps the list it is given and getReal of all outputs returns _outputs as it is,
+        # so a step makes no array (pythonfmu passes and takes lists, the plant steps on floats).
+        self._inputs = START_VALUES[_IN].tolist()
         self._outputs = START_VALUES[_OUT].tolist()
+        self._parameters = START_VALUES[_PAR].tolist()
         self._plant = None          # Plant after a successful exitInitializationMode
         self._failure = None        # why exitInitializationMode failed, else None
         self._initialized = False   # exitInitializationMode was called
@@ -97,13 +99,11 @@ class DualArmPlant(Fmi2Slave):
         """Queue a log message; '%' is doubled (FMI log messages are printf formats)."""
         super().log(msg.replace("%", "%%"), status, category)
 
-    # -- values: inputs and parameters in one array, outputs in one list -----------------------
+    # -- values: inputs, outputs and parameters, each one list of floats ------------------------
 
     def _all_values(self) -> np.ndarray:
-        """Every variable's value by value reference (a copy)."""
-        values = self._values.copy()
-        values[_OUT] = self._outputs
-        return values
+        """Every variable's value by value reference (a new array)."""
+        return np.array(self._inputs + self._outputs + self._parameters)
 
     def get_real(self, vrs: list[int]) -> list[float]:
         if vrs == _OUT_REFS:
@@ -116,15 +116,14 @@ class DualArmPlant(Fmi2Slave):
 
     def set_real(self, vrs: list[int], values: list[float]) -> None:
         if vrs == _IN_REFS:
-            self._values[_IN] = values
+            self._inputs = values  # a new list of floats from pythonfmu on every call: ours to keep
             return
         try:
-            if max(vrs, default=0) < _IN.stop:
-                self._values[vrs] = values
-                return
             for vr, value in zip(vrs, values):
-                if vr < _IN.stop or (_PAR.start <= vr < _PAR.stop and not self._initialized):
-                    self._values[vr] = value
+                if 0 <= vr < _IN.stop:
+                    self._inputs[vr] = float(value)
+                elif _PAR.start <= vr < _PAR.stop and not self._initialized:
+                    self._parameters[vr - _PAR.start] = float(value)
                 elif vr in self.vars:
                     what = "an output" if _OUT.start <= vr < _OUT.stop else "a fixed parameter after initialization"
                     self.log(f"setReal: {self.vars[vr].name} is {what} and cannot be set; ignored", Fmi2Status.error)
@@ -142,7 +141,7 @@ class DualArmPlant(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._initialized = True
         try:
-            config = _flat.unflatten(dict(zip(_PARAMETER_NAMES, self._values[_PAR].tolist())))
+            config = _flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters)))
             self._plant = _plant.Plant(config)
         except (ValueError, _plant.PlantError) as exc:
             self._failure = f"initialization at t = {self._start_time:.9g} s failed: {type(exc).__name__}: {exc}"
@@ -153,7 +152,7 @@ class DualArmPlant(Fmi2Slave):
             self._outputs = [float("nan")] * len(_OUTPUTS)
             self.log(self._failure + "\n" + traceback.format_exc(), Fmi2Status.error)
         else:
-            self._outputs = _flat.output_values(self._plant.outputs())
+            self._outputs = self._plant.output_floats()
 
     def do_step(self, current_time: float, step_size: float) -> bool:
         plant = self._plant
@@ -161,8 +160,9 @@ class DualArmPlant(Fmi2Slave):
             reason = self._failure or "exitInitializationMode was not called"
             self.log(f"doStep from t = {current_time:.9g} s refused: {reason}", Fmi2Status.discard)
             return False
+        inputs = self._inputs
         try:
-            plant.step(self._values[_TAU], self._values[_TAU_D], step_size)
+            plant.step_floats(inputs[_TAU], inputs[_TAU_D], step_size)
         except (ValueError, _plant.PlantError) as exc:
             self.log(f"doStep from t = {current_time:.9g} s with h = {step_size!r} s discarded, state kept: "
                      f"{type(exc).__name__}: {exc}", Fmi2Status.discard)
@@ -171,7 +171,7 @@ class DualArmPlant(Fmi2Slave):
             self.log(f"doStep from t = {current_time:.9g} s discarded, state kept: internal error\n"
                      + traceback.format_exc(), Fmi2Status.discard)
             return False
-        self._outputs = _flat.output_values(plant.outputs())
+        self._outputs = plant.output_floats()
         return True
 
     # -- FMU state: the whole internal state, copied; serialised as JSON (floats round-trip) ----
@@ -187,14 +187,17 @@ class DualArmPlant(Fmi2Slave):
                 raise ValueError(state.get("error")
                                  or f"not a state of this FMU build (format {state.get('format')!r})")
             values = np.array(state["values"], dtype=float)
+            if values.shape != START_VALUES.shape:
+                raise ValueError(f"{values.size} values, this FMU has {START_VALUES.size} variables")
             plant = None
             if state["plant"] is not None:
-                same_config = self._plant is not None and np.array_equal(values[_PAR], self._values[_PAR])
+                same_config = self._plant is not None and values[_PAR].tolist() == self._parameters
                 plant = self._plant if same_config else _plant.Plant(
                     _flat.unflatten(dict(zip(_PARAMETER_NAMES, values[_PAR].tolist()))))
                 plant.set_state(state["plant"])
-            self._values[:] = values
+            self._inputs = values[_IN].tolist()
             self._outputs = values[_OUT].tolist()
+            self._parameters = values[_PAR].tolist()
             self._plant = plant
             self._failure = state["failure"]
             self._initialized = bool(state["initialized"])
