@@ -52,6 +52,28 @@ def test_output_values_follow_the_outputs_table():
     assert k == flat.OUTPUT_SIZE == 31
 
 
+def test_float_entry_points_of_the_fmu_slave_match_step_and_outputs_bit_for_bit():
+    """The slave steps with Plant.step_floats and reads Plant.output_floats; the runner's in-process
+    plant uses step and outputs. Same floats, so the two must agree exactly, step after step."""
+    rng = np.random.default_rng(7)
+    by_array, by_floats = Plant(PlantConfig()), Plant(PlantConfig())
+    for k in range(5):
+        tau, tau_d = rng.normal(0.0, 2.0, 6), rng.normal(0.0, 0.5, 6)
+        by_array.step(tau, tau_d, 1e-3)
+        held_tau, held_tau_d = tau.tolist(), tau_d.tolist()
+        by_floats.step_floats(held_tau, held_tau_d, 1e-3)
+        held_tau[0] = held_tau_d[0] = float("nan")  # the plant keeps copies, not the caller's lists
+        expected = flat.output_values(by_array.outputs())
+        assert by_floats.output_floats() == expected, f"step {k}"
+        assert flat.output_values(by_floats.outputs()) == expected, f"step {k}, outputs() of the float path"
+    assert all(type(v) is float for v in by_floats.output_floats())
+    with pytest.raises(ValueError, match="6 entries"):
+        by_floats.step_floats([0.0] * 5, [0.0] * 6, 1e-3)
+    with pytest.raises(ValueError, match="step size"):
+        by_floats.step_floats([0.0] * 6, [0.0] * 6, -1e-3)
+    assert by_floats.output_floats() == expected, "a refused step changed the state"
+
+
 def test_every_config_field_is_an_fmu_parameter():
     """A field added to PlantParams, InitialState or IntegratorSettings must get a row in flat.FIELDS."""
     for group, cls in (("params", PlantParams), ("initial", InitialState), ("integrator", IntegratorSettings)):

@@ -182,9 +182,10 @@ OUTPUT_SIZE = sum(s.size for s in OUTPUTS)
 def output_values(outputs: PlantOutputs) -> list[float]:
     """The plant's outputs as OUTPUT_SIZE floats in :data:`OUTPUTS` order.
 
-    Called once per FMU step, so the order is spelled out rather than looped (a list built from
-    ``tolist`` is about 3 times faster than a numpy concatenate here); ``tests/test_fmu_flat.py``
-    checks it against :data:`OUTPUTS`.
+    For callers that hold a ``PlantOutputs``; the FMU slave takes ``Plant.output_floats()``, the
+    same floats without the arrays. The order is spelled out rather than looped (a list built
+    from ``tolist`` is about 3 times faster than a numpy concatenate here);
+    ``tests/test_fmu_flat.py`` checks it against :data:`OUTPUTS` and ``Plant.output_floats``.
     """
     o = outputs
     return [*o.z.tolist(), *o.dz.tolist(), *o.ddz.tolist(), *o.q.tolist(), *o.dq.tolist(), *o.F.tolist(),
