@@ -1,22 +1,21 @@
 """Batch execution with a fake session (no simulation): failures, crashes, resume, --force, interrupts, Dask.
 
-The fake writes a run directory like ``run_experiment`` does (temp dir + rename) with metrics that
-are a known function of the config, so the summary can be checked by hand. Behaviour by
-``disturbance.scale``: 5 -> a controller diverges (status failed), 7 -> the run raises, 9 -> the
-worker process dies (``os._exit``).
+The fake sessions (tests/batch_fakes.py) write a run directory with metrics that are a known
+function of the config, so the summary can be checked by hand. Behaviour by ``disturbance.scale``:
+5 -> a controller diverges (status failed), 7 -> the run raises, 9 -> the worker process dies.
 """
 
 from __future__ import annotations
 
 import hashlib
 import json
-import os
 import shutil
-from dataclasses import dataclass, field
 from pathlib import Path
 
+import batch_fakes
 import pandas as pd
 import pytest
+from batch_fakes import BrokenSession, FakeSession, fake_rmse
 
 from dualarm.batch.driver import run_batch
 from dualarm.batch.executors import ProcessExecutor
@@ -28,57 +27,6 @@ FMU_SHA = "0" * 64
 BASE = {"name": "fake",
         "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
         "timing": {"duration": 0.05}, "outputs": {"animation": False}}
-NN_RATIO = 0.4     # the fake NN-FTSMC's RMSE / FTSMC's: improvement 60 %
-
-
-@dataclass
-class FakeResult:
-    out_dir: Path
-    metrics: dict
-    failed: bool
-    errors: list[str] = field(default_factory=list)
-
-
-def fake_rmse(config) -> dict[str, float]:
-    """FTSMC's RMSE in the fake: proportional to the mass factor, varying with the seed."""
-    base = 1e-5 * config.uncertainty.mass_factor * (1.0 + (config.seed or 0) % 97 / 100.0)
-    return {"x": base, "y": 2 * base, "theta": 3 * base}
-
-
-class FakeSession:
-    """A session that writes metrics.json and versions.json and never simulates."""
-
-    def __init__(self, fmu_path: Path) -> None:
-        self.fmu_sha256 = hashlib.sha256(Path(fmu_path).read_bytes()).hexdigest()
-        self.runs = 0
-
-    def run(self, config, out_dir: Path) -> FakeResult:
-        scale = config.disturbance.scale
-        if scale == 7:
-            raise RuntimeError("fake run raised")
-        if scale == 9:
-            os._exit(3)
-        self.runs += 1
-        ref = fake_rmse(config)
-        diverged = scale == 5
-        controllers = {
-            "ftsmc": {"status": "ok", "error": None, "t_end": config.timing.duration, "rmse": ref,
-                      "max_abs_error": {k: 2 * v for k, v in ref.items()}, "rms_torque": 1.0, "rms_internal_force": 2.0},
-            "nn_ftsmc": {"status": "diverged" if diverged else "ok", "error": "fake divergence" if diverged else None,
-                         "t_end": config.timing.duration, "rmse": {k: NN_RATIO * v for k, v in ref.items()},
-                         "max_abs_error": {k: v for k, v in ref.items()}, "rms_torque": 1.5, "rms_internal_force": 2.5},
-        }
-        metrics = {"baseline": "ftsmc", "controllers": controllers,
-                   "improvement_pct": {"nn_ftsmc": {k: 100 * (1 - NN_RATIO) for k in ref}}, "ablations": []}
-        tmp = out_dir.with_name(f".{out_dir.name}.tmp")
-        tmp.mkdir(parents=True)
-        (tmp / "metrics.json").write_text(json.dumps(metrics))
-        (tmp / "versions.json").write_text(json.dumps({"fmu_sha256": self.fmu_sha256, "worker_runs": self.runs}))
-        os.replace(tmp, out_dir)
-        return FakeResult(out_dir, metrics, diverged, ["nn_ftsmc: fake divergence"] if diverged else [])
-
-    def close(self) -> None:
-        pass
 
 
 @pytest.fixture
@@ -144,13 +92,6 @@ def test_resume_skips_finished_and_redoes_half_written_runs_and_force_redoes_all
     assert (forced.ran, forced.skipped) == (4, 0)
     workers = [json.loads((store.run_dir(r) / "versions.json").read_text())["worker_runs"] for r in table["run_id"]]
     assert sorted(workers) == [1, 2, 3, 4], "one worker, one session (FMU load) for all four runs"
-
-
-class BrokenSession:
-    """A session whose FMU cannot be loaded."""
-
-    def __init__(self, fmu_path: Path) -> None:
-        raise OSError(f"cannot load {fmu_path.name}")
 
 
 def test_workers_that_cannot_load_the_fmu_fail_every_run_with_the_cause(tmp_path, fake_fmu):
@@ -220,11 +161,9 @@ def test_summary_statistics_match_hand_computed_values(tmp_path, fake_fmu):
 def test_dask_cluster_gives_the_same_summary_as_the_process_pool(tmp_path, fake_fmu):
     cloudpickle = pytest.importorskip("cloudpickle")
     distributed = pytest.importorskip("distributed")
-    import sys
-
     from dualarm.batch.dask_executor import DaskExecutor
 
-    cloudpickle.register_pickle_by_value(sys.modules[__name__])  # the fake travels to the workers by value
+    cloudpickle.register_pickle_by_value(batch_fakes)  # the fake travels to the workers by value
     runs = planned([0.0, 5.0, 7.0])
     pool = run_batch(runs, tmp_path / "pool", ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",

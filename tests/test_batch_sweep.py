@@ -99,3 +99,18 @@ def test_every_error_of_every_file_is_listed(tmp_path):
     assert any(str(bad_value) in e and "mass_factor" in e and "-1.0" in e for e in errors), errors
     assert any(str(bad_zip) in e and "zip" in e for e in errors), errors
     assert not any("mass_factor=1.0," in e for e in errors), "the valid run of bad_value is not an error"
+
+
+def test_path_check_is_per_geometry_across_a_sweep():
+    # runs 0 and 2 share the default geometry, run 1 has shorter plant links: only run 1 fails,
+    # so the path check's memo tells geometries apart and is reused for an equal one
+    sweep = {"grid": {"uncertainty.factors.link_lengths": [1.0, 0.7, 1.0], "uncertainty.mass_factor": [1.0, 1.5]}}
+    with pytest.raises(ConfigError) as info:
+        expand_raw(dict(BASE, sweep=sweep), Path("g.yaml"))
+    errors = info.value.errors
+    assert errors and all("link_lengths=0.7," in e and "(plant geometry)" in e for e in errors), errors
+    assert {e.split("]: ")[0] for e in errors} == {"g.yaml [run 2: uncertainty.factors.link_lengths=0.7, "
+                                                    "uncertainty.mass_factor=1.0", "g.yaml [run 3: "
+                                                    "uncertainty.factors.link_lengths=0.7, uncertainty.mass_factor=1.5"}
+    assert any("trajectory.waypoints[0]: expected a pose both arms can reach (plant geometry)" in e
+               for e in errors), errors

@@ -18,6 +18,7 @@ import time
 import traceback
 from collections import deque
 from dataclasses import dataclass, field
+from multiprocessing.connection import Connection, wait
 from pathlib import Path
 from typing import Callable, Iterable, Protocol
 
@@ -126,20 +127,24 @@ def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcom
     return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())
 
 
-def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: mp.Queue, slot: int,
+def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: Connection, slot: int,
                  parent: int) -> None:
-    """A pool worker: open the session once, then run tasks until a None arrives (or the parent dies)."""
+    """A pool worker: open the session once, then run tasks until a None arrives (or the parent dies).
+
+    Messages go through a pipe (``send`` returns once the message is in it), so a worker that dies
+    in a run has delivered the outcome of every run before it.
+    """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
     start = time.perf_counter()
     try:
         session = factory(fmu_path)
     except Exception:
-        results.put(("init_failed", slot, traceback.format_exc()))
+        results.send(("init_failed", slot, traceback.format_exc()))
         return
-    results.put(("ready", slot, time.perf_counter() - start))
+    results.send(("ready", slot, time.perf_counter() - start))
     try:
         while (task := _next_task(tasks, parent)) is not None:
-            results.put(("done", slot, execute(session, task)))
+            results.send(("done", slot, execute(session, task)))
     finally:
         session.close()
 
@@ -158,6 +163,7 @@ def _next_task(tasks: mp.Queue, parent: int) -> Task | None:
 class _Worker:
     process: mp.Process
     tasks: mp.Queue
+    results: Connection
     inflight: deque[Task] = field(default_factory=deque)   # sent, not yet reported; the first is running
     ready: bool = False
     spawned_at: float = 0.0
@@ -172,7 +178,7 @@ class ProcessExecutor:
     worker takes its place. Each worker holds up to :data:`PREFETCH` tasks (the one it runs and the
     next), so it never waits for the parent to record an outcome; near the end of a batch tasks go
     one at a time to whichever worker is free. :meth:`start` spawns the workers before the tasks
-    are known, so their start-up overlaps the caller's own work (expanding the sweep).
+    are known, so their start-up overlaps the caller's own work (``dualarm batch`` imports the summary side).
 
     Parameters
     ----------
@@ -192,7 +198,6 @@ class ProcessExecutor:
     startup_s: list[float] = field(default_factory=list)
     session_open_s: list[float] = field(default_factory=list)
     _workers: dict[int, _Worker] | None = field(default=None, init=False, repr=False)
-    _results: mp.Queue | None = field(default=None, init=False, repr=False)
     _next_slot: int = field(default=0, init=False, repr=False)
 
     @property
@@ -204,18 +209,19 @@ class ProcessExecutor:
         """Spawn ``count`` workers (default :attr:`size`) now; no-op if the pool is already started."""
         if self._workers is not None:
             return
-        self._results = _CONTEXT.Queue()
         self._workers = {}
         for _ in range(count or self.size):
             self._spawn()
 
     def _spawn(self) -> None:
         tasks_q: mp.Queue = _CONTEXT.Queue()
+        reader, writer = _CONTEXT.Pipe(duplex=False)
         slot = self._next_slot
         proc = _CONTEXT.Process(target=_worker_main, name=f"dualarm-batch-{slot}", daemon=True,
-                                args=(self.factory, self.fmu_path, tasks_q, self._results, slot, os.getpid()))
+                                args=(self.factory, self.fmu_path, tasks_q, writer, slot, os.getpid()))
         proc.start()
-        self._workers[slot] = _Worker(proc, tasks_q, spawned_at=time.perf_counter())
+        writer.close()   # the worker holds the only write end: its death reads as end of file
+        self._workers[slot] = _Worker(proc, tasks_q, reader, spawned_at=time.perf_counter())
         self._next_slot += 1
 
     def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
@@ -228,7 +234,7 @@ class ProcessExecutor:
             self.shutdown()
             return
         self.start(min(self.size, len(pending)))
-        results, workers = self._results, self._workers
+        workers = self._workers
         init_error: str | None = None
 
         def dispatch(worker: _Worker) -> None:
@@ -251,11 +257,37 @@ class ProcessExecutor:
             elif kind == "init_failed":
                 init_error = payload
                 worker.process.join()
+                worker.results.close()
                 del workers[slot]
             else:
                 worker.inflight.popleft()
                 on_outcome(payload)
                 dispatch(worker)
+
+        def bury(slot: int) -> None:
+            """A worker's process ended: handle what it sent, then its run in progress is an error."""
+            nonlocal init_error
+            worker = workers[slot]
+            try:
+                while slot in workers and worker.results.poll():
+                    handle(worker.results.recv())
+            except EOFError:
+                pass
+            if slot not in workers:
+                return
+            worker.process.join()
+            dead = workers.pop(slot)
+            worker.results.close()
+            if dead.inflight:
+                task = dead.inflight.popleft()
+                on_outcome(Outcome(task.run_id, "error",
+                                   [f"worker process died (exit code {dead.process.exitcode}) during this run"],
+                                   worker=f"{socket.gethostname()}:{dead.process.pid}"))
+                pending.extend(reversed(dead.inflight))   # queued behind it, never started: run elsewhere
+            if not dead.ready:
+                init_error = f"worker process died during start-up (exit code {dead.process.exitcode})"
+            elif pending:
+                self._spawn()
 
         try:
             while pending or any(w.inflight for w in workers.values()):
@@ -264,28 +296,19 @@ class ProcessExecutor:
                         task = pending.pop()
                         on_outcome(Outcome(task.run_id, "error", [f"no worker could start:\n{init_error}"]))
                     break
-                try:
-                    handle(results.get(timeout=POLL_SECONDS))
-                    continue
-                except queue.Empty:
-                    pass
-                for slot, worker in list(workers.items()):
-                    if worker.process.is_alive():
+                pipes = {w.results: slot for slot, w in workers.items()}
+                ends = {w.process.sentinel: slot for slot, w in workers.items()}
+                for ready in wait([*pipes, *ends], timeout=POLL_SECONDS):
+                    slot = pipes.get(ready, ends.get(ready))
+                    if slot not in workers:   # buried or removed earlier in this round
                         continue
-                    self._drain(results, handle, slot, workers)
-                    if slot not in workers:
-                        continue
-                    dead = workers.pop(slot)
-                    if dead.inflight:
-                        task = dead.inflight.popleft()
-                        on_outcome(Outcome(task.run_id, "error",
-                                           [f"worker process died (exit code {dead.process.exitcode}) during this run"],
-                                           worker=f"{socket.gethostname()}:{dead.process.pid}"))
-                        pending.extend(reversed(dead.inflight))   # queued behind it, never started: run elsewhere
-                    if not dead.ready:
-                        init_error = f"worker process died during start-up (exit code {dead.process.exitcode})"
-                    elif pending:
-                        self._spawn()
+                    if ready in pipes:
+                        try:
+                            handle(ready.recv())
+                            continue
+                        except EOFError:   # the worker is gone
+                            pass
+                    bury(slot)
         finally:
             self.shutdown()
 
@@ -304,13 +327,4 @@ class ProcessExecutor:
             if worker.process.is_alive():
                 worker.process.kill()
                 worker.process.join()
-
-    @staticmethod
-    def _drain(results: mp.Queue, handle: Callable[[tuple], None], slot: int, workers: dict) -> None:
-        """Handle what a dead worker sent before it died (its last results may still be in the queue)."""
-        deadline = time.monotonic() + POLL_SECONDS
-        while slot in workers and workers[slot].inflight and time.monotonic() < deadline:
-            try:
-                handle(results.get(timeout=0.05))
-            except queue.Empty:
-                break
+            worker.results.close()
