@@ -60,9 +60,7 @@ def test_float_entry_points_of_the_fmu_slave_match_step_and_outputs_bit_for_bit(
     for k in range(5):
         tau, tau_d = rng.normal(0.0, 2.0, 6), rng.normal(0.0, 0.5, 6)
         by_array.step(tau, tau_d, 1e-3)
-        held_tau, held_tau_d = tau.tolist(), tau_d.tolist()
-        by_floats.step_floats(held_tau, held_tau_d, 1e-3)
-        held_tau[0] = held_tau_d[0] = float("nan")  # the plant keeps copies, not the caller's lists
+        by_floats.step_floats(tau.tolist(), tau_d.tolist(), 1e-3)
         expected = flat.output_values(by_array.outputs())
         assert by_floats.output_floats() == expected, f"step {k}"
         assert flat.output_values(by_floats.outputs()) == expected, f"step {k}, outputs() of the float path"

@@ -106,7 +106,9 @@ class Plant:
     def outputs(self) -> PlantOutputs:
         """Outputs at the current time (computed on the first call after a step)."""
         if self._outputs is None:
-            self._outputs = self._compute_outputs()
+            flat = np.array(self.output_floats())
+            self._outputs = PlantOutputs(z=flat[0:3], dz=flat[3:6], ddz=flat[6:9], q=flat[9:15], dq=flat[15:21],
+                                         F=flat[21:27], Fz=flat[27:30], condition=self._condition)
         return self._outputs
 
     def step(self, tau: np.ndarray, tau_d: np.ndarray, h: float) -> None:
@@ -125,10 +127,11 @@ class Plant:
                          h)
 
     def step_floats(self, tau: list[float], tau_d: list[float], h: float) -> None:
-        """:meth:`step` for inputs that are already Python floats: tau and tau_d, 6 each, N m.
+        """:meth:`step` for inputs that are already Python floats: tau and tau_d, lists of 6, N m.
 
         For callers that hold the inputs as floats (the FMU slave gets them so from its host);
-        no numpy conversion. Raises as :meth:`step`.
+        no numpy conversion and no copy: the plant keeps the two lists as its held inputs, so
+        pass lists that nothing changes afterwards. Raises as :meth:`step`.
         """
         if not (h > 0.0 and math.isfinite(h)):
             raise ValueError(f"step size must be a positive finite number of seconds, got {h!r}")
@@ -153,7 +156,7 @@ class Plant:
                 if not all(map(math.isfinite, z + dz)):
                     raise NonFiniteError("the state became non-finite")
                 state = evaluate(*z, *dz)
-            self._commit(self._t + h, z, dz, list(tau), list(tau_d), state)
+            self._commit(self._t + h, z, dz, tau, tau_d, state)
         except PlantError as error:
             raise type(error)(f"{error} (in the step from t = {self._t:.6g} s to {self._t + h:.6g} s)") from error
 
@@ -190,8 +193,3 @@ class Plant:
             *chain.wrench_floats(state, ddz, net),
             *chain.body.wrench_floats(ddz),
             self._condition]
-
-    def _compute_outputs(self) -> PlantOutputs:
-        flat = np.array(self.output_floats())
-        return PlantOutputs(z=flat[0:3], dz=flat[3:6], ddz=flat[6:9], q=flat[9:15], dq=flat[15:21], F=flat[21:27],
-                            Fz=flat[27:30], condition=self._condition)

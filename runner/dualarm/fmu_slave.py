@@ -162,7 +162,7 @@ class DualArmPlant(Fmi2Slave):
             return False
         inputs = self._inputs
         try:
-            plant.step_floats(inputs[_TAU], inputs[_TAU_D], step_size)
+            plant.step_floats(inputs[_TAU], inputs[_TAU_D], step_size)  # new lists: the plant keeps them
         except (ValueError, _plant.PlantError) as exc:
             self.log(f"doStep from t = {current_time:.9g} s with h = {step_size!r} s discarded, state kept: "
                      f"{type(exc).__name__}: {exc}", Fmi2Status.discard)
