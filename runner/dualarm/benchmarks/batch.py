@@ -6,12 +6,15 @@ overhead: worker start-up (spawn to ready: interpreter, imports, FMU load), the 
 it (imports of the run loop and the FMU layer, FMU load, in the worker), FMU load alone (measured
 in this process), the mean time of one run inside a worker, and the batch's own cost per run
 (dispatch, recording: runs-phase time per run x workers, minus the mean run time). Also the
-speed-up with each pool's start-up taken out of its runs phase (what longer batches approach).
+speed-up with each pool's start-up taken out of its runs phase (what longer batches approach), and
+``machine_speed_up``: what two processes of perfectly parallel pure-Python work get on this
+machine, the ceiling against which ``speed_up`` is read.
 The summary's time (CSV, Markdown, plots) is reported apart. Target: speed-up >= 1.8 on 2 cores.
 """
 
 from __future__ import annotations
 
+import multiprocessing
 import statistics
 import tempfile
 import time
@@ -85,14 +88,34 @@ def measure() -> dict[str, Any]:
     out["speed_up_without_startup"] = round((one["runs_phase_s"] - one["startup_s_per_worker"])
                                             / (two["runs_phase_s"] - two["startup_s_per_worker"]), 3)
     out["fmu_load_s"] = round(_fmu_load_seconds(fmu_path), 3)
+    out["machine_speed_up"] = round(_machine_speed_up(), 3)
     return out
 
 
-def _fmu_load_seconds(fmu_path: Path, repeats: int = 3) -> float:
-    """Fastest of ``repeats`` opens of the FMU in this process (extract, load, instantiate, close), s."""
-    best = float("inf")
-    for _ in range(repeats):
-        start = time.perf_counter()
-        PlantFMU(fmu_path).close()
-        best = min(best, time.perf_counter() - start)
-    return best
+def _spin(n: int) -> None:
+    """A CPU-bound pure-Python loop (no memory traffic, no I/O)."""
+    s = 0.0
+    for i in range(n):
+        s += i * 0.5
+
+
+def _machine_speed_up(n: int = 10_000_000, repeats: int = 5) -> float:
+    """What this machine gives two spawned processes of perfectly parallel work: the ceiling for ``speed_up``.
+
+    Wall time of the loop twice in this process over the wall time of it once in each of two worker
+    processes started beforehand; the median of ``repeats`` alternated measurements (a shared
+    machine is noisy). On the 2-vCPU development machine single ratios ranged 1.4-2.1.
+    """
+    context = multiprocessing.get_context("spawn")
+    ratios = []
+    with context.Pool(2) as pool:
+        pool.map(_spin, [1, 1])                        # workers started before timing
+        for _ in range(repeats):
+            start = time.perf_counter()
+            _spin(n)
+            _spin(n)
+            serial = time.perf_counter() - start
+            start = time.perf_counter()
+            pool.map(_spin, [n, n], chunksize=1)
+            ratios.append(serial / (time.perf_counter() - start))
+    return statistics.median(ratios)
