@@ -16,6 +16,8 @@ import os
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dualarm.results import atomic_run_dir
+
 NN_RATIO = 0.4     # the fake NN-FTSMC's RMSE / FTSMC's: improvement 60 %
 
 
@@ -58,11 +60,9 @@ class FakeSession:
         }
         metrics = {"baseline": "ftsmc", "controllers": controllers,
                    "improvement_pct": {"nn_ftsmc": {k: 100 * (1 - NN_RATIO) for k in ref}}, "ablations": []}
-        tmp = out_dir.with_name(f".{out_dir.name}.tmp")
-        tmp.mkdir(parents=True)
-        (tmp / "metrics.json").write_text(json.dumps(metrics))
-        (tmp / "versions.json").write_text(json.dumps({"fmu_sha256": self.fmu_sha256, "worker_runs": self.runs}))
-        os.replace(tmp, out_dir)
+        with atomic_run_dir(out_dir) as tmp:      # as run_experiment writes: a worker stopped mid-write leaves no name taken
+            (tmp / "metrics.json").write_text(json.dumps(metrics))
+            (tmp / "versions.json").write_text(json.dumps({"fmu_sha256": self.fmu_sha256, "worker_runs": self.runs}))
         return FakeResult(out_dir, metrics, diverged, ["nn_ftsmc: fake divergence"] if diverged else [])
 
     def close(self) -> None:

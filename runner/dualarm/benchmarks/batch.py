@@ -119,3 +119,13 @@ def _machine_speed_up(n: int = 10_000_000, repeats: int = 5) -> float:
             pool.map(_spin, [n, n], chunksize=1)
             ratios.append(serial / (time.perf_counter() - start))
     return statistics.median(ratios)
+
+
+def _fmu_load_seconds(fmu_path: Path, repeats: int = 3) -> float:
+    """Fastest of ``repeats`` opens of the FMU in this process (extract, load, instantiate, close), s."""
+    best = float("inf")
+    for _ in range(repeats):
+        start = time.perf_counter()
+        PlantFMU(fmu_path).close()
+        best = min(best, time.perf_counter() - start)
+    return best
