@@ -49,5 +49,5 @@ timing:
   plant_step: 0.8e-3
 ablations:
   - name: Gamma_25
-    # Gamma N as in paper_table1: 200 x 1000 / 8000 = 25 (controller-findings: stable, 3.9e-7 m RMSE x)
+    # Gamma N as in paper_table1: 200 x 1000 / 8000 = 25 (measured stable, 3.9e-7 m RMSE x; `python -m dualarm.benchmarks.controllers evidence`)
     set: {controllers.nn_ftsmc.Gamma: 25.0, controllers.nn_ftsmc.Gamma_0: 25.0}

@@ -7,7 +7,7 @@ description: >-
   identically for both controllers (their code applied 5x to NN-FTSMC only). Paper gains:
   K1 = 100, gamma = (300, 600, 600), beta = (100, 100, 150), RBF N = 1000, centres in [-2, 2],
   width 30, Gamma = Gamma_0 = 200. Not given by the paper, chosen with evidence
-  (controller-findings): exponent m/n = 5/3, K2 = 5, K3 = 50, boundary layers 0.1 (K2 = K3 = 0
+  (`python -m dualarm.benchmarks.controllers evidence` reproduces the table): exponent m/n = 5/3, K2 = 5, K3 = 50, boundary layers 0.1 (K2 = K3 = 0
   makes NN-FTSMC unstable), object wrench = nominal model + network (network alone, eq. 8 as
   printed with W0hat(0) = 0, is unstable at 0.8 ms), features not normalised (normalising
   removes the improvement). Control period 0.8 ms instead of the authors' 1 ms: at 1 ms with
