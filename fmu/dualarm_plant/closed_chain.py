@@ -68,6 +68,20 @@ class ArmTerms(NamedTuple):
     b3: float
 
 
+def _phi_torques(k: ArmConstants, dyn: tuple, a1: float, a2: float, a3: float, r1: float, r2: float, r3: float,
+                 dphi1: float, dphi2: float, omega: float) -> tuple[float, float, float]:
+    """``Mphi a + Cphi r + Gphi`` for one arm in absolute link angles (3 floats, N m).
+
+    ``a``: absolute link accelerations, rad/s^2; ``r``: absolute link rates, rad/s, that C multiplies;
+    ``Cphi_jk = c_jk sin(phi_j - phi_k) phidot_k`` at the actual rates ``(dphi1, dphi2, omega)``.
+    ``dyn`` is ``dynamics_phi_arm``'s (m12, m13, m23, kappa12, kappa13, kappa23, Gphi1..3).
+    """
+    m12, m13, m23, k12, k13, k23, G1, G2, G3 = dyn
+    return (k.c11 * a1 + m12 * a2 + m13 * a3 + k12 * dphi2 * r2 + k13 * omega * r3 + G1,
+            m12 * a1 + k.c22 * a2 + m23 * a3 - k12 * dphi1 * r1 + k23 * omega * r3 + G2,
+            m13 * a1 + m23 * a2 + k.c33 * a3 - k13 * dphi1 * r1 - k23 * dphi2 * r2 + G3)
+
+
 def _adot_phi_arm(k: ArmConstants, c1: float, s1: float, c2: float, s2: float, c3: float, s3: float, lever_x: float,
                   lever_y: float, jinv: tuple, dphi1: float, dphi2: float, omega: float, v1: float, v2: float,
                   y_theta: float) -> tuple[float, float]:
@@ -275,11 +289,9 @@ class ClosedChain:
             dd1, dd2 = _adot_phi_arm(k, c1, s1, c2, s2, c3, s3, lx, ly, jinv, dphi1, dphi2, omega,
                                      dphi1, dphi2, omega)
             dyn = dynamics_phi_arm(k, c1, s1, c2, s2, c3, s3, cos_q2, sin_q2)
-            m12_, m13_, m23_, k12, k13, k23, G1, G2, G3 = dyn
-            w1, w2, w3 = dphi1 * dphi1, dphi2 * dphi2, omega * omega
-            b1 = k.c11 * dd1 + m12_ * dd2 + k12 * w2 + k13 * w3 + G1
-            b2 = m12_ * dd1 + k.c22 * dd2 - k12 * w1 + k23 * w3 + G2
-            b3 = m13_ * dd1 + m23_ * dd2 - k13 * w1 - k23 * w2 + G3
+            m12_, m13_, m23_ = dyn[:3]
+            # bphi = Mphi Aphi_dot zdot + Cphi phidot + Gphi (Aphi_dot zdot's third entry is 0)
+            b1, b2, b3 = _phi_torques(k, dyn, dd1, dd2, 0.0, dphi1, dphi2, omega, dphi1, dphi2, omega)
             arms.append(_new_tuple(ArmTerms, (c1, s1, c2, s2, c3, s3, cos_q2, sin_q2, q1, q2, theta + alpha - q1 - q2,
                                               lx, ly, jinv, j00, j01, a02, j10, j11, a12, dphi1, dphi2, dd1, dd2,
                                               dyn, b1, b2, b3)))
@@ -387,11 +399,8 @@ class ClosedChain:
             d1, d2 = _adot_phi_arm(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.lever_x, t.lever_y, t.jinv,
                                    dphi1, dphi2, omega, r1, r2, v2)
             u1, u2 = _aphi_times(t, w0, w1, w2)
-            a1, a2 = u1 + d1, u2 + d2                     # phiddot_r (third entry w2)
-            m12, m13, m23, k12, k13, k23, G1, G2, G3 = t.dyn
-            f1 = k.c11 * a1 + m12 * a2 + m13 * w2 + k12 * dphi2 * r2 + k13 * omega * v2 + G1
-            f2 = m12 * a1 + k.c22 * a2 + m23 * w2 - k12 * dphi1 * r1 + k23 * omega * v2 + G2
-            f3 = m13 * a1 + m23 * a2 + k.c33 * w2 - k13 * dphi1 * r1 - k23 * dphi2 * r2 + G3
+            # phiddot_r = (u1 + d1, u2 + d2, w2), phidot_r = (r1, r2, v2)
+            f1, f2, f3 = _phi_torques(k, t.dyn, u1 + d1, u2 + d2, w2, r1, r2, v2, dphi1, dphi2, omega)
             out += (f1 + f2 + f3, f2 + f3, f3)            # T^T (...)
         return np.fromiter(out, float, 6).reshape(2, 3)
 
