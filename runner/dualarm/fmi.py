@@ -11,7 +11,6 @@ Value references are resolved once; each step sets all inputs in one ``fmi2SetRe
 
 from __future__ import annotations
 
-import ctypes
 import shutil
 from pathlib import Path
 from typing import Mapping
