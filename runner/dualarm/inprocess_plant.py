@@ -2,8 +2,9 @@
 
 :class:`InProcessPlant` drives ``dualarm_plant.Plant`` the way the FMU slave does: parameters by
 FMU name through ``dualarm_plant.flat.unflatten`` (names not given keep their defaults, as after
-``fmi2Reset``), torques held over each step, outputs in ``flat.OUTPUTS`` order through
-``flat.output_values``. ``dualarm.experiment.simulate`` takes either; this one needs no FMU build
+``fmi2Reset``), torques held over each step, stepped and read through the float entry points the
+slave uses (``Plant.step_floats``, ``Plant.output_floats``: outputs in ``flat.OUTPUTS`` order).
+``dualarm.experiment.simulate`` takes either; this one needs no FMU build
 and no FMI calls (quick research loops, the controller tests). Given the same inputs its outputs
 are bit-identical to the FMU's (``tests/test_inprocess_plant.py``).
 
@@ -76,7 +77,7 @@ class InProcessPlant:
         if self._plant is None:
             raise self._error("fmi2DoStep", 2, t, "[discard] ", f"doStep from t = {t:.9g} s refused: {self._failure}")
         try:
-            self._plant.step(tau, tau_d, h)
+            self._plant.step_floats(np.asarray(tau, dtype=float).tolist(), np.asarray(tau_d, dtype=float).tolist(), h)
         except (ValueError, PlantError) as exc:
             raise self._error("fmi2DoStep", 2, t, "[discard] ",
                               f"doStep from t = {t:.9g} s with h = {h!r} s discarded, state kept: "
@@ -86,7 +87,7 @@ class InProcessPlant:
         """All outputs, (31,), slice with ``OUTPUTS``; NaN until a successful ``initialize``."""
         if self._plant is None:
             return np.full(flat.OUTPUT_SIZE, np.nan)
-        return np.array(flat.output_values(self._plant.outputs()))
+        return np.array(self._plant.output_floats())
 
     def close(self) -> None:
         """Drop the plant (``read`` gives NaN and ``step`` is refused until the next ``initialize``)."""
