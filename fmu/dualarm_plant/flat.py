@@ -192,6 +192,21 @@ def output_values(outputs: PlantOutputs) -> list[float]:
             *o.Fz.tolist(), float(o.condition)]
 
 
+def initialization_failed(t: float, exc: BaseException) -> str:
+    """What the FMU says when its parameters or initial pose are refused at time t (s)."""
+    return f"initialization at t = {t:.9g} s failed: {type(exc).__name__}: {exc}"
+
+
+def step_refused(t: float, reason: str) -> str:
+    """What the FMU says when it cannot step at all from time t (s) (not initialized, or it failed)."""
+    return f"doStep from t = {t:.9g} s refused: {reason}"
+
+
+def step_discarded(t: float, h: float, exc: BaseException) -> str:
+    """What the FMU says when the plant refuses the step from t by h (s); the state is kept."""
+    return f"doStep from t = {t:.9g} s with h = {h!r} s discarded, state kept: {type(exc).__name__}: {exc}"
+
+
 def flatten(config: PlantConfig) -> dict[str, float]:
     """FMU parameter name -> value for every quantity of ``config`` (units as in :data:`PARAMETERS`)."""
     values: dict[str, float] = {}

@@ -144,7 +144,7 @@ class DualArmPlant(Fmi2Slave):
             config = _flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters)))
             self._plant = _plant.Plant(config)
         except (ValueError, _plant.PlantError) as exc:
-            self._failure = f"initialization at t = {self._start_time:.9g} s failed: {type(exc).__name__}: {exc}"
+            self._failure = _flat.initialization_failed(self._start_time, exc)
             self._outputs = [float("nan")] * len(_OUTPUTS)
             self.log(self._failure + " (fmi2Reset, then set valid parameters)", Fmi2Status.error)
         except Exception:
@@ -158,14 +158,13 @@ class DualArmPlant(Fmi2Slave):
         plant = self._plant
         if plant is None:
             reason = self._failure or "exitInitializationMode was not called"
-            self.log(f"doStep from t = {current_time:.9g} s refused: {reason}", Fmi2Status.discard)
+            self.log(_flat.step_refused(current_time, reason), Fmi2Status.discard)
             return False
         inputs = self._inputs
         try:
             plant.step_floats(inputs[_TAU], inputs[_TAU_D], step_size)  # new lists: the plant keeps them
         except (ValueError, _plant.PlantError) as exc:
-            self.log(f"doStep from t = {current_time:.9g} s with h = {step_size!r} s discarded, state kept: "
-                     f"{type(exc).__name__}: {exc}", Fmi2Status.discard)
+            self.log(_flat.step_discarded(current_time, step_size, exc), Fmi2Status.discard)
             return False
         except Exception:
             self.log(f"doStep from t = {current_time:.9g} s discarded, state kept: internal error\n"

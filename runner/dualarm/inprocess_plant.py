@@ -62,7 +62,7 @@ class InProcessPlant:
         try:
             self._plant = Plant(flat.unflatten(parameters))
         except (ValueError, PlantError) as exc:
-            self._failure = f"initialization at t = {start_time:.9g} s failed: {type(exc).__name__}: {exc}"
+            self._failure = flat.initialization_failed(start_time, exc)
             raise self._error("fmi2ExitInitializationMode", 3, start_time, "[error] ", self._failure) from None
 
     def step(self, t: float, h: float, tau: np.ndarray, tau_d: np.ndarray) -> None:
@@ -75,13 +75,11 @@ class InProcessPlant:
             bad step size, singular or unreachable pose) or was not initialized; the state is unchanged.
         """
         if self._plant is None:
-            raise self._error("fmi2DoStep", 2, t, "[discard] ", f"doStep from t = {t:.9g} s refused: {self._failure}")
+            raise self._error("fmi2DoStep", 2, t, "[discard] ", flat.step_refused(t, self._failure))
         try:
             self._plant.step_floats(np.asarray(tau, dtype=float).tolist(), np.asarray(tau_d, dtype=float).tolist(), h)
         except (ValueError, PlantError) as exc:
-            raise self._error("fmi2DoStep", 2, t, "[discard] ",
-                              f"doStep from t = {t:.9g} s with h = {h!r} s discarded, state kept: "
-                              f"{type(exc).__name__}: {exc}") from None
+            raise self._error("fmi2DoStep", 2, t, "[discard] ", flat.step_discarded(t, h, exc)) from None
 
     def read(self) -> np.ndarray:
         """All outputs, (31,), slice with ``OUTPUTS``; NaN until a successful ``initialize``."""
