@@ -1,0 +1,171 @@
+"""Complete validation of a raw config: schema, controllers, baseline, seed, ablations, the path."""
+
+from __future__ import annotations
+
+import copy
+from collections.abc import Mapping, Sequence
+from pathlib import Path
+from typing import Any
+
+from pydantic import ValidationError
+from pydantic_core import PydanticCustomError
+
+from dualarm.controllers import CONTROLLERS
+
+from .fields import _check_name
+from .loading import load_raw
+from .messages import ConfigError, _show, pydantic_errors
+from .overrides import _apply_overrides, set_key
+from .path_check import _check_path
+from .schema import Ablation, ControllerSpec, ExperimentConfig, _controller_settings_class
+
+
+def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[ControllerSpec] | Any:
+    if not isinstance(items, list):
+        return items          # the model reports the type error
+    specs: list[ControllerSpec] = []
+    seen: dict[str, int] = {}
+    known = ", ".join(CONTROLLERS)
+    for i, item in enumerate(items):
+        where = f"{source}: controllers[{i}]"
+        if not isinstance(item, dict):
+            errors.append(f"{where}: expected a mapping with name and type, got {_show(item)}")
+            continue
+        ok = True
+        name = item.get("name")
+        try:
+            _check_name(name)
+        except PydanticCustomError as exc:
+            errors.append(f"{where}.name: {exc.message()}, got {_show(name) if 'name' in item else 'nothing'}")
+            ok = False
+        else:
+            if name in seen:
+                errors.append(f"{where}.name: expected a name not used by another controller "
+                              f"(controllers[{seen[name]}] is also named so), got {_show(name)}")
+                ok = False
+            seen.setdefault(name, i)
+        type_name = item.get("type")
+        try:
+            if not isinstance(type_name, str):
+                raise TypeError
+            settings_cls = _controller_settings_class(type_name)
+        except (TypeError, KeyError, ValueError, ImportError, AttributeError):
+            errors.append(f"{where}.type: expected one of {known} or \"package.module:ClassName\" "
+                          f"naming a Controller subclass, got {_show(type_name) if 'type' in item else 'nothing'}")
+            continue
+        rest = {k: v for k, v in item.items() if k not in ("name", "type")}
+        try:
+            settings = settings_cls.model_validate(rest)
+        except ValidationError as exc:
+            errors.extend(pydantic_errors(exc, source, settings_cls, ("controllers", i)))
+            continue
+        if ok:
+            specs.append(ControllerSpec(name=name, type=type_name, settings=settings))
+    return specs
+
+
+
+def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> list[str]:
+    errors = []
+    names: dict[str, int] = {}
+    for i, ab in enumerate(config.ablations):
+        where = f"{source}: ablations[{i}] ({ab.name})"
+        if ab.name in names:
+            errors.append(f"{source}: ablations[{i}].name: expected a name not used by another ablation "
+                          f"(ablations[{names[ab.name]}]), got {_show(ab.name)}")
+        names.setdefault(ab.name, i)
+        variant, problems = _apply_ablation(raw, ab)
+        errors.extend(f"{where}: {p}" for p in problems)
+        try:
+            validate(variant, where)
+        except ConfigError as exc:
+            errors.extend(exc.errors)
+    return errors
+
+
+def _apply_ablation(raw: Mapping, ablation: Ablation) -> tuple[dict, list[str]]:
+    base = {k: v for k, v in copy.deepcopy(dict(raw)).items() if k not in ("ablations", "sweep")}
+    problems = []
+    for key, value in ablation.set.items():
+        if key.split(".")[0].split("[")[0] in ("ablations", "sweep", "name"):
+            problems.append(f"set.{key}: expected a key other than name, ablations and sweep, got {_show(key)}")
+            continue
+        try:
+            set_key(base, key, copy.deepcopy(value))
+        except ValueError as exc:
+            problems.append(f"set: {exc}")
+    return base, problems
+
+
+def variant_raw(raw: Mapping, ablation: Ablation, source: str = "config") -> dict:
+    """The raw config of an ablation variant: ``raw`` without ablations and sweep, plus the variant's ``set``.
+
+    Raises
+    ------
+    ConfigError
+        If a ``set`` key cannot address ``raw``.
+    """
+    variant, problems = _apply_ablation(raw, ablation)
+    if problems:
+        raise ConfigError([f"{source}: ablation {ablation.name}: {p}" for p in problems])
+    return variant
+
+
+def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentConfig:
+    """Check a raw config (from :func:`load_raw` / :func:`apply_overrides`) completely.
+
+    Parameters
+    ----------
+    raw : mapping
+        The file's content.
+    source : str
+        Named at the start of every error (the file path).
+    for_run : bool
+        If True, a ``sweep`` block is an error (``dualarm run`` runs one experiment).
+
+    Raises
+    ------
+    ConfigError
+        With every problem found: schema errors, controller settings, duplicate names,
+        unreachable waypoints or a path through a singular pose, bad ablations.
+    """
+    errors: list[str] = []
+    data = dict(raw)
+    if "controllers" in data:
+        data["controllers"] = _validate_controllers(data["controllers"], source, errors)
+    try:
+        config = ExperimentConfig.model_validate(data)
+    except ValidationError as exc:
+        found = pydantic_errors(exc, source, ExperimentConfig)
+        if errors and isinstance(raw.get("controllers"), list) and raw["controllers"]:
+            # every item failed and was reported above; "at least 1 item" would be noise
+            found = [e for e in found if not e.startswith(f"{source}: controllers: ")]
+        errors.extend(found)
+        config = None
+    if config is not None:
+        if "baseline" in data and config.baseline is not None and config.baseline_name is None:
+            errors.append(f"{source}: baseline: expected the name of a controller "
+                          f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
+        if config.uncertainty.random is not None and config.seed is None:
+            errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
+        errors.extend(_check_ablations(dict(raw), config, source))
+    errors.extend(_check_path(raw, source))
+    if for_run and raw.get("sweep") is not None:
+        errors.append(f"{source}: sweep: expected no sweep block in a file for 'dualarm run' "
+                      f"(run sweeps with 'dualarm batch {source}'), got {_show(raw['sweep'])}")
+    if errors:
+        raise ConfigError(errors)
+    return config
+
+
+def load_experiment(path: Path | str, overrides: Sequence[str] = (), *, for_run: bool = False) -> ExperimentConfig:
+    """Load, override and validate an experiment file (:func:`load_raw`, :func:`apply_overrides`, :func:`validate`)."""
+    source = str(path)
+    raw, errors = _apply_overrides(load_raw(path), overrides, source)
+    try:
+        config = validate(raw, source, for_run=for_run)
+    except ConfigError as exc:
+        errors += exc.errors
+    if errors:
+        raise ConfigError(errors)
+    return config

@@ -1,0 +1,121 @@
+"""Field types of experiment files: numbers, fixed-length vectors, per-arm lists, names, elbow signs."""
+
+from __future__ import annotations
+
+import re
+from collections.abc import Callable
+from typing import Annotated, Any
+
+import numpy as np
+from pydantic import BaseModel, BeforeValidator, ConfigDict, WithJsonSchema
+from pydantic_core import PydanticCustomError
+
+from .messages import _expected
+
+
+def _is_number(x: Any) -> bool:
+    if isinstance(x, bool):
+        return False
+    if isinstance(x, str):
+        try:
+            float(x)
+        except ValueError:
+            return False
+        return True
+    return isinstance(x, (int, float))
+
+
+_NUMBER_WORDS = {"": "a number", "positive": "a positive number", "non-negative": "a non-negative number"}
+
+
+def _number_check(kind: str) -> Callable[[Any], float]:
+    """Validator of one number (booleans rejected); ``kind`` is "", "positive" or "non-negative"."""
+    what = _NUMBER_WORDS[kind]
+
+    def check(x: Any) -> float:
+        if not _is_number(x):
+            raise _expected(what)
+        v = float(x)
+        if not np.isfinite(v) or (kind == "positive" and not v > 0) or (kind == "non-negative" and not v >= 0):
+            raise _expected(what)
+        return v
+
+    return check
+
+
+def _number_schema(kind: str) -> dict[str, Any]:
+    return {"": {"type": "number"}, "positive": {"type": "number", "exclusiveMinimum": 0},
+            "non-negative": {"type": "number", "minimum": 0}}[kind]
+
+
+def _number(kind: str) -> Any:
+    """A float field type (see :func:`_number_check`)."""
+    return Annotated[float, BeforeValidator(_number_check(kind)), WithJsonSchema(_number_schema(kind))]
+
+
+Number = _number("")
+Positive = _number("positive")
+
+
+def _vector_check(n: int, kind: str, what: str) -> Callable[[Any], tuple[float, ...]]:
+    item = _number_check(kind)
+
+    def check(x: Any) -> tuple[float, ...]:
+        if not isinstance(x, (list, tuple)) or len(x) != n:
+            raise _expected(what)
+        try:
+            return tuple(item(v) for v in x)
+        except PydanticCustomError:
+            raise _expected(what) from None
+
+    return check
+
+
+def _numbers_phrase(n: int, kind: str, unit: str) -> str:
+    return f"{n} {kind + ' ' if kind else ''}numbers" + (f" ({unit})" if unit else "")
+
+
+def _vector(n: int, kind: str = "", unit: str = "") -> Any:
+    """A tuple of exactly n numbers (``kind`` as in :func:`_number_check`), given as a YAML list."""
+    schema = {"type": "array", "items": _number_schema(kind), "minItems": n, "maxItems": n}
+    return Annotated[tuple[float, ...], BeforeValidator(_vector_check(n, kind, _numbers_phrase(n, kind, unit))),
+                     WithJsonSchema(schema)]
+
+
+def _per_arm(n: int, kind: str = "", unit: str = "") -> Any:
+    """Two lists (arm 1, arm 2) of n numbers each."""
+    what = "2 lists (arm 1, arm 2) of " + _numbers_phrase(n, kind, unit)
+    inner = _vector_check(n, kind, what)
+
+    def check(x: Any) -> tuple[tuple[float, ...], ...]:
+        if not isinstance(x, (list, tuple)) or len(x) != 2:
+            raise _expected(what)
+        return tuple(inner(arm) for arm in x)
+
+    schema = {"type": "array", "minItems": 2, "maxItems": 2,
+              "items": {"type": "array", "items": _number_schema(kind), "minItems": n, "maxItems": n}}
+    return Annotated[tuple[tuple[float, ...], ...], BeforeValidator(check), WithJsonSchema(schema)]
+
+
+def _check_name(x: Any) -> str:
+    if not isinstance(x, str) or not re.fullmatch(r"[A-Za-z0-9][A-Za-z0-9_.-]*", x):
+        raise _expected("a name of letters, digits, '_', '.', '-' (starting with a letter or digit)")
+    return x
+
+
+Name = Annotated[str, BeforeValidator(_check_name),
+                 WithJsonSchema({"type": "string", "pattern": "^[A-Za-z0-9][A-Za-z0-9_.-]*$"})]
+
+
+def _check_elbows(x: Any) -> tuple[int, int]:
+    if not (isinstance(x, (list, tuple)) and len(x) == 2 and all(v in (1, -1) and not isinstance(v, bool) for v in x)):
+        raise _expected("2 elbow signs, each 1 or -1")
+    return (int(x[0]), int(x[1]))
+
+
+Elbows = Annotated[tuple[int, int], BeforeValidator(_check_elbows),
+                   WithJsonSchema({"type": "array", "items": {"enum": [1, -1]}, "minItems": 2, "maxItems": 2})]
+
+
+class _Model(BaseModel):
+    model_config = ConfigDict(extra="forbid", frozen=True)

@@ -1,0 +1,304 @@
+"""The schema of experiment files: every section as a frozen pydantic model, and its JSON Schema."""
+
+from __future__ import annotations
+
+from typing import Annotated, Any, Literal
+
+import numpy as np
+from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAsAny, WithJsonSchema, model_serializer,
+                      model_validator)
+
+from dualarm.controllers import CONTROLLERS, Controller, controller_class
+from dualarm.disturbance import DisturbanceSettings
+from dualarm.plot_names import PLOT_NAMES
+from dualarm.trajectory import TrajectorySettings
+from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
+
+from .fields import Elbows, Name, Number, Positive, _Model, _per_arm, _vector
+from .messages import _expected
+
+
+_P = PlantParams()
+_I = InitialState()
+_S = IntegratorSettings()
+
+
+class InitialSection(_Model):
+    """Object state at the start time (the FMU's initial state)."""
+
+    z: _vector(3, unit="m, m, rad") = Field(_I.z, description="object pose x, y (m), theta (rad)")
+    dz: _vector(3, unit="m/s, m/s, rad/s") = Field(_I.dz, description="object velocity")
+
+
+class PlantSection(_Model):
+    """The controller's nominal plant parameters (every ``PlantParams`` field; defaults = the FMU's)."""
+
+    link_lengths: _per_arm(3, "positive", "m") = Field(_P.link_lengths, description="m, [arm][link]")
+    link_masses: _per_arm(3, "positive", "kg") = Field(_P.link_masses, description="kg")
+    link_com: _per_arm(3, "non-negative", "m") = Field(_P.link_com, description="m, proximal joint to centre of mass")
+    link_inertias: _per_arm(3, "non-negative", "kg m^2") = Field(_P.link_inertias,
+                                                                 description="kg m^2, about the centre of mass")
+    bases: _per_arm(2, unit="m") = Field(_P.bases, description="m, world position of each arm's first joint")
+    elbows: Elbows = Field(_P.elbows, description="sign of q2 on each arm's inverse-kinematics branch")
+    grasp_points: _per_arm(2, unit="m") = Field(_P.grasp_points, description="m, contact points in the object frame")
+    hand_angles: _vector(2, unit="rad") = Field(_P.hand_angles, description="rad, phi_Ei = theta + alpha_i")
+    object_mass: Positive = Field(_P.object_mass, description="kg")
+    object_inertia: Positive = Field(_P.object_inertia, description="kg m^2, about the centre of mass")
+    object_size: _vector(2, "positive", "m") = Field(_P.object_size, description="m, width and height (drawing only)")
+    gravity: Number = Field(_P.gravity, description="m/s^2, along -y")
+    initial: InitialSection = InitialSection()
+    max_condition: Positive = Field(_S.max_condition,
+                                    description="largest arm Jacobian condition number the plant (and the path "
+                                                "check) accepts")
+
+    def params(self) -> PlantParams:
+        """The nominal :class:`PlantParams`."""
+        fields = self.model_dump(exclude={"initial", "max_condition"})
+        return PlantParams(**{k: _as_tuple(v) for k, v in fields.items()})
+
+
+def _as_tuple(v: Any) -> Any:
+    return tuple(_as_tuple(x) for x in v) if isinstance(v, (list, tuple)) else v
+
+
+Scalable = Literal["link_masses", "link_inertias", "link_com", "link_lengths", "object_mass", "object_inertia",
+                   "gravity"]
+
+
+class RandomFactors(_Model):
+    """Seeded random factors, one per listed field, uniform in [low, high] (top-level ``seed``)."""
+
+    fields: tuple[Scalable, ...] = ("link_masses", "link_inertias", "object_mass", "object_inertia")
+    low: Positive = 0.7
+    high: Positive = 1.3
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "RandomFactors":
+        if not self.low <= self.high:
+            raise _expected(f"low <= high, got low = {self.low}, high = {self.high}")
+        return self
+
+
+class UncertaintySection(_Model):
+    """How the plant (FMU) differs from the controller's nominal model.
+
+    The plant's parameters are ``nominal.scaled(mass_factor)`` (masses and inertias of links
+    and object), then each entry of ``factors`` multiplies its field, then ``random`` draws.
+    """
+
+    mass_factor: Positive = Field(1.3, description="plant masses and inertias = nominal x this (paper: 1.3)")
+    factors: dict[Scalable, Positive] = Field(default_factory=dict,
+                                              description="per-field factors, applied after mass_factor")
+    random: RandomFactors | None = Field(None, description="seeded random factors (needs top-level seed)")
+
+    def perturb(self, nominal: PlantParams, seed: int | None) -> PlantParams:
+        """The plant's parameters for nominal parameters ``nominal``."""
+        params = nominal.scaled(self.mass_factor).scaled_by(**self.factors)
+        if self.random is not None:
+            rng = np.random.default_rng([0 if seed is None else seed, 1])   # stream 1: uncertainty
+            draws = rng.uniform(self.random.low, self.random.high, size=len(self.random.fields))
+            params = params.scaled_by(**{f: float(d) for f, d in zip(self.random.fields, draws)})
+        return params
+
+
+class TimingSection(_Model):
+    """Time grid ``t_k = k h``, k = 0 .. floor(duration / h)."""
+
+    duration: Positive = Field(3.0, description="s; the last step ends at the largest k h <= duration")
+    control_period: Positive = Field(1e-3, description="s; h, the zero-order hold of tau")
+    plant_step: Positive = Field(_S.step, description="s; the FMU's largest internal RK4 step: each period h is "
+                                                      "split into ceil(h / plant_step) equal RK4 steps, so if h is "
+                                                      "not a multiple the plant steps by h / ceil(h / plant_step)")
+
+    @model_validator(mode="after")
+    def _fits(self) -> "TimingSection":
+        if self.control_period > self.duration:
+            raise _expected(f"control_period <= duration, got control_period = {self.control_period}, "
+                            f"duration = {self.duration}")
+        return self
+
+    @property
+    def steps(self) -> int:
+        """Number of control periods K (the grid has K + 1 points)."""
+        return int(np.floor(self.duration / self.control_period + 1e-9))
+
+
+def _plot_names(x: Any) -> tuple[str, ...]:
+    if x == "all":
+        return PLOT_NAMES
+    if not (isinstance(x, (list, tuple)) and all(isinstance(v, str) and v in PLOT_NAMES for v in x)):
+        raise _expected(f'"all" or a list of plot names ({", ".join(PLOT_NAMES)})')
+    return tuple(x)
+
+
+PlotNames = Annotated[tuple[str, ...], BeforeValidator(_plot_names),
+                      WithJsonSchema({"anyOf": [{"const": "all"},
+                                                {"type": "array", "items": {"enum": list(PLOT_NAMES)}}]})]
+
+
+class OutputsSection(_Model):
+    """What the report draws."""
+
+    plots: PlotNames = Field(PLOT_NAMES, description='plots to draw: "all" or a list of names')
+    animation: bool = Field(True, description="write animation.gif")
+
+
+class DivergenceSection(_Model):
+    """When a run is stopped as diverged (besides NaN and FMU errors)."""
+
+    max_abs_error: _vector(3, "positive", "m, m, rad") = Field(
+        (0.1, 0.1, 0.5), description="bound on |z_d - z| per axis (m, m, rad)")
+
+
+class Ablation(_Model):
+    """A variant of the experiment: the same file with these overrides, every controller re-run."""
+
+    name: Name
+    set: dict[str, Any] = Field(description="dotted key -> value (override syntax of --set)")
+
+
+def _range_or_list(x: Any) -> Any:
+    if isinstance(x, list):
+        if not x:
+            raise _expected("a non-empty list or {start, stop, num | step}")
+        return tuple(x)
+    if isinstance(x, dict):
+        return SweepRange.model_validate(x)
+    raise _expected("a non-empty list or {start, stop, num | step}")
+
+
+class SweepRange(_Model):
+    """``start`` to ``stop`` inclusive, in ``num`` points or steps of ``step``."""
+
+    start: Number
+    stop: Number
+    num: int | None = Field(None, ge=1)
+    step: Positive | None = None
+
+    @model_validator(mode="after")
+    def _one(self) -> "SweepRange":
+        if (self.num is None) == (self.step is None):
+            raise _expected("exactly one of num and step")
+        return self
+
+
+SweepValues = Annotated[tuple[Any, ...] | SweepRange, BeforeValidator(_range_or_list)]
+
+
+class SweepSection(_Model):
+    """Variants for ``dualarm batch`` (expanded there; ``dualarm run`` refuses files with one)."""
+
+    grid: dict[str, SweepValues] = Field(default_factory=dict, description="dotted key -> values; full product")
+    zip: tuple[dict[str, tuple[Any, ...]], ...] = Field((), description="groups of keys varied together")
+    seeds: int | None = Field(None, ge=1, description="Monte Carlo: repeat every variant with this many seeds")
+
+    @model_validator(mode="after")
+    def _zip_lengths(self) -> "SweepSection":
+        for group in self.zip:
+            lengths = {len(v) for v in group.values()}
+            if len(lengths) > 1:
+                raise _expected(f"lists of one length in each zip group, got lengths {sorted(lengths)}")
+        return self
+
+
+# ---------------------------------------------------------------------------- controllers
+def _controller_settings_class(type_name: str) -> type[BaseModel]:
+    cls = controller_class(type_name)
+    if not (isinstance(cls, type) and issubclass(cls, Controller)):
+        raise TypeError(f"{type_name} is not a Controller subclass")
+    return cls.Settings
+
+
+class ControllerSpec(_Model):
+    """One controller to compare: ``{name, type, ...settings}`` in the file.
+
+    ``type`` is a registry name or ``package.module:ClassName``; the other keys are checked
+    by that class's ``Settings`` model.
+    """
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+
+    name: Name
+    type: str
+    settings: SerializeAsAny[BaseModel]
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_flat(cls, data: Any) -> Any:
+        if isinstance(data, dict) and "settings" not in data and "type" in data:
+            rest = {k: v for k, v in data.items() if k not in ("name", "type")}
+            return {"name": data.get("name"), "type": data["type"],
+                    "settings": _controller_settings_class(data["type"]).model_validate(rest)}
+        return data
+
+    @model_serializer(mode="wrap")
+    def _to_flat(self, handler: Any) -> dict[str, Any]:
+        out = handler(self)
+        return {"name": out["name"], "type": out["type"], **out["settings"]}
+
+    @property
+    def cls(self) -> type[Controller]:
+        """The controller class."""
+        return controller_class(self.type)
+
+
+# ------------------------------------------------------------------------------ the config
+class ExperimentConfig(_Model):
+    """One experiment: a plant, a path, a disturbance, controllers to compare, and how to run them."""
+
+    model_config = ConfigDict(extra="forbid", frozen=True, arbitrary_types_allowed=True)
+
+    name: Name = Field(description="run name; results go to reports/<name>/")
+    description: str = ""
+    seed: int | None = Field(None, description="seeds the disturbance noise and random uncertainty")
+    plant: PlantSection = PlantSection()
+    uncertainty: UncertaintySection = UncertaintySection()
+    trajectory: TrajectorySettings = Field(default_factory=TrajectorySettings)
+    disturbance: DisturbanceSettings = Field(default_factory=DisturbanceSettings)
+    controllers: tuple[ControllerSpec, ...] = Field(min_length=1)
+    baseline: Name | None = Field("ftsmc", description="controller the improvement % is measured against; "
+                                                       "if left at the default and absent, no improvement %")
+    timing: TimingSection = TimingSection()
+    outputs: OutputsSection = OutputsSection()
+    divergence: DivergenceSection = DivergenceSection()
+    ablations: tuple[Ablation, ...] = ()
+    sweep: SweepSection | None = None
+
+    @property
+    def baseline_name(self) -> str | None:
+        """The baseline controller's name, or None if the config has none."""
+        names = [c.name for c in self.controllers]
+        return self.baseline if self.baseline in names else None
+
+    def nominal_params(self) -> PlantParams:
+        """The controller's nominal parameters."""
+        return self.plant.params()
+
+    def plant_config(self) -> PlantConfig:
+        """What the FMU is initialised with: perturbed parameters, initial state, integrator."""
+        return PlantConfig(params=self.uncertainty.perturb(self.nominal_params(), self.seed),
+                           initial=InitialState(z=self.plant.initial.z, dz=self.plant.initial.dz),
+                           integrator=IntegratorSettings(step=self.timing.plant_step,
+                                                         max_condition=self.plant.max_condition))
+
+
+
+def json_schema() -> dict:
+    """JSON Schema (draft 2020-12) of experiment files, for editors.
+
+    Each controller item is one of the registered types: ``{name, type, ...}`` with the keys
+    of that type's ``Settings`` model.
+    """
+    schema = ExperimentConfig.model_json_schema(mode="validation")
+    defs = schema.setdefault("$defs", {})
+    variants = []
+    for type_name, cls in CONTROLLERS.items():
+        sub = cls.Settings.model_json_schema(mode="validation", ref_template="#/$defs/{model}")
+        defs.update(sub.pop("$defs", {}))
+        props = {"name": {"type": "string", "pattern": "^[A-Za-z0-9][A-Za-z0-9_.-]*$"},
+                 "type": {"const": type_name}, **sub.get("properties", {})}
+        variants.append({"type": "object", "title": type_name, "properties": props,
+                         "required": ["name", "type", *sub.get("required", [])], "additionalProperties": False})
+    defs["ControllerSpec"] = {"description": ControllerSpec.__doc__.split("\n")[0], "oneOf": variants}
+    schema["title"] = "dualarm experiment file"
+    return schema
