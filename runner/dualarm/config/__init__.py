@@ -1,6 +1,6 @@
 """Experiment files: YAML in, a frozen, fully validated :class:`ExperimentConfig` out.
 
-An experiment file is a YAML mapping (``yaml.safe_load``, duplicate keys rejected) with the
+An experiment file is a YAML mapping (safe YAML, duplicate keys rejected, within the bounds of :mod:`.loading`) with the
 top-level keys of :class:`ExperimentConfig`. Every key is checked; unknown keys are errors.
 Every problem is collected and reported at once, each as
 ``<file>: <key path>: expected ..., got ...`` (a :class:`ConfigError`).
@@ -11,7 +11,7 @@ Overrides (``--set KEY=VALUE``, ablation ``set`` blocks)
 index (``controllers.1.K2`` or ``controllers[1].K2``) or, for lists of named items
 (controllers, ablations), by its ``name`` (``controllers.nn_ftsmc.K2``). Missing
 intermediate mappings are created (the validator then checks the key exists in the schema).
-``VALUE`` is parsed with ``yaml.safe_load`` as one YAML value: ``5``, ``1.0e-3``, ``true``,
+``VALUE`` is parsed as one safe YAML value (same bounds): ``5``, ``1.0e-3``, ``true``,
 ``null``, ``abc``, ``[300, 600, 600]``; it is never evaluated as code. Note that YAML 1.1
 reads ``1e-3`` (no dot) as a string; number fields accept such strings.
 

@@ -26,13 +26,63 @@ class ConfigError(ValueError):
         super().__init__("\n".join(self.errors))
 
 
+#: Longest rendering of a found value in a message (characters); longer ones end in "...".
+SHOW_LIMIT = 200
+
+
+class _Full(Exception):
+    """The rendering reached :data:`SHOW_LIMIT`."""
+
+
 def _show(value: Any) -> str:
-    """A found value as the user wrote it (JSON flow style; strings quoted)."""
+    """A found value as the user wrote it (JSON flow style; strings quoted), at most :data:`SHOW_LIMIT` characters.
+
+    Rendered piece by piece and stopped at the limit, so the cost is bounded whatever the value's
+    size (a list repeated by YAML aliases a billion times is never expanded).
+    """
+    pieces: list[str] = []
+    room = [SHOW_LIMIT + 1]
+
+    def emit(text: str) -> None:
+        pieces.append(text)
+        room[0] -= len(text)
+        if room[0] <= 0:
+            raise _Full
+
+    def walk(v: Any) -> None:
+        if isinstance(v, dict):
+            emit("{")
+            for i, (k, x) in enumerate(v.items()):
+                emit(", " if i else "")
+                emit(_scalar(k if isinstance(k, str) else str(k)) + ": ")
+                walk(x)
+            emit("}")
+        elif isinstance(v, (list, tuple)):
+            emit("[")
+            for i, x in enumerate(v):
+                emit(", " if i else "")
+                walk(x)
+            emit("]")
+        else:
+            emit(_scalar(v))
+
     try:
-        text = json.dumps(value)
-    except (TypeError, ValueError):
-        text = repr(value)
-    return text if len(text) <= 200 else text[:197] + "..."
+        walk(value)
+    except _Full:
+        text = "".join(pieces)
+        return text[:SHOW_LIMIT - 3] + "..."
+    return "".join(pieces)
+
+
+def _scalar(v: Any) -> str:
+    """One scalar in JSON (strings cut to :data:`SHOW_LIMIT` first; integers too long to print by size)."""
+    if isinstance(v, str):
+        return json.dumps(v[:SHOW_LIMIT + 1])
+    if isinstance(v, int) and not isinstance(v, bool) and v.bit_length() > 3 * SHOW_LIMIT:
+        return f"<an integer of {v.bit_length()} bits>"
+    if v is None or isinstance(v, (bool, int, float)):
+        return json.dumps(v)
+    return repr(v)[:SHOW_LIMIT + 1]
 
 
 def _expected(what: str) -> PydanticCustomError:

@@ -9,6 +9,7 @@ from typing import Any
 
 import yaml
 
+from .loading import parse_yaml
 from .messages import ConfigError, _show, format_path
 
 
@@ -95,7 +96,7 @@ def set_key(raw: dict, key: str, value: Any) -> None:
 
 
 def apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> dict:
-    """A copy of ``raw`` with each ``KEY=VALUE`` applied in order (VALUE parsed by ``yaml.safe_load``).
+    """A copy of ``raw`` with each ``KEY=VALUE`` applied in order (VALUE parsed as safe YAML within the file bounds).
 
     Raises
     ------
@@ -120,7 +121,7 @@ def _apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> tup
             errors.append(f"{head}: (override): expected KEY=VALUE, got {_show(item)}")
             continue
         try:
-            value = yaml.safe_load(text) if text.strip() else None
+            value = parse_yaml(text) if text.strip() else None
         except yaml.YAMLError as exc:
             errors.append(f"{head}: {key}: expected one YAML value, got {_show(text)} "
                           f"({getattr(exc, 'problem', exc)})")
