@@ -89,7 +89,7 @@ def _construct_mapping(loader: _BoundedLoader, node: yaml.MappingNode, deep: boo
                                    key_node.start_mark)
         key = loader.construct_object(key_node, deep=deep)
         if key in seen:
-            raise ConstructorError(None, None, f"duplicate key {_show(key)} (first on line {seen[key] + 1})",
+            raise ConstructorError(None, None, f"duplicate key {key!r:.200} (first on line {seen[key] + 1})",
                                    key_node.start_mark)
         seen[key] = key_node.start_mark.line
     return yaml.SafeLoader.construct_mapping(loader, node, deep=deep)
