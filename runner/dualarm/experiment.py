@@ -46,16 +46,13 @@ from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
 from dualarm.results import (atomic_run_dir, column_names, write_config, write_json, write_metrics_csv,
                              write_timeseries)
+from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.trajectory import QuinticPath
 from dualarm_plant.flat import flatten
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 T0 = 0.0   # s, start of every run
 
-#: Timeseries columns before the controller's own signals: (name, size).
-BASE_COLUMNS: tuple[tuple[str, int], ...] = (
-    ("t", 1), ("z", 3), ("z_d", 3), ("e", 3), ("dz", 3), ("dz_d", 3), ("ddz", 3), ("q", 6), ("dq", 6),
-    ("tau", 6), ("tau_d", 6), ("F", 6), ("Fz", 3), ("F_int", 6), ("condition", 1))
 
 
 @dataclass

@@ -11,8 +11,10 @@ from pydantic import ValidationError
 from pydantic_core import PydanticCustomError
 
 from dualarm.controllers import CONTROLLERS
+from dualarm_plant import Plant, PlantError
 
 from .fields import _check_name
+from .limits import MAX_RUN_BYTES, format_bytes, run_memory_bytes
 from .loading import load_raw
 from .messages import ConfigError, _show, pydantic_errors
 from .overrides import _apply_overrides, set_key
@@ -49,9 +51,11 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
             if not isinstance(type_name, str):
                 raise TypeError
             settings_cls = _controller_settings_class(type_name)
-        except (TypeError, KeyError, ValueError, ImportError, AttributeError):
+        except (TypeError, KeyError, ValueError, ImportError, AttributeError) as exc:
+            reason = f" ({exc})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
             errors.append(f"{where}.type: expected one of {known} or \"package.module:ClassName\" "
-                          f"naming a Controller subclass, got {_show(type_name) if 'type' in item else 'nothing'}")
+                          f"naming a Controller subclass, got {_show(type_name) if 'type' in item else 'nothing'}"
+                          f"{reason}")
             continue
         rest = {k: v for k, v in item.items() if k not in ("name", "type")}
         try:
@@ -59,14 +63,20 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
         except ValidationError as exc:
             errors.extend(pydantic_errors(exc, source, settings_cls, ("controllers", i)))
             continue
+        except Exception as exc:      # a user's Settings validator that raises something pydantic does not wrap
+            errors.append(f"{where}: expected settings that {type_name}.Settings accepts, got an error from it: "
+                          f"{type(exc).__name__}: {str(exc)[:200]}")
+            continue
         if ok:
             specs.append(ControllerSpec(name=name, type=type_name, settings=settings))
     return specs
 
 
 
-def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> list[str]:
+def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> tuple[list[str], list[ExperimentConfig]]:
+    """Errors of the ablations, and the config of each valid variant."""
     errors = []
+    variants = []
     names: dict[str, int] = {}
     for i, ab in enumerate(config.ablations):
         where = f"{source}: ablations[{i}] ({ab.name})"
@@ -77,10 +87,33 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> list[s
         variant, problems = _apply_ablation(raw, ab)
         errors.extend(f"{where}: {p}" for p in problems)
         try:
-            validate(variant, where)
+            variants.append(_validate(variant, where, for_run=False, whole_run=False))
         except ConfigError as exc:
             errors.extend(exc.errors)
-    return errors
+    return errors, variants
+
+
+def _check_initial(config: ExperimentConfig, source: str) -> list[str]:
+    """The plant (the FMU's physics) can start at ``plant.initial``: both arms reach it, clear of singular poses."""
+    try:
+        Plant(config.plant_config())
+    except (PlantError, ValueError) as exc:
+        return [f"{source}: plant.initial.z: expected a pose both arms can reach (plant geometry) with arm Jacobian "
+                f"condition <= plant.max_condition = {config.plant.max_condition:g}, "
+                f"got {_show(list(config.plant.initial.z))} ({exc})"]
+    return []
+
+
+def _check_memory(configs: Sequence[ExperimentConfig], source: str) -> list[str]:
+    """The run's estimated timeseries memory is within :data:`MAX_RUN_BYTES`."""
+    estimate = run_memory_bytes(configs)
+    if estimate <= MAX_RUN_BYTES:
+        return []
+    main = configs[0]
+    return [f"{source}: timing: expected a run whose timeseries fit in {format_bytes(MAX_RUN_BYTES)} (the limit), "
+            f"got an estimated {format_bytes(estimate)} for "
+            f"{len(main.controllers)} controllers x {main.timing.duration / main.timing.control_period + 1:.4g} steps"
+            + (f" and {len(configs) - 1} ablations" if len(configs) > 1 else "")]
 
 
 def _apply_ablation(raw: Mapping, ablation: Ablation) -> tuple[dict, list[str]]:
@@ -127,8 +160,14 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
     ------
     ConfigError
         With every problem found: schema errors, controller settings, duplicate names,
-        unreachable waypoints or a path through a singular pose, bad ablations.
+        unreachable waypoints or a path through a singular pose, an initial pose the plant
+        cannot start from, bad ablations, sizes past the limits of :mod:`.limits`.
     """
+    return _validate(raw, source, for_run=for_run, whole_run=True)
+
+
+def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> ExperimentConfig:
+    """:func:`validate`; ``whole_run`` False for an ablation variant (the run's memory is checked with its run)."""
     errors: list[str] = []
     data = dict(raw)
     if "controllers" in data:
@@ -148,7 +187,14 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
                           f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
-        errors.extend(_check_ablations(dict(raw), config, source))
+        own = _check_initial(config, source)
+        ablation_errors, variants = _check_ablations(dict(raw), config, source)
+        if whole_run:
+            own += _check_memory([config, *variants], source)
+        errors.extend(own)
+        # a variant that inherits one of the file's own problems says nothing new
+        inherited = {e.removeprefix(f"{source}: ") for e in own}
+        errors.extend(e for e in ablation_errors if e.split("): ", 1)[-1] not in inherited)
     errors.extend(_check_path(raw, source))
     if for_run and raw.get("sweep") is not None:
         errors.append(f"{source}: sweep: expected no sweep block in a file for 'dualarm run' "

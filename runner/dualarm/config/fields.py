@@ -7,7 +7,7 @@ from collections.abc import Callable
 from typing import Annotated, Any
 
 import numpy as np
-from pydantic import BaseModel, BeforeValidator, ConfigDict, WithJsonSchema
+from pydantic import BaseModel, BeforeValidator, ConfigDict, Field, WithJsonSchema
 from pydantic_core import PydanticCustomError
 
 from .messages import _expected
@@ -115,6 +115,10 @@ def _check_elbows(x: Any) -> tuple[int, int]:
 
 Elbows = Annotated[tuple[int, int], BeforeValidator(_check_elbows),
                    WithJsonSchema({"type": "array", "items": {"enum": [1, -1]}, "minItems": 2, "maxItems": 2})]
+
+
+#: A seed of numpy's SeedSequence: a non-negative integer (booleans are not integers here), below 2^64.
+Seed = Annotated[int, Field(ge=0, lt=2**64, strict=True)]
 
 
 class _Model(BaseModel):

@@ -139,8 +139,8 @@ def _message(err: dict, model: type[BaseModel] | None, loc: Sequence[str | int])
         return f"unknown key{keys}, got {_show(err['input'])}"
     if kind == "missing":
         return "expected a value (required key), got nothing"
-    if kind == "expected":
-        return f"{err['msg']}, got {_show(err['input'])}"
+    if kind == "expected":   # a check that names what it found says so itself
+        return err["msg"] if ", got " in err["msg"] else f"{err['msg']}, got {_show(err['input'])}"
     if kind in ("too_short", "too_long"):
         ctx = err.get("ctx", {})
         bound = f"at least {ctx.get('min_length')}" if kind == "too_short" else f"at most {ctx.get('max_length')}"

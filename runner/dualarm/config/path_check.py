@@ -11,7 +11,7 @@ from pydantic import ConfigDict, Field, ValidationError
 from dualarm.trajectory import QuinticPath, TrajectorySettings
 from dualarm_plant import ClosedChain, PlantError
 
-from .fields import _Model
+from .fields import Seed, _Model
 from .messages import _show
 from .schema import PlantSection, UncertaintySection
 
@@ -30,7 +30,7 @@ class _PathInputs(_Model):
 
     model_config = ConfigDict(extra="ignore", frozen=True)
 
-    seed: int | None = None
+    seed: Seed | None = None
     plant: PlantSection = PlantSection()
     uncertainty: UncertaintySection = UncertaintySection()
     trajectory: TrajectorySettings = Field(default_factory=TrajectorySettings)

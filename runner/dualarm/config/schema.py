@@ -14,7 +14,8 @@ from dualarm.plot_names import PLOT_NAMES
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
 
-from .fields import Elbows, Name, Number, Positive, _Model, _per_arm, _vector
+from .fields import Elbows, Name, Number, Positive, Seed, _Model, _per_arm, _vector
+from .limits import MAX_BATCH_RUNS, sweep_run_count, timing_problem
 from .messages import _expected
 
 
@@ -112,9 +113,9 @@ class TimingSection(_Model):
 
     @model_validator(mode="after")
     def _fits(self) -> "TimingSection":
-        if self.control_period > self.duration:
-            raise _expected(f"control_period <= duration, got control_period = {self.control_period}, "
-                            f"duration = {self.duration}")
+        problem = timing_problem(self.duration, self.control_period, self.plant_step)
+        if problem is not None:
+            raise _expected(problem.removeprefix("expected "))
         return self
 
     @property
@@ -172,7 +173,7 @@ class SweepRange(_Model):
 
     start: Number
     stop: Number
-    num: int | None = Field(None, ge=1)
+    num: int | None = Field(None, ge=1, strict=True)
     step: Positive | None = None
 
     @model_validator(mode="after")
@@ -190,7 +191,8 @@ class SweepSection(_Model):
 
     grid: dict[str, SweepValues] = Field(default_factory=dict, description="dotted key -> values; full product")
     zip: tuple[dict[str, tuple[Any, ...]], ...] = Field((), description="groups of keys varied together")
-    seeds: int | None = Field(None, ge=1, description="Monte Carlo: repeat every variant with this many seeds")
+    seeds: int | None = Field(None, ge=1, strict=True,
+                              description="Monte Carlo: repeat every variant with this many seeds")
 
     @model_validator(mode="after")
     def _zip_lengths(self) -> "SweepSection":
@@ -198,7 +200,15 @@ class SweepSection(_Model):
             lengths = {len(v) for v in group.values()}
             if len(lengths) > 1:
                 raise _expected(f"lists of one length in each zip group, got lengths {sorted(lengths)}")
+        runs = self.run_count()
+        if not runs <= MAX_BATCH_RUNS:
+            raise _expected(f"at most {MAX_BATCH_RUNS} runs per batch (grid x zip x seeds, the limit), "
+                            f"got {runs:.4g} runs")
         return self
+
+    def run_count(self) -> float:
+        """Runs this block expands to (counted, not built; a float, as it may be astronomically large)."""
+        return sweep_run_count(self.model_dump(mode="python"))
 
 
 # ---------------------------------------------------------------------------- controllers
@@ -206,7 +216,10 @@ def _controller_settings_class(type_name: str) -> type[BaseModel]:
     cls = controller_class(type_name)
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise TypeError(f"{type_name} is not a Controller subclass")
-    return cls.Settings
+    settings = getattr(cls, "Settings", None)
+    if not (isinstance(settings, type) and issubclass(settings, BaseModel)):
+        raise TypeError(f"{type_name}.Settings is not a pydantic model")
+    return settings
 
 
 class ControllerSpec(_Model):
@@ -250,7 +263,7 @@ class ExperimentConfig(_Model):
 
     name: Name = Field(description="run name; results go to reports/<name>/")
     description: str = ""
-    seed: int | None = Field(None, description="seeds the disturbance noise and random uncertainty")
+    seed: Seed | None = Field(None, description="seeds the disturbance noise and random uncertainty (0 <= seed < 2^64)")
     plant: PlantSection = PlantSection()
     uncertainty: UncertaintySection = UncertaintySection()
     trajectory: TrajectorySettings = Field(default_factory=TrajectorySettings)

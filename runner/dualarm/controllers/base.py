@@ -121,11 +121,14 @@ def register(name: str):
 def controller_class(type_name: str) -> type[Controller]:
     """The controller class for a registered name or ``"package.module:ClassName"``.
 
+    Importing the module runs its code, like Hydra's ``_target_``: every exception it raises,
+    and a ``SystemExit``, becomes the ValueError below (a ``KeyboardInterrupt`` still interrupts).
+
     Raises
     ------
     ValueError
-        If the name is not registered, the module or class cannot be found, or the class
-        is not a :class:`Controller`.
+        If the name is not registered, the module cannot be imported (whatever it raised) or
+        has no such class, or the class is not a :class:`Controller`.
     """
     if ":" not in type_name:
         try:
@@ -135,9 +138,13 @@ def controller_class(type_name: str) -> type[Controller]:
                              "or 'package.module:ClassName'") from None
     module_name, _, class_name = type_name.partition(":")
     try:
-        cls = getattr(importlib.import_module(module_name), class_name)
-    except (ImportError, AttributeError, ValueError) as exc:   # ValueError: empty module name
-        raise ValueError(f"cannot load controller {type_name!r}: {exc}") from None
+        module = importlib.import_module(module_name)
+    except (Exception, SystemExit) as exc:   # the module's own code ran and failed (or exited): a config error
+        raise ValueError(f"importing {module_name!r} raised {type(exc).__name__}: {exc}") from None
+    try:
+        cls = getattr(module, class_name)
+    except (Exception, SystemExit) as exc:   # a module-level __getattr__ runs code too
+        raise ValueError(f"module {module_name!r} has no class {class_name!r} ({type(exc).__name__}: {exc})") from None
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ValueError(f"{type_name!r} is not a subclass of dualarm.controllers.Controller")
     return cls
