@@ -28,7 +28,12 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 
 Finite = Annotated[float, Field(allow_inf_nan=False)]
-Joint = Annotated[int, Field(ge=1, le=6)]
+Joint = Annotated[int, Field(ge=1, le=6, strict=True)]
+#: Largest frequency (Hz) of a sinusoid or of the noise band: 2 pi f t must stay finite and
+#: meaningful in double precision (f = 1e308 made it inf, and the disturbance NaN); 1e6 Hz is already
+#: far above the Nyquist frequency 1 / (2 control_period) of any control period past 1 µs, above
+#: which the disturbance only aliases on the control grid.
+MAX_FREQUENCY = 1e6
 
 
 class Sinusoid(BaseModel):
@@ -37,7 +42,7 @@ class Sinusoid(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     amplitude: Finite                                   # N m
-    frequency: Annotated[float, Field(ge=0.0, allow_inf_nan=False)]   # Hz
+    frequency: Annotated[float, Field(ge=0.0, le=MAX_FREQUENCY, allow_inf_nan=False)]   # Hz
     phase: Finite = 0.0                                 # rad
     joints: list[Joint] = Field(default=[1, 2, 3, 4, 5, 6], min_length=1)
 
@@ -48,8 +53,8 @@ class NoiseSettings(BaseModel):
     model_config = ConfigDict(extra="forbid", frozen=True)
 
     rms: Annotated[float, Field(ge=0.0, allow_inf_nan=False)] = 1.0
-    cutoff: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 5.0
-    components: Annotated[int, Field(ge=1, le=4096)] = 64
+    cutoff: Annotated[float, Field(gt=0.0, le=MAX_FREQUENCY, allow_inf_nan=False)] = 5.0
+    components: Annotated[int, Field(ge=1, le=4096, strict=True)] = 64
 
 
 class DisturbanceSettings(BaseModel):
@@ -71,7 +76,7 @@ class DisturbanceSettings(BaseModel):
     scale: Finite = 1.0
     sinusoids: list[Sinusoid] = Field(default_factory=list)
     noise: NoiseSettings = Field(default_factory=NoiseSettings)
-    seed: int | None = None
+    seed: Annotated[int, Field(ge=0, lt=2**64, strict=True)] | None = None
     random_phase: bool = False
 
     @model_validator(mode="after")

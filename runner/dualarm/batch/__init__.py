@@ -35,7 +35,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     if (args.executor == "dask") != (args.scheduler is not None):
         return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
     try:
-        planned = expand_files(args.files, args.overrides)
+        planned = expand_files(args.files, args.overrides, confirmed=args.yes)
     except ConfigError as exc:
         for error in exc.errors:
             print(error, file=sys.stderr)

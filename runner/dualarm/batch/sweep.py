@@ -31,6 +31,7 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, load_raw, set_key, validate
+from dualarm.config.limits import CONFIRM_BATCH_RUNS, MAX_BATCH_RUNS, axis_count, sweep_run_count
 
 SEED_ENTROPY_DEFAULT = 0
 
@@ -74,8 +75,7 @@ def range_values(spec: Mapping[str, Any] | Sequence[Any]) -> list[Any]:
     if spec.get("num") is not None:
         return [float(v) for v in np.linspace(start, stop, int(spec["num"]))]
     step = float(spec["step"])
-    count = int(np.floor((stop - start) / step + 1e-9)) + 1
-    return [start + k * step for k in range(max(count, 0))]
+    return [start + k * step for k in range(int(axis_count(spec)))]
 
 
 def derive_seeds(entropy: int | None, count: int) -> list[int]:
@@ -118,7 +118,11 @@ def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
         Listing every error of the file and of every expanded run (a swept key that addresses
         nothing, a swept value the schema rejects), each run named by its swept values.
     """
-    base = validate(raw, str(source))
+    return _expand(raw, source, validate(raw, str(source)))
+
+
+def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig) -> list[PlannedRun]:
+    """:func:`expand_raw` of a file already validated as ``base``."""
     if base.sweep is None:
         return [PlannedRun(source, 0, {}, base.seed, base)]
     sweep = base.sweep.model_dump(mode="python")
@@ -145,19 +149,49 @@ def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
     return runs
 
 
-def expand_files(paths: Sequence[Path], overrides: Sequence[str] = ()) -> list[PlannedRun]:
-    """The runs of every file, after ``--set`` overrides; raises one ConfigError with every file's errors."""
-    runs: list[PlannedRun] = []
+def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confirmed: bool = False) -> list[PlannedRun]:
+    """The runs of every file, after ``--set`` overrides; raises one ConfigError with every file's errors.
+
+    The runs are counted from each file's validated sweep block before any is built: more than
+    ``MAX_BATCH_RUNS`` in all is an error, and so is more than ``CONFIRM_BATCH_RUNS`` unless
+    ``confirmed`` (``dualarm batch --yes``); either message gives the count and the control steps
+    it amounts to.
+    """
+    bases: list[tuple[Path, dict, ExperimentConfig]] = []
     errors: list[str] = []
     for path in paths:
         try:
             raw = apply_overrides(load_raw(path), list(overrides), str(path))
-            runs.extend(expand_raw(raw, path))
+            bases.append((path, raw, validate(raw, str(path))))
+        except ConfigError as exc:
+            errors.extend(exc.errors)
+    too_many = _batch_size_errors([base for _, _, base in bases], confirmed)
+    if too_many:
+        raise ConfigError(errors + too_many)
+    runs: list[PlannedRun] = []
+    for path, raw, base in bases:
+        try:
+            runs.extend(_expand(raw, path, base))
         except ConfigError as exc:
             errors.extend(exc.errors)
     if errors:
         raise ConfigError(errors)
     return runs
+
+
+def _batch_size_errors(bases: Sequence[ExperimentConfig], confirmed: bool) -> list[str]:
+    """The batch's runs past the limits of ``dualarm.config.limits`` (see :func:`expand_files`), or no error."""
+    counts = [sweep_run_count(base.sweep.model_dump(mode="python") if base.sweep else None) for base in bases]
+    runs = sum(counts)
+    if runs <= CONFIRM_BATCH_RUNS or (confirmed and runs <= MAX_BATCH_RUNS):
+        return []
+    steps = sum(n * (b.timing.duration / b.timing.control_period + 1) * len(b.controllers) * (1 + len(b.ablations))
+                for n, b in zip(counts, bases))
+    estimate = f"{runs:.0f} runs, {steps:.3g} controller steps in all"
+    if runs > MAX_BATCH_RUNS:
+        return [f"batch: expected at most {MAX_BATCH_RUNS} runs (the limit), got {estimate}"]
+    return [f"batch: expected at most {CONFIRM_BATCH_RUNS} runs without --yes, got {estimate} "
+            f"(run again with --yes to start them)"]
 
 
 def _describe(point: Mapping[str, Any], seed: int | None) -> str:

@@ -12,6 +12,7 @@ from pydantic_core import PydanticCustomError
 
 from dualarm.controllers import CONTROLLERS
 from dualarm_plant import Plant, PlantError
+from dualarm_plant.flat import flatten, unflatten
 
 from .fields import _check_name
 from .limits import MAX_RUN_BYTES, format_bytes, run_memory_bytes
@@ -95,9 +96,14 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> tuple[
 
 def _check_initial(config: ExperimentConfig, source: str) -> list[str]:
     """The plant (the FMU's physics) can start at ``plant.initial``: both arms reach it, clear of singular poses."""
+    try:   # the FMU's path: parameters flattened, checked by the FMU's own rules, then the plant built
+        plant_config = unflatten(flatten(config.plant_config()))
+    except ValueError as exc:
+        return [f"{source}: uncertainty: expected plant parameters (the nominal plant x the uncertainty factors) "
+                f"the FMU accepts, got {str(exc)[:300]}"]
     try:
-        Plant(config.plant_config())
-    except (PlantError, ValueError) as exc:
+        Plant(plant_config)
+    except PlantError as exc:
         return [f"{source}: plant.initial.z: expected a pose both arms can reach (plant geometry) with arm Jacobian "
                 f"condition <= plant.max_condition = {config.plant.max_condition:g}, "
                 f"got {_show(list(config.plant.initial.z))} ({exc})"]

@@ -14,7 +14,8 @@ from dualarm.plot_names import PLOT_NAMES
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
 
-from .fields import Elbows, Name, Number, Positive, Seed, _Model, _per_arm, _vector
+from .fields import (PHYSICAL_BOUND, Elbows, Factor, Name, Number, PhysicalPositive, Positive, Seed, _Model, _number,
+                     _per_arm, _vector)
 from .limits import MAX_BATCH_RUNS, sweep_run_count, timing_problem
 from .messages import _expected
 
@@ -43,10 +44,10 @@ class PlantSection(_Model):
     elbows: Elbows = Field(_P.elbows, description="sign of q2 on each arm's inverse-kinematics branch")
     grasp_points: _per_arm(2, unit="m") = Field(_P.grasp_points, description="m, contact points in the object frame")
     hand_angles: _vector(2, unit="rad") = Field(_P.hand_angles, description="rad, phi_Ei = theta + alpha_i")
-    object_mass: Positive = Field(_P.object_mass, description="kg")
-    object_inertia: Positive = Field(_P.object_inertia, description="kg m^2, about the centre of mass")
+    object_mass: PhysicalPositive = Field(_P.object_mass, description="kg")
+    object_inertia: PhysicalPositive = Field(_P.object_inertia, description="kg m^2, about the centre of mass")
     object_size: _vector(2, "positive", "m") = Field(_P.object_size, description="m, width and height (drawing only)")
-    gravity: Number = Field(_P.gravity, description="m/s^2, along -y")
+    gravity: _number("non-negative", PHYSICAL_BOUND) = Field(_P.gravity, description="m/s^2, along -y")
     initial: InitialSection = InitialSection()
     max_condition: Positive = Field(_S.max_condition,
                                     description="largest arm Jacobian condition number the plant (and the path "
@@ -70,8 +71,8 @@ class RandomFactors(_Model):
     """Seeded random factors, one per listed field, uniform in [low, high] (top-level ``seed``)."""
 
     fields: tuple[Scalable, ...] = ("link_masses", "link_inertias", "object_mass", "object_inertia")
-    low: Positive = 0.7
-    high: Positive = 1.3
+    low: Factor = 0.7
+    high: Factor = 1.3
 
     @model_validator(mode="after")
     def _ordered(self) -> "RandomFactors":
@@ -87,8 +88,8 @@ class UncertaintySection(_Model):
     and object), then each entry of ``factors`` multiplies its field, then ``random`` draws.
     """
 
-    mass_factor: Positive = Field(1.3, description="plant masses and inertias = nominal x this (paper: 1.3)")
-    factors: dict[Scalable, Positive] = Field(default_factory=dict,
+    mass_factor: Factor = Field(1.3, description="plant masses and inertias = nominal x this (paper: 1.3)")
+    factors: dict[Scalable, Factor] = Field(default_factory=dict,
                                               description="per-field factors, applied after mass_factor")
     random: RandomFactors | None = Field(None, description="seeded random factors (needs top-level seed)")
 

@@ -140,11 +140,12 @@ def controller_class(type_name: str) -> type[Controller]:
     try:
         module = importlib.import_module(module_name)
     except (Exception, SystemExit) as exc:   # the module's own code ran and failed (or exited): a config error
-        raise ValueError(f"importing {module_name!r} raised {type(exc).__name__}: {exc}") from None
+        raise ValueError(f"cannot load controller {type_name!r}: importing {module_name!r} raised "
+                         f"{type(exc).__name__}: {exc}") from None
     try:
         cls = getattr(module, class_name)
     except (Exception, SystemExit) as exc:   # a module-level __getattr__ runs code too
-        raise ValueError(f"module {module_name!r} has no class {class_name!r} ({type(exc).__name__}: {exc})") from None
+        raise ValueError(f"cannot load controller {type_name!r}: {type(exc).__name__}: {exc}") from None
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ValueError(f"{type_name!r} is not a subclass of dualarm.controllers.Controller")
     return cls

@@ -20,6 +20,15 @@ from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.linalg.blas import dger
 
 
+#: Range of the width b. ``1 / (2 b^2)`` and its products with the squared centres must stay finite
+#: (b = 1e308 overflowed b^2, b = 1e-308 divided by zero); and outside [1e-6, 1e6] the features of
+#: the inputs' range (|x| up to ~10: rad, rad/s, m, m/s) are all 1 or all at the floor, so the network
+#: cannot tell inputs apart.
+MIN_WIDTH, MAX_WIDTH = 1e-6, 1e6
+#: A centre value: finite, |c| <= 1e6 (with MAX_WIDTH the exponents stay finite).
+Centre = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
+
+
 class RBFSettings(BaseModel):
     """Hidden layer of an RBF network.
 
@@ -27,15 +36,15 @@ class RBFSettings(BaseModel):
     ----------
     nodes : N, number of neurons (1000)
     centres : (low, high); centre j is ``linspace(low, high, N)[j]`` in every input coordinate
-    width : b (30), in the units of the inputs
+    width : b (30), in the units of the inputs, in [MIN_WIDTH, MAX_WIDTH]
     normalised : divide the features by their sum (the authors' code), or not (the paper)
     """
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    nodes: Annotated[int, Field(ge=1, le=100_000)] = 1000
-    centres: tuple[float, float] = (-2.0, 2.0)
-    width: Annotated[float, Field(gt=0.0, allow_inf_nan=False)] = 30.0
+    nodes: Annotated[int, Field(ge=1, le=100_000, strict=True)] = 1000
+    centres: tuple[Centre, Centre] = (-2.0, 2.0)
+    width: Annotated[float, Field(ge=MIN_WIDTH, le=MAX_WIDTH, allow_inf_nan=False)] = 30.0
     normalised: bool = False
 
     @model_validator(mode="after")
