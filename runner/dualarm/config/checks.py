@@ -99,8 +99,8 @@ def _check_initial(config: ExperimentConfig, source: str) -> list[str]:
     try:   # the FMU's path: parameters flattened, checked by the FMU's own rules, then the plant built
         plant_config = unflatten(flatten(config.plant_config()))
     except ValueError as exc:
-        return [f"{source}: uncertainty: expected plant parameters (the nominal plant x the uncertainty factors) "
-                f"the FMU accepts, got {str(exc)[:300]}"]
+        return [f"{source}: plant: expected parameters the plant FMU accepts (after uncertainty), "
+                f"got {str(exc)[:300]}"]
     try:
         Plant(plant_config)
     except PlantError as exc:
@@ -199,7 +199,7 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> E
             own += _check_memory([config, *variants], source)
         errors.extend(own)
         # a variant that inherits one of the file's own problems says nothing new
-        inherited = {e.removeprefix(f"{source}: ") for e in own}
+        inherited = {e.removeprefix(f"{source}: ") for e in errors}
         errors.extend(e for e in ablation_errors if e.split("): ", 1)[-1] not in inherited)
     errors.extend(_check_path(raw, source))
     if for_run and raw.get("sweep") is not None:

@@ -34,8 +34,8 @@ TABLE_BYTES_PER_VALUE = 8
 #: Bytes per value of one controller's CSV text while it is written: ~19 characters (``%.12g`` and
 #: a comma) held three times (the text being formatted, the joined string, its UTF-8 bytes).
 #: Together with the tables this matches the measured peak: ``dualarm run
-#: experiments/paper_table1.yaml`` at 10 s and 30 s (25 000 steps apart, 148 columns) differ by
-#: 143 MB in peak RSS, 5.7 KB per step; the estimate gives 8 x 148 + 60 x 78 = 5.6 KB per step.
+#: experiments/paper_table1.yaml`` at 10 s and 30 s without ablations (25 000 steps apart, 71 + 79
+#: columns) differ by 143 MB in peak RSS, 5.7 KB per step; the estimate gives 8 x 150 + 60 x 79 = 5.9 KB.
 CSV_BYTES_PER_VALUE = 60
 #: Most runs of one batch.
 MAX_BATCH_RUNS = 100_000
