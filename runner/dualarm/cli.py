@@ -67,7 +67,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
     _add_set_option(p)
     p.add_argument("--force", action="store_true", help="re-run finished runs")
-    p.add_argument("--yes", action="store_true", help="start a batch of more than 1000 runs (at most 100000)")
+    p.add_argument("--yes", action="store_true",
+                   help="start a batch of more runs than the confirmation threshold (README: Limits)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
     p.add_argument("--executor", choices=["process", "dask"], default="process")
     p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")

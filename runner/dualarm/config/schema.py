@@ -16,7 +16,9 @@ from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantPa
 
 from .fields import (PHYSICAL_BOUND, Elbows, Factor, Name, Number, PhysicalPositive, Positive, Seed, _Model, _number,
                      _per_arm, _vector)
-from .limits import MAX_BATCH_RUNS, sweep_run_count, timing_problem
+from .limits import (CONFIRM_BATCH_RUNS, MAX_BATCH_RUNS, MAX_RUN_BYTES, MAX_STEPS, MAX_SUBSTEPS, format_bytes,
+                     sweep_run_count, timing_problem)
+from .loading import MAX_DEPTH, MAX_FILE_BYTES, MAX_NODES
 from .messages import _expected
 
 
@@ -315,4 +317,15 @@ def json_schema() -> dict:
                          "required": ["name", "type", *sub.get("required", [])], "additionalProperties": False})
     defs["ControllerSpec"] = {"description": ControllerSpec.__doc__.split("\n")[0], "oneOf": variants}
     schema["title"] = "dualarm experiment file"
+    schema["description"] = limits_text()
     return schema
+
+
+def limits_text() -> str:
+    """The limits a JSON Schema cannot state, in one paragraph (``dualarm schema`` prints it as the description)."""
+    return (f"Checked by 'dualarm validate' besides this schema: a regular UTF-8 file of at most {MAX_FILE_BYTES} "
+            f"bytes; YAML nesting <= {MAX_DEPTH} levels and <= {MAX_NODES} nodes counting alias expansions; "
+            f"duration / control_period <= {MAX_STEPS}; control_period / plant_step <= {MAX_SUBSTEPS}; estimated "
+            f"timeseries memory of a run with its ablations <= {format_bytes(MAX_RUN_BYTES)}; <= {MAX_BATCH_RUNS} "
+            f"runs per batch, more than {CONFIRM_BATCH_RUNS} only with 'dualarm batch --yes'; plant.initial.z "
+            f"reachable by the plant within plant.max_condition.")
