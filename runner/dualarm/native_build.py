@@ -1,0 +1,106 @@
+"""Compile the plant's C sources with the system C compiler, and the per-user cache they go to.
+
+The compiler is ``$CC`` (split like a shell word list, e.g. ``CC="ccache gcc"``), else ``cc`` on
+``PATH``. Flags: C99, ``-O2``, warnings on (``-Wall -Wextra``), and ``-ffp-contract=off`` so that no
+multiply-add is fused: the C then rounds like the Python reference, operation by operation.
+
+The cache (built FMUs, the model library the tests and controllers load) lives in
+``$DUALARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/dualarm``, else ``~/.cache/dualarm``: one place per
+user that does not move with the working directory.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import os
+import shlex
+import shutil
+import subprocess
+import tempfile
+from pathlib import Path
+from typing import Sequence
+
+import dualarm_plant
+
+#: The plant's C sources: the equations (dualarm_model.c/.h) and the FMI layer (fmi2_functions.c).
+NATIVE_DIR = Path(dualarm_plant.__file__).parent / "native"
+MODEL_SOURCES = (NATIVE_DIR / "dualarm_model.c",)
+MODEL_HEADERS = (NATIVE_DIR / "dualarm_model.h",)
+
+CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")
+
+
+class NativeBuildError(RuntimeError):
+    """No C compiler, or the compiler failed (the message carries its output)."""
+
+
+def cache_dir() -> Path:
+    """The per-user cache folder (not created here)."""
+    if os.environ.get("DUALARM_CACHE_DIR"):
+        return Path(os.environ["DUALARM_CACHE_DIR"])
+    base = os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache"
+    return Path(base) / "dualarm"
+
+
+def find_compiler() -> list[str] | None:
+    """The C compiler command (``$CC`` or ``cc``), or None if there is none."""
+    words = shlex.split(os.environ.get("CC", "")) or ["cc"]
+    found = shutil.which(words[0])
+    return [found, *words[1:]] if found else None
+
+
+def require_compiler() -> list[str]:
+    """The C compiler command; raises NativeBuildError naming what to install when there is none."""
+    compiler = find_compiler()
+    if compiler is None:
+        wanted = os.environ.get("CC") or "cc"
+        raise NativeBuildError(f"no C compiler: {wanted!r} is not on PATH. Install one (Debian/Ubuntu: "
+                               "'apt-get install gcc'; Fedora: 'dnf install gcc'; macOS: 'xcode-select --install'), "
+                               "or set CC; or build the Python backend with 'dualarm build-fmu --backend python'")
+    return compiler
+
+
+def compile_shared(sources: Sequence[Path], out: Path, include_dirs: Sequence[Path] = (),
+                   defines: Sequence[str] = ()) -> str:
+    """Compile C ``sources`` into the shared library ``out`` (written atomically); returns the compiler's warnings.
+
+    Raises
+    ------
+    NativeBuildError
+        If there is no compiler or it fails.
+    """
+    compiler = require_compiler()
+    out = Path(out)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    # The linker creates the file with the umask's permissions; a private sibling folder keeps a
+    # partial library from ever standing at ``out``, and concurrent builds from sharing a file.
+    with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
+        partial = Path(tmp, out.name)
+        cmd = [*compiler, *CFLAGS, *(f"-I{d}" for d in include_dirs), *(f"-D{d}" for d in defines), "-shared",
+               *map(str, sources), "-o", str(partial), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True)
+        if proc.returncode != 0:
+            raise NativeBuildError(f"the C compiler failed ({shlex.join(cmd)}):\n{proc.stdout}{proc.stderr}")
+        os.replace(partial, out)
+    return proc.stderr
+
+
+def sources_sha256(paths: Sequence[Path], extra: bytes = b"") -> str:
+    """SHA-256 of files' names and bytes (and ``extra``): what a cached build is keyed by."""
+    h = hashlib.sha256()
+    for p in paths:
+        h.update(Path(p).name.encode() + b"\0" + Path(p).read_bytes() + b"\0")
+    h.update(extra)
+    return h.hexdigest()
+
+
+def model_library() -> Path:
+    """The plant's equations as a shared library in the cache (compiled on first use, keyed by the sources).
+
+    Raises NativeBuildError without a compiler.
+    """
+    digest = sources_sha256([*MODEL_SOURCES, *MODEL_HEADERS], " ".join(CFLAGS).encode())
+    path = cache_dir() / "native" / f"dualarm_model-{digest[:16]}.so"
+    if not path.exists():
+        compile_shared(MODEL_SOURCES, path, include_dirs=[NATIVE_DIR], defines=["DA_EXPORT_MODEL"])
+    return path

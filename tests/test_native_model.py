@@ -1,0 +1,127 @@
+"""The C plant (``dualarm_plant/native``) against the numpy plant it mirrors, at round-off.
+
+The C keeps the Python's order of operations and is compiled without fused multiply-adds, so the
+two agree far below the bounds asserted here (1e-12 relative at a state, 1e-10 over a 1 s
+trajectory, the issue's bounds): on x86-64 they are bit-identical. The bounds leave room for a
+libm or compiler that rounds a transcendental function differently by an ulp, which a chaotic
+open-loop trajectory can grow by a few orders of magnitude over 1000 steps.
+"""
+
+from __future__ import annotations
+
+import re
+
+import numpy as np
+import pytest
+from dualarm_plant import ClosedChain, Plant, PlantConfig, PlantParams, SingularPoseError, UnreachablePoseError, flat
+
+from dualarm.native_build import NATIVE_DIR, find_compiler
+
+pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
+
+STATES = 200
+
+
+@pytest.fixture(scope="module")
+def native():
+    from dualarm import native_model
+    return native_model
+
+
+def _random_states(rng: np.random.Generator, n: int):
+    z0 = np.array(PlantConfig().initial.z)
+    for _ in range(n):
+        yield z0 + rng.uniform([-0.1, -0.1, -0.3], [0.5, 0.4, 0.4]), rng.uniform(-2.0, 2.0, 3), rng.uniform(-30, 30, 6)
+
+
+def _rel(a, b) -> float:
+    a, b = np.asarray(a, dtype=float), np.asarray(b, dtype=float)
+    return float(np.max(np.abs(a - b)) / max(np.max(np.abs(a)), 1e-300))
+
+
+def test_parameter_offsets_match_the_flat_table():
+    header = (NATIVE_DIR / "dualarm_model.h").read_text()
+    offsets = {m[0]: int(m[1]) for m in re.findall(r"DA_(P_\w+|N_PARAMETERS) = (\d+)", header)}
+    k = 0
+    for f in flat.FIELDS:
+        assert offsets["P_" + f.stem.upper()] == k, f.stem
+        k += len(f.scalars())
+    assert offsets["N_PARAMETERS"] == k == len(flat.PARAMETERS)
+
+
+def test_chain_terms_match_numpy_at_random_states(native):
+    params = PlantParams()
+    chain, c_chain = ClosedChain(params), native.NativeChain(params)
+    rng = np.random.default_rng(1)
+    checked = 0
+    for z, dz, tau_net in _random_states(rng, STATES):
+        try:
+            state = chain.evaluate(*z.tolist(), *dz.tolist())
+        except (UnreachablePoseError, SingularPoseError):
+            with pytest.raises((UnreachablePoseError, SingularPoseError)):
+                c_chain.evaluate(z, dz)
+            continue
+        c_state = c_chain.evaluate(z, dz)
+        zddot = chain.zddot(state, tau_net.tolist())
+        c_zddot = c_chain.zddot(c_state, tau_net)
+        assert _rel(zddot, c_zddot) <= 1e-12, ("zddot", z, dz)
+        F = chain.wrench_floats(state, zddot, tau_net.tolist())
+        assert _rel(F, c_chain.wrenches(c_state, c_zddot, tau_net)) <= 1e-12, ("F", z, dz)
+        assert _rel(chain.condition(state), c_chain.condition(c_state)) <= 1e-12
+        terms = chain.terms(z, dz)
+        y, w = rng.normal(size=3), rng.normal(size=3)
+        assert _rel(terms.q, [[t.q1, t.q2, t.q3] for t in state.arms]) == 0.0
+        assert _rel(chain.joint_rates(terms, y).ravel(), c_chain.joint_rates(c_state, y)) <= 1e-12
+        assert _rel(chain.reference_torques(terms, y, w).ravel(), c_chain.reference_torques(c_state, y, w)) <= 1e-12
+        assert _rel(chain.contact_torques(terms, w).ravel(), c_chain.contact_torques(c_state, w)) <= 1e-12
+        checked += 1
+    assert checked >= 150, f"only {checked} of {STATES} random states were reachable"
+
+
+def test_plant_outputs_match_numpy_at_random_states(native):
+    """q, dq, zddot, F through the whole output path, with the state and torques set directly."""
+    rng = np.random.default_rng(2)
+    plant, c_plant = Plant(PlantConfig()), native.NativePlant(PlantConfig())
+    checked = 0
+    for z, dz, tau in _random_states(rng, STATES):
+        try:
+            plant.set_state(plant.get_state().__class__(t=0.5, x=np.r_[z, dz], tau=tau, tau_d=np.zeros(6)))
+        except (UnreachablePoseError, SingularPoseError):
+            continue
+        c_plant.set_state(0.5, z, dz, tau, np.zeros(6))
+        expected, got = np.array(plant.output_floats()), c_plant.outputs()
+        for name, part in (("ddz", slice(6, 9)), ("q", slice(9, 15)), ("dq", slice(15, 21)), ("F", slice(21, 27))):
+            assert _rel(expected[part], got[part]) <= 1e-12, (name, z, dz)
+        checked += 1
+    assert checked >= 150
+
+
+@pytest.mark.parametrize("h", [1e-3, 8e-4, 2.5e-3])
+def test_trajectory_over_one_second_matches_numpy(native, holding_torque, h):
+    plant, c_plant = Plant(PlantConfig()), native.NativePlant(PlantConfig())
+    steps = round(1.0 / h)
+    worst = 0.0
+    for k in range(steps):
+        tau = holding_torque + 0.4 * np.sin(7.0 * k * h + np.arange(6))
+        tau_d = 0.2 * np.cos(3.0 * k * h + np.arange(6))
+        plant.step(tau, tau_d, h)
+        c_plant.step(tau, tau_d, h)
+        a, b = np.array(plant.output_floats()), c_plant.outputs()
+        worst = max(worst, float(np.max(np.abs(a - b) / (1.0 + np.abs(a)))))
+    assert worst <= 1e-10, f"C vs numpy over 1 s at h = {h}: {worst:.3g}"
+    assert abs(c_plant.outputs()[0] - PlantConfig().initial.z[0]) > 1e-3, "the profile should move the object"
+
+
+def test_errors_are_the_plant_packages(native, holding_torque):
+    c_plant = native.NativePlant(PlantConfig())
+    before = c_plant.outputs()
+    with pytest.raises(ValueError, match="positive finite"):
+        c_plant.step(holding_torque, np.zeros(6), 0.0)
+    from dualarm_plant import NonFiniteError
+    with pytest.raises(NonFiniteError, match="non-finite input"):
+        c_plant.step(np.r_[np.nan, holding_torque[1:]], np.zeros(6), 1e-3)
+    with pytest.raises(UnreachablePoseError, match="out of reach"):
+        c_plant.set_state(0.0, [3.0, 3.0, 0.0], [0, 0, 0], np.zeros(6), np.zeros(6))
+    np.testing.assert_array_equal(c_plant.outputs(), before, err_msg="a refused step or set keeps the state")
+    with pytest.raises(ValueError, match="expected a positive number"):
+        native.NativePlant(flat.unflatten({}).__class__(params=PlantParams(object_mass=-1.0)))
