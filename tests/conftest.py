@@ -1,20 +1,38 @@
-"""Shared fixtures: the plant FMU, built once per test session."""
+"""Shared fixtures: the plant FMUs, built once per test session, and a private cache folder."""
 
 from __future__ import annotations
 
+import os
+import tempfile
 from pathlib import Path
 
 import numpy as np
 import pytest
 from dualarm_plant import ClosedChain, PlantConfig
 
-from dualarm.fmu_build import build_fmu
+# Every build and compiled library of this session goes to a fresh cache, never the user's.
+os.environ["DUALARM_CACHE_DIR"] = tempfile.mkdtemp(prefix="dualarm_test_cache_")
+
+from dualarm.fmu_build import build_fmu  # noqa: E402  (after the cache is set)
 
 
 @pytest.fixture(scope="session")
 def fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    """The DualArmPlant FMU built from the current sources into a session temp dir."""
-    return build_fmu(tmp_path_factory.mktemp("fmu") / "DualArmPlant.fmu")
+    """The default (native) DualArmPlant FMU built from the current sources into a session temp dir."""
+    return build_fmu(tmp_path_factory.mktemp("fmu") / "DualArmPlant.fmu", backend="native")
+
+
+@pytest.fixture(scope="session")
+def python_fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The pythonfmu backend's FMU, built once."""
+    return build_fmu(tmp_path_factory.mktemp("fmu_python") / "DualArmPlant.fmu", backend="python")
+
+
+@pytest.fixture(scope="session", params=["native", "python"])
+def any_fmu(request: pytest.FixtureRequest) -> tuple[str, Path]:
+    """(backend, path) for each FMU backend: tests that hold for both run twice."""
+    name = "fmu_path" if request.param == "native" else "python_fmu_path"
+    return request.param, request.getfixturevalue(name)
 
 
 @pytest.fixture(scope="session")

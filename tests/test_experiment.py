@@ -30,7 +30,7 @@ def vector(frame: pd.DataFrame, name: str, size: int) -> np.ndarray:
 
 @pytest.fixture()
 def use_fmu(monkeypatch, fmu_path):
-    """``dualarm run`` uses the session's FMU instead of building build/DualArmPlant.fmu."""
+    """``dualarm run`` uses the session's FMU instead of building its own."""
     monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
     return fmu_path
 
@@ -68,7 +68,9 @@ def test_short_paper_run_writes_every_output_file(short_run):
     assert line["out_dir"] == str(out) and line["failed"] is False
     assert line["metrics"]["controllers"]["nn_ftsmc"]["status"] == "ok"
     versions = json.loads((out / "versions.json").read_text())
-    assert set(versions) == {"dualarm", "fmu_sha256", "numpy", "fmpy", "pythonfmu", "python"}
+    assert set(versions) == {"dualarm", "fmu_backend", "fmu_source_sha256", "fmu_sha256", "numpy", "fmpy",
+                             "pythonfmu", "python"}
+    assert versions["fmu_backend"] == "native", "the session FMU is the native one"
     assert len(versions["fmu_sha256"]) == 64
 
 

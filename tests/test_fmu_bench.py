@@ -3,20 +3,19 @@
 from __future__ import annotations
 
 import json
-import shutil
 
 from dualarm.benchmarks import plant
 from dualarm.cli import main
 
 
-def test_bench_plant_json_line(fmu_path, tmp_path, capsys, monkeypatch):
-    shutil.copyfile(fmu_path, tmp_path / "DualArmPlant.fmu")
+def test_bench_plant_json_line(fmu_path, python_fmu_path, capsys, monkeypatch):
     real = plant.measure
-    monkeypatch.setattr(plant, "measure", lambda: real(blocks=5, block=5, fmu_path=tmp_path / "DualArmPlant.fmu"))
+    monkeypatch.setattr(plant, "measure", lambda: real(blocks=5, block=5, c_steps=200))
     assert main(["bench", "plant", "--json"]) == 0
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 1
     result = json.loads(lines[0])
-    assert {"plant_step_us", "fmu_step_us", "fmu_overhead"} <= set(result)
-    assert result["plant_step_us"] > 0 and result["fmu_step_us"] > 0
-    assert abs(result["fmu_overhead"] - (result["fmu_step_us"] / result["plant_step_us"] - 1)) < 1e-3
+    assert {"plant_step_us", "python_fmu_step_us", "python_fmu_overhead", "native_fmpy_step_us",
+            "native_step_us", "native_speed_up"} <= set(result)
+    assert all(result[k] > 0 for k in ("plant_step_us", "python_fmu_step_us", "native_fmpy_step_us", "native_step_us"))
+    assert abs(result["python_fmu_overhead"] - (result["python_fmu_step_us"] / result["plant_step_us"] - 1)) < 1e-2

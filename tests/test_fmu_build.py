@@ -1,4 +1,5 @@
-"""Building the FMU: fmpy's validator, units and descriptions, rebuild only on change, the README table."""
+"""Building the FMU (both backends): fmpy's validator, the model description's conformance points, rebuild only on
+change or damage, reproducible bytes, the README table."""
 
 from __future__ import annotations
 
@@ -15,24 +16,26 @@ from dualarm_plant import Plant, PlantConfig, flat
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
+from dualarm import model_description
 from dualarm.cli import main
-from dualarm.fmu_build import build_fmu, fmu_sha256, source_sha256, variables_markdown
+from dualarm.fmu_build import (build_fmu, built_source_sha256, fmu_problem, fmu_sha256, source_sha256,
+                               variables_markdown)
 
 README = Path(__file__).parents[1] / "fmu" / "README.md"
 
 
-def test_fmpy_validator_finds_no_problem(fmu_path):
-    assert validate_fmu(str(fmu_path)) == [], "fmpy.validation.validate_fmu"
+def test_fmpy_validator_finds_no_problem(any_fmu):
+    assert validate_fmu(str(any_fmu[1])) == [], "fmpy.validation.validate_fmu"
 
 
-def test_fmpy_validate_command_finds_no_problem(fmu_path):
-    proc = subprocess.run([str(Path(sys.executable).with_name("fmpy")), "validate", str(fmu_path)],
+def test_fmpy_validate_command_finds_no_problem(any_fmu):
+    proc = subprocess.run([str(Path(sys.executable).with_name("fmpy")), "validate", str(any_fmu[1])],
                           capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0 and "No problems found" in proc.stdout, proc.stdout + proc.stderr
 
 
-def test_model_description_has_every_variable_with_unit_description_and_default(fmu_path):
-    md = read_model_description(str(fmu_path), validate=True)
+def test_model_description_has_every_variable_with_unit_description_and_default(any_fmu):
+    md = read_model_description(str(any_fmu[1]), validate=True)
     assert md.coSimulation.canGetAndSetFMUstate and md.coSimulation.canSerializeFMUstate
     variables = {v.name: v for v in md.modelVariables}
     defaults = flat.flatten(PlantConfig())
@@ -47,11 +50,8 @@ def test_model_description_has_every_variable_with_unit_description_and_default(
         assert f"[{scalar.unit or '1'}]" in v.description, name
         if causality == "parameter":
             assert float(v.start) == defaults[name], f"{name}: start value is the PlantConfig default"
-        if causality == "output":
-            assert v.initial == "exact", name
-    initial = flat.output_values(Plant(PlantConfig()).outputs())
-    starts = [float(variables[s.name].start) for sig in flat.OUTPUTS for s in sig.scalars()]
-    np.testing.assert_array_equal(starts, initial, err_msg="output start values vs the default plant at t = 0")
+        if causality == "output":   # computed from the parameters at initialization: calculated, no start
+            assert v.initial == "calculated" and v.start is None, name
     assert {u.name for u in md.unitDefinitions} == {s.unit for _, s in expected.values() if s.unit}
 
 
@@ -63,21 +63,102 @@ def test_readme_variables_table_is_current():
         "fmu/README.md's variables table is stale; replace it with dualarm.fmu_build.variables_markdown()")
 
 
-def test_build_is_skipped_when_sources_are_unchanged_and_redone_when_forced(fmu_path, tmp_path):
+def test_build_is_skipped_when_unchanged_and_reproducible_when_forced(any_fmu, tmp_path):
+    backend, fmu_path = any_fmu
     out = tmp_path / "DualArmPlant.fmu"
     shutil.copyfile(fmu_path, out)
-    before = fmu_sha256(out)
-    assert build_fmu(out) == out and fmu_sha256(out) == before, "unchanged sources must not rebuild"
-    build_fmu(out, force=True)
-    assert fmu_sha256(out) != before, "force=True rebuilds (new GUID and timestamp)"
+    before, mtime = fmu_sha256(out), out.stat().st_mtime_ns
+    assert build_fmu(out, backend=backend) == out and out.stat().st_mtime_ns == mtime, "unchanged: no rebuild"
+    build_fmu(out, force=True, backend=backend)
+    assert out.stat().st_mtime_ns != mtime and fmu_sha256(out) == before, "a rebuild gives the same bytes"
     with zipfile.ZipFile(out) as z:
-        assert json.loads(z.read("resources/dualarm_build.json"))["source_sha256"] == source_sha256()
+        info = json.loads(z.read("resources/dualarm_build.json"))
+        assert info["source_sha256"] == source_sha256(backend=backend) and info["backend"] == backend
+        assert {i.date_time for i in z.infolist()} == {(1980, 1, 1, 0, 0, 0)}
+    assert read_model_description(str(out)).guid == model_description.guid(info["source_sha256"])
+
+
+def test_damaged_fmu_is_found_and_rebuilt(fmu_path, tmp_path):
+    out = tmp_path / "DualArmPlant.fmu"
+    data = bytearray(fmu_path.read_bytes())
+    with zipfile.ZipFile(fmu_path) as z:
+        member = z.getinfo("binaries/linux64/DualArmPlant.so")
+    data[member.header_offset + 30 + len(member.filename) + 100] ^= 0xFF   # inside the compressed library
+    out.write_bytes(bytes(data))
+    assert "fails its CRC check" in (fmu_problem(out) or "") or "not a readable zip" in (fmu_problem(out) or "")
+    assert built_source_sha256(out) == source_sha256(), "the build record itself is intact"
+    build_fmu(out, backend="native")
+    assert fmu_problem(out) is None and fmu_sha256(out) == fmu_sha256(fmu_path), "rebuilt, same bytes"
+    out.write_bytes(b"not a zip")
+    assert "not a readable zip" in fmu_problem(out)
+    assert fmu_problem(tmp_path / "none.fmu") == "missing"
+
+
+def test_native_fmu_contents(fmu_path, tmp_path):
+    with zipfile.ZipFile(fmu_path) as z:
+        names = set(z.namelist())
+        z.extractall(tmp_path)
+    md = read_model_description(str(fmu_path))
+    assert not md.coSimulation.needsExecutionTool
+    listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
+    assert listed == ["dualarm_model.c", "fmi2_functions.c"] and all(f"sources/{f}" in names for f in listed)
+    library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
+    ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
+    needed = {line.split()[0] for line in ldd.splitlines() if "=>" in line}
+    assert needed <= {"libc.so.6", "libm.so.6"}, ldd
+    exported = subprocess.run(["nm", "-D", "--defined-only", str(library)], capture_output=True, text=True,
+                              check=True).stdout.split()[2::3]
+    assert exported and all(name.startswith("fmi2") for name in exported), "only the FMI API is exported"
+
+
+def test_model_structure_is_truthful(fmu_path):
+    """Outputs have no direct feedthrough (empty dependencies); initial unknowns list their parameters."""
+    md = read_model_description(str(fmu_path))
+    variables = md.modelVariables
+    assert [u.variable.name for u in md.outputs] == [v.name for v in variables if v.causality == "output"]
+    assert all(u.dependencies == [] for u in md.outputs)
+    initial = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
+    assert initial["z[1]"] == {"z0[1]"} and initial["dz[3]"] == {"dz0[3]"}
+    assert {"link_masses[2,3]", "gravity", "dz0[3]"} <= initial["ddz[2]"]
+    assert "object_size[1]" not in initial["ddz[2]"] and "integrator_step" not in initial["F[1]"]
+    assert initial["q[1]"] >= {"link_lengths[1,1]", "bases[1,1]", "z0[3]"} and "bases[2,1]" not in initial["q[1]"]
+    assert {"bases[1,1]", "bases[2,1]"} <= initial["condition"]
+    ranges = {v.name: (v.min, v.max) for v in variables if v.causality == "parameter"}
+    assert ranges["link_masses[1,1]"] == ("0", None) and ranges["elbows[1]"] == ("-1", "1")
+    assert ranges["max_condition"] == ("1", None) and ranges["bases[1,1]"] == (None, None)
+
+
+def test_calculated_outputs_follow_the_parameters_in_initialization_mode(fmu_path):
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Slave
+    md = read_model_description(str(fmu_path))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    fmu = FMU2Slave(guid=md.guid, unzipDirectory=extract(str(fmu_path)), modelIdentifier="DualArmPlant")
+    fmu.instantiate()
+    fmu.setupExperiment(startTime=0.0)
+    fmu.enterInitializationMode()
+    fmu.setReal([refs["z0[1]"]], [0.56])
+    assert fmu.getReal([refs["z[1]"]]) == [0.56], "z in initialization mode follows z0"
+    fmu.exitInitializationMode()
+    expected = Plant(flat.unflatten({"z0[1]": 0.56})).output_floats()
+    outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
+    np.testing.assert_array_equal(fmu.getReal(outputs), expected, err_msg="outputs after initialization")
+    fmu.terminate()
+    fmu.freeInstance()
 
 
 def test_build_fmu_command(fmu_path, tmp_path, capsys):
     out = tmp_path / "sub" / "X.fmu"
     assert main(["build-fmu", "--out", str(out)]) == 0
-    assert f"{out} (built; sha256 {fmu_sha256(out)})" in capsys.readouterr().out
+    assert f"{out} (built; backend native; sha256 {fmu_sha256(out)})" in capsys.readouterr().out
     assert main(["build-fmu", "--out", str(out)]) == 0
-    assert "(up to date;" in capsys.readouterr().out
+    assert "(up to date; backend native;" in capsys.readouterr().out
     assert validate_fmu(str(out)) == []
+
+
+def test_build_fmu_without_a_compiler_says_what_to_install(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    assert main(["build-fmu", "--out", str(tmp_path / "X.fmu"), "--backend", "native"]) == 1
+    err = capsys.readouterr().err
+    assert "no C compiler" in err and "apt-get install gcc" in err and "--backend python" in err
+    assert not (tmp_path / "X.fmu").exists()

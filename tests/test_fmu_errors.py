@@ -1,10 +1,14 @@
 """Bad input never crashes the host: each gets discard or an error, a log line saying what and when.
 
-Mapping (pythonfmu turns any Python exception into fmi2Fatal, so the slave never raises):
+Both backends (the ``any_fmu`` fixture):
 - NaN / inf inputs, a negative step, torques that drive an arm out of reach or past the
   condition limit: ``fmi2DoStep`` returns ``fmi2Discard``, the state is unchanged;
-- an unreachable initial pose or an invalid parameter: logged with status ``fmi2Error`` at
-  ``fmi2ExitInitializationMode``, then every ``fmi2DoStep`` is discarded until ``fmi2Reset``.
+- an unreachable initial pose or an invalid parameter: ``fmi2ExitInitializationMode`` fails with a
+  logged ``fmi2Error``, and every ``fmi2DoStep`` is refused until ``fmi2Reset``: with ``fmi2Error``
+  by the native FMU (a step after a failed initialization is a misuse), with ``fmi2Discard`` by the
+  pythonfmu one (pythonfmu cannot return fmi2Error from a step without destroying the instance);
+- a set of an output, of a fixed parameter after initialization, or of an unknown value
+  reference: logged, nothing changes; the native FMU returns ``fmi2Error`` (pythonfmu returns OK).
 """
 
 from __future__ import annotations
@@ -22,8 +26,9 @@ Z = PlantFMU.OUTPUTS["z"]
 
 
 @pytest.fixture()
-def fmu(fmu_path):
-    with PlantFMU(fmu_path) as f:
+def fmu(any_fmu):
+    with PlantFMU(any_fmu[1]) as f:
+        f.backend = any_fmu[0]
         yield f
 
 
@@ -100,7 +105,8 @@ def test_bad_initial_configuration_is_an_error_and_steps_are_discarded(fmu, hold
     assert np.all(np.isnan(fmu.read())), "outputs of a failed initialization are NaN, not stale numbers"
     with pytest.raises(FMUError) as step_info:
         fmu.step(0.0, H, holding_torque, np.zeros(6))
-    assert step_info.value.status == 2 and expected in step_info.value.messages[-1]
+    assert step_info.value.status == (3 if fmu.backend == "native" else 2)
+    assert "refused" in step_info.value.messages[-1] and expected in step_info.value.messages[-1]
     _assert_usable_after_reset(fmu, holding_torque)
 
 
@@ -109,22 +115,38 @@ def test_unknown_parameter_is_refused_before_any_call(fmu):
         fmu.initialize({"gravityy": 0.0})
 
 
-def test_setting_an_output_or_unknown_reference_is_logged_and_ignored(fmu_path):
+def _call(fmu: PlantFMU, function: str, *args):
+    """Call fmpy's wrapper; the status: 0 when it returned, the FMICallException's status when it raised."""
+    from fmpy.fmi1 import FMICallException
+    try:
+        getattr(fmu._fmu, function)(*args)
+    except FMICallException as exc:
+        return exc.status
+    return 0
+
+
+def test_setting_an_output_or_unknown_reference_is_logged_and_ignored(any_fmu):
     """A host that writes an output or a fixed parameter, or uses an unknown value reference, gets an
     error log line; values stay as they were and nothing is fatal."""
     from fmpy import read_model_description
 
+    backend, fmu_path = any_fmu
+    refused = 3 if backend == "native" else 0
     refs = {v.name: v.valueReference for v in read_model_description(str(fmu_path)).modelVariables}
     with PlantFMU(fmu_path) as fmu:
         fmu.initialize()
         before = fmu.read()
-        fmu._fmu.setReal([refs["z[1]"], refs["gravity"]], [9.0, 1.0])
+        assert _call(fmu, "setReal", [refs["z[1]"]], [9.0]) == refused
+        assert _call(fmu, "setReal", [refs["gravity"]], [1.0]) == refused
         np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after setReal on z[1]")
         assert any("z[1] is an output and cannot be set" in m for m in fmu.messages), fmu.messages
         assert any("gravity is a fixed parameter after initialization" in m for m in fmu.messages), fmu.messages
-        fmu._fmu.setReal([9999], [1.0])
+        assert _call(fmu, "setReal", [9999], [1.0]) == refused
         assert any("no variable has value reference 9999" in m for m in fmu.messages), fmu.messages
-        assert math.isnan(fmu._fmu.getReal([9999])[0])
-        assert fmu.messages[-1].startswith("[error]") and "getReal" in fmu.messages[-1], fmu.messages
+        assert _call(fmu, "getReal", [9999]) == refused
+        assert fmu.messages[-1].startswith("[error]") and "getreal" in fmu.messages[-1].lower(), fmu.messages
         np.testing.assert_array_equal(fmu.read(), before, err_msg="outputs after the refused calls")
+        if backend == "native":   # a refused set applies none of its values, the valid ones included
+            assert _call(fmu, "setReal", [refs["tau[1]"], refs["z[1]"]], [5.0, 9.0]) == 3
+            assert fmu._fmu.getReal([refs["tau[1]"]]) == [0.0]
     assert set(flat.flatten(PlantConfig())) <= set(refs)

@@ -1,4 +1,5 @@
-"""The FMU is self-contained: it runs where this project is not importable, and builds never shadow each other."""
+"""The pythonfmu FMU is self-contained: it runs where this project is not importable, and builds never shadow each
+other. (The native FMU needs no Python at all: tests/test_fmu_c_host.py.)"""
 
 from __future__ import annotations
 
@@ -11,6 +12,7 @@ from pathlib import Path
 
 import dualarm
 import numpy as np
+import pytest
 from dualarm_plant import InitialState, Plant, PlantConfig, flat
 
 from dualarm.fmi import PlantFMU
@@ -56,7 +58,8 @@ def _plant_outputs(config: PlantConfig, tau: np.ndarray, steps: int) -> np.ndarr
     return np.array(flat.output_values(plant.outputs()))
 
 
-def test_fmu_runs_where_this_project_is_not_importable(fmu_path, holding_torque, tmp_path):
+def test_fmu_runs_where_this_project_is_not_importable(python_fmu_path, holding_torque, tmp_path):
+    fmu_path = python_fmu_path
     tau = holding_torque + 1.0
     env = {"PYTHONPATH": ":".join(site.getsitepackages()), "PATH": "/usr/bin:/bin", "HOME": str(tmp_path)}
     proc = subprocess.run([sys.executable, "-S", "-c", _CHILD, str(fmu_path), json.dumps(tau.tolist()), str(STEPS),
@@ -72,7 +75,7 @@ def test_fmu_runs_where_this_project_is_not_importable(fmu_path, holding_torque,
                                   err_msg="FMU in a bare interpreter vs the in-process plant (same code)")
 
 
-def test_two_builds_in_one_process_each_run_their_own_source(fmu_path, holding_torque, tmp_path):
+def test_two_builds_in_one_process_each_run_their_own_source(python_fmu_path, holding_torque, tmp_path):
     """Build B from a copy of the plant whose default start pose is moved by 2 cm in x."""
     plant_copy = tmp_path / "dualarm_plant"
     shutil.copytree(PLANT_DIR, plant_copy, ignore=shutil.ignore_patterns("__pycache__"))
@@ -81,8 +84,9 @@ def test_two_builds_in_one_process_each_run_their_own_source(fmu_path, holding_t
     old = "z: Triple = (0.54, 1.4, 0.0)"
     assert text.count(old) == 1, "the default start pose moved in params.py; update this test"
     params.write_text(text.replace(old, "z: Triple = (0.56, 1.4, 0.0)"))
-    other = build_fmu(tmp_path / "B.fmu", plant_dir=plant_copy)
-    assert built_source_sha256(other) == source_sha256(plant_copy) != built_source_sha256(fmu_path)
+    fmu_path = python_fmu_path
+    other = build_fmu(tmp_path / "B.fmu", plant_dir=plant_copy, backend="python")
+    assert built_source_sha256(other) == source_sha256(plant_copy, "python") != built_source_sha256(fmu_path)
 
     config_b = PlantConfig(initial=InitialState(z=(0.56, 1.4, 0.0)))
     with PlantFMU(fmu_path, "a") as a, PlantFMU(other, "b") as b:
@@ -108,7 +112,7 @@ from pathlib import Path
 import dualarm, dualarm_plant
 from dualarm.fmi import PlantFMU
 from dualarm.fmu_build import build_fmu
-out = build_fmu(Path(sys.argv[1]))
+out = build_fmu(Path(sys.argv[1]), backend=sys.argv[3])
 with PlantFMU(out) as fmu:
     fmu.initialize()
     fmu.step(0.0, 1e-3, json.loads(sys.argv[2]), [0.0] * 6)
@@ -117,8 +121,10 @@ print(json.dumps({"dualarm": dualarm.__file__, "dualarm_plant": dualarm_plant.__
 """
 
 
-def test_build_and_run_from_a_plain_install(fmu_path, holding_torque, tmp_path):
-    """Packages copied into a site folder (what a non-editable install does), no source tree, no .pth."""
+@pytest.mark.parametrize("backend", ["native", "python"])
+def test_build_and_run_from_a_plain_install(holding_torque, tmp_path, backend):
+    """Packages copied into a site folder (what a non-editable install does), no source tree, no .pth:
+    the package data (the C sources) travel with it."""
     site_dir = tmp_path / "site"
     ignore = shutil.ignore_patterns("__pycache__")
     shutil.copytree(PLANT_DIR, site_dir / "dualarm_plant", ignore=ignore)
@@ -126,7 +132,7 @@ def test_build_and_run_from_a_plain_install(fmu_path, holding_torque, tmp_path):
     env = {"PYTHONPATH": ":".join([str(site_dir), *site.getsitepackages()]), "PATH": "/usr/bin:/bin",
            "HOME": str(tmp_path)}
     proc = subprocess.run([sys.executable, "-S", "-c", _INSTALLED_CHILD, str(tmp_path / "out" / "P.fmu"),
-                           json.dumps(holding_torque.tolist())], cwd=tmp_path, env=env, capture_output=True,
+                           json.dumps(holding_torque.tolist()), backend], cwd=tmp_path, env=env, capture_output=True,
                           text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.splitlines()[-1])

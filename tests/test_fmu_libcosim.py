@@ -34,7 +34,8 @@ def _inputs(k: int, hold: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
     return tau, tau_d
 
 
-def test_libcosim_and_fmpy_give_the_same_trajectory(fmu_path, holding_torque):
+def test_libcosim_and_fmpy_give_the_same_trajectory(any_fmu, holding_torque):
+    fmu_path = any_fmu[1]
     log_output_level(CosimLogLevel.ERROR)
     execution = CosimExecution.from_step_size(STEP_NS)
     index = execution.add_local_slave(CosimLocalSlave(fmu_path=str(fmu_path), instance_name="plant"))

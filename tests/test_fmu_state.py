@@ -1,7 +1,7 @@
 """FMU state: get/set and serialize/deserialize restore the whole internal state, bit for bit.
 
 These tests drive fmpy's FMU2Slave directly (not dualarm.fmi), so they also check the FMI
-state functions as any host sees them.
+state functions as any host sees them, for both backends (``any_fmu``).
 """
 
 from __future__ import annotations
@@ -9,6 +9,7 @@ from __future__ import annotations
 import numpy as np
 import pytest
 from fmpy import extract, read_model_description
+from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
 from dualarm_plant import flat
@@ -52,8 +53,8 @@ class Instance:
 
 
 @pytest.fixture(scope="module")
-def unzipdir(fmu_path, tmp_path_factory):
-    return extract(str(fmu_path), unzipdir=str(tmp_path_factory.mktemp("unzipped")))
+def unzipdir(any_fmu, tmp_path_factory):
+    return extract(str(any_fmu[1]), unzipdir=str(tmp_path_factory.mktemp("unzipped")))
 
 
 def _torque(k: int, hold: np.ndarray) -> np.ndarray:
@@ -69,8 +70,8 @@ def _run(inst: Instance, k0: int, n: int, hold: np.ndarray) -> np.ndarray:
     return np.array(rows)
 
 
-def test_get_set_state_in_memory_is_bit_identical(fmu_path, unzipdir, holding_torque):
-    inst = Instance(fmu_path, unzipdir, "in_memory")
+def test_get_set_state_in_memory_is_bit_identical(any_fmu, unzipdir, holding_torque):
+    inst = Instance(any_fmu[1], unzipdir, "in_memory")
     _run(inst, 0, 50, holding_torque)
     at_snapshot = inst.outputs()
     state = inst.fmu.getFMUstate()
@@ -88,8 +89,9 @@ def test_get_set_state_in_memory_is_bit_identical(fmu_path, unzipdir, holding_to
     np.testing.assert_array_equal(third, first, err_msg="outputs after restoring the same state twice")
 
 
-def test_serialized_state_restores_into_another_instance(fmu_path, unzipdir, holding_torque):
+def test_serialized_state_restores_into_another_instance(any_fmu, unzipdir, holding_torque):
     """The whole state travels: an instance with other parameters takes over gravity = 3 m/s^2."""
+    fmu_path = any_fmu[1]
     source = Instance(fmu_path, unzipdir, "source", {"gravity": 3.0})
     _run(source, 0, 40, holding_torque)
     state = source.fmu.getFMUstate()
@@ -110,16 +112,33 @@ def test_serialized_state_restores_into_another_instance(fmu_path, unzipdir, hol
     np.testing.assert_array_equal(got, expected, err_msg="outputs after a serialize / deserialize round trip")
 
 
-def test_corrupt_serialized_state_is_logged_and_ignored(fmu_path, unzipdir, holding_torque):
+def test_corrupt_serialized_state_is_logged_and_ignored(any_fmu, unzipdir, holding_torque):
+    backend, fmu_path = any_fmu
     inst = Instance(fmu_path, unzipdir, "corrupt")
     _run(inst, 0, 10, holding_torque)
     before = inst.outputs()
-    bad = inst.fmu.deSerializeFMUstate(b"{not json")
-    inst.fmu.setFMUstate(bad)
-    inst.fmu.freeFMUstate(bad)
+    if backend == "python":   # pythonfmu returns OK whatever the slave does: the slave logs and ignores it
+        bad = inst.fmu.deSerializeFMUstate(b"{not json")
+        inst.fmu.setFMUstate(bad)
+        inst.fmu.freeFMUstate(bad)
+        assert any(m.startswith("3: setFMUstate failed") and "cannot deserialize" in m
+                   for m in inst.messages), inst.messages
+    else:                     # the native FMU refuses with fmi2Error, whatever is wrong with the bytes
+        good = inst.fmu.getFMUstate()
+        data = bytearray(inst.fmu.serializeFMUstate(good))
+        inst.fmu.freeFMUstate(good)
+        flipped = bytearray(data)
+        flipped[len(data) // 2] ^= 0x40                        # one bit of a value: the checksum catches it
+        foreign = bytearray(data)
+        foreign[0:8] = b"OTHERFMU"
+        cases = {"short": (b"{not json", "expected"), "flipped": (bytes(flipped), "checksum"),
+                 "foreign": (bytes(foreign), "not an FMU state of DualArmPlant")}
+        for name, (blob, expected) in cases.items():
+            with pytest.raises(FMICallException) as info:
+                inst.fmu.deSerializeFMUstate(blob)
+            assert info.value.status == 3, name
+            assert "DeSerializeFMUstate" in inst.messages[-1] and expected in inst.messages[-1], (name, inst.messages)
     np.testing.assert_array_equal(inst.outputs(), before, err_msg="outputs after setting a corrupt state")
     after = _run(inst, 10, 5, holding_torque)
     inst.close()
-    assert any(m.startswith("3: setFMUstate failed") and "cannot deserialize" in m
-               for m in inst.messages), inst.messages
     assert np.all(np.isfinite(after)), "the instance steps on after the refused state"

@@ -91,7 +91,7 @@ def test_bad_parameters_fail_as_in_the_fmu(fmu):
         assert np.all(np.isnan(host.read())), "outputs NaN after a failed initialization"
         with pytest.raises(FMUError) as info:
             host.step(0.0, H, np.zeros(6), np.zeros(6))
-        assert (info.value.function, info.value.status) == ("fmi2DoStep", 2), str(info.value)
+        assert (info.value.function, info.value.status) == ("fmi2DoStep", 3), str(info.value)
     assert "UnreachablePoseError" in plant.messages[-2], plant.messages
     for host in (fmu, plant):
         with pytest.raises(FMUError, match="object_mass") as info:

@@ -39,8 +39,11 @@ def build_parser() -> argparse.ArgumentParser:
         return sub.add_parser(name, help=_COMMANDS[name][1], description=_COMMANDS[name][1])
 
     p = add("build-fmu")
-    p.add_argument("--out", type=Path, default=Path("build/DualArmPlant.fmu"), help="FMU path (default: %(default)s)")
+    p.add_argument("--out", type=Path, help="FMU path (default: DualArmPlant-<backend>.fmu in the per-user cache, "
+                   "$DUALARM_CACHE_DIR or ~/.cache/dualarm/fmu)")
     p.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
+    p.add_argument("--backend", choices=["native", "python"],
+                   help="native (C, the default when a C compiler exists) or python (pythonfmu)")
 
     p = add("bench")
     p.add_argument("target", choices=["plant", "controllers", "batch"])

@@ -40,7 +40,7 @@ from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_e
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm.fmu_build import build_fmu, fmu_sha256
+from dualarm.fmu_build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
@@ -217,8 +217,11 @@ def _finite(obj: Any) -> Any:
 
 
 def versions(fmu_path: Path) -> dict[str, str]:
-    """Versions that made a run: project, FMU sha256, numpy, fmpy, pythonfmu, python."""
-    return {"dualarm": metadata.version("dualarm"), "fmu_sha256": fmu_sha256(fmu_path),
+    """Versions that made a run: project, the FMU (backend, source hash, file sha256), numpy, fmpy, pythonfmu,
+    python."""
+    info = build_info(fmu_path) or {}
+    return {"dualarm": metadata.version("dualarm"), "fmu_backend": info.get("backend", "unknown"),
+            "fmu_source_sha256": info.get("source_sha256", "unknown"), "fmu_sha256": fmu_sha256(fmu_path),
             "numpy": np.__version__, "fmpy": metadata.version("fmpy"), "pythonfmu": metadata.version("pythonfmu"),
             "python": platform.python_version()}
 

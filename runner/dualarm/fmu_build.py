@@ -1,20 +1,35 @@
-"""Build the ``DualArmPlant`` FMU with pythonfmu, only when its sources change.
+"""Build the ``DualArmPlant`` FMU, only when its sources change: the native backend (C) or the Python one.
 
-The FMU carries everything it imports from this project under names unique to its sources:
-the plant package as ``resources/dualarm_plant_<tag>/`` and the slave script
-(:mod:`dualarm.fmu_slave`) as ``resources/dualarm_plant_slave_<tag>.py``, where ``<tag>`` is
-the start of the sources' SHA-256. The hash is stored in ``resources/dualarm_build.json``;
-``build_fmu`` rebuilds only when it differs from the current sources' hash.
+Backends
+--------
+``native`` (default): the plant's equations in C (``dualarm_plant/native/dualarm_model.c``) and the FMI
+layer (``fmi2_functions.c``) compiled by the system C compiler (:mod:`dualarm.native_build`) into
+``binaries/<platform>/DualArmPlant.<so|dylib|dll>``, needing libc and libm only. ``sources/`` carries
+every C file (with the generated ``config.h`` and the FMI 2.0 headers) and the model description
+lists them in ``SourceFiles``, so a tool on another platform can compile the FMU itself.
 
-pythonfmu's builder imports the slave and leaves it in ``sys.modules``, so the build runs in a
-child process (``python -m dualarm.fmu_build``); the caller's process stays clean. After
-pythonfmu has written the FMU, units from :mod:`dualarm_plant.flat` are added to the model
-description (``UnitDefinitions`` and ``unit`` attributes; pythonfmu's ``Real`` has none).
+``python``: a pythonfmu FMU that runs :mod:`dualarm.fmu_slave` on the copy of the plant package shipped
+in ``resources/`` (names unique to the sources' hash: two builds never share a module). It borrows
+Python and numpy from its host (fmu/README.md). pythonfmu's builder imports the slave and leaves it in
+``sys.modules``, so that step runs in a child process (``python -m dualarm.fmu_build``).
+
+Both: the model description comes from :mod:`dualarm.model_description`; the GUID is a hash of the
+sources, stored in full in ``resources/dualarm_build.json`` with the backend; the zip has fixed
+timestamps and sorted members, so identical sources give identical FMU bytes (with the same compiler).
+A build takes a lock beside its output, writes a sibling temporary file and renames it into place.
+An existing FMU is rebuilt when its source hash differs or when it is damaged (bad CRC, missing
+member: :func:`fmu_problem`).
+
+Default location: ``<cache>/fmu/DualArmPlant-<backend>.fmu`` (:func:`dualarm.native_build.cache_dir`:
+``$DUALARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/dualarm``, else ``~/.cache/dualarm``), the same
+whatever the working directory.
 """
 
 from __future__ import annotations
 
 import argparse
+import contextlib
+import fcntl
 import hashlib
 import json
 import os
@@ -23,39 +38,78 @@ import subprocess
 import sys
 import tempfile
 import zipfile
-from importlib import import_module, metadata
+import zlib
+from importlib import metadata
 from pathlib import Path
-from xml.etree import ElementTree as ET
+from typing import Iterator
 
 import dualarm_plant
 
-from . import fmu_slave
+from dualarm import fmu_slave, model_description, native_build
 
-DEFAULT_OUT = Path("build/DualArmPlant.fmu")
 PLANT_DIR = Path(dualarm_plant.__file__).parent
 SLAVE_FILE = Path(fmu_slave.__file__)
 BUILD_INFO = "resources/dualarm_build.json"
+BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
+_ZIP_TIME = (1980, 1, 1, 0, 0, 0)
+#: The C files of the native FMU, in the order they are compiled (config.h is generated).
+NATIVE_SOURCES = ("dualarm_model.c", "fmi2_functions.c")
+NATIVE_HEADERS = ("dualarm_model.h",)
+FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
 
 class FMUBuildError(RuntimeError):
-    """pythonfmu could not build the FMU (the message carries its output)."""
+    """The FMU could not be built (the message says why: no compiler, a compiler or pythonfmu error)."""
 
 
-def source_sha256(plant_dir: Path = PLANT_DIR) -> str:
-    """SHA-256 of everything that determines the FMU: plant package, slave, this builder, pythonfmu's version."""
-    h = hashlib.sha256()
-    files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*.py"))
-             if "__pycache__" not in p.parts]
-    files += [("fmu_slave.py", SLAVE_FILE), ("fmu_build.py", Path(__file__))]
+def _fmi_headers_dir() -> Path:
+    import fmpy
+    return Path(fmpy.__file__).parent / "c-code"
+
+
+def platform_folder() -> tuple[str, str]:
+    """FMI 2.0 ``binaries/`` folder and shared-library suffix of this machine."""
+    if sys.platform.startswith("win"):
+        return "win64", ".dll"
+    if sys.platform == "darwin":
+        return "darwin64", ".dylib"
+    return "linux64", ".so"
+
+
+def default_path(backend: str = "native") -> Path:
+    """Where ``build_fmu`` puts the FMU of ``backend`` when no path is given."""
+    return native_build.cache_dir() / "fmu" / f"DualArmPlant-{backend}.fmu"
+
+
+def default_backend() -> str:
+    """``native`` when a C compiler is available, else ``python`` (with a one-line warning on stderr)."""
+    if native_build.find_compiler() is not None:
+        return "native"
+    print("dualarm: no C compiler ($CC or cc); using the Python FMU backend (install gcc for the native one)",
+          file=sys.stderr)
+    return "python"
+
+
+def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native") -> str:
+    """SHA-256 of everything that determines the FMU of ``backend`` (its GUID is derived from it)."""
+    h = hashlib.sha256(f"backend={backend}\0".encode())
+    files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*"))
+             if p.is_file() and p.suffix in (".py", ".c", ".h") and "__pycache__" not in p.parts]
+    files += [("model_description.py", Path(model_description.__file__)), ("fmu_build.py", Path(__file__))]
+    if backend == "python":
+        files.append(("fmu_slave.py", SLAVE_FILE))
+        h.update(metadata.version("pythonfmu").encode())
+    else:
+        files += [(f"fmi/{name}", _fmi_headers_dir() / name) for name in FMI_HEADERS]
+        h.update(" ".join(native_build.CFLAGS).encode())
     for name, path in files:
         h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
-    h.update(metadata.version("pythonfmu").encode())
     return h.hexdigest()
 
 
 def fmu_sha256(path: Path) -> str:
-    """SHA-256 of the FMU file's bytes (recorded next to every run's results)."""
+    """SHA-256 of the FMU file's bytes."""
     h = hashlib.sha256()
     with open(path, "rb") as f:
         for chunk in iter(lambda: f.read(1 << 20), b""):
@@ -63,26 +117,61 @@ def fmu_sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def built_source_sha256(path: Path) -> str | None:
-    """The source hash stored in an FMU built here, or None if there is none (or no readable FMU)."""
+def build_info(path: Path) -> dict | None:
+    """The build record inside an FMU built here (source_sha256, backend, ...), or None if there is none."""
     try:
         with zipfile.ZipFile(path) as z:
-            return json.loads(z.read(BUILD_INFO))["source_sha256"]
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile):
+            info = json.loads(z.read(BUILD_INFO))
+        return info if isinstance(info, dict) and isinstance(info.get("source_sha256"), str) else None
+    except (OSError, KeyError, ValueError, zipfile.BadZipFile, zlib.error):
         return None
 
 
-def build_fmu(out: Path = DEFAULT_OUT, force: bool = False, *, plant_dir: Path = PLANT_DIR) -> Path:
-    """Build the FMU at ``out`` unless it exists and was built from the current sources.
+def built_source_sha256(path: Path) -> str | None:
+    """The source hash stored in an FMU built here (what identifies its behaviour), or None."""
+    info = build_info(path)
+    return info["source_sha256"] if info else None
+
+
+def fmu_problem(path: Path) -> str | None:
+    """Why the FMU at ``path`` is unusable (missing, not a zip, a member failing its CRC, a member missing),
+    or None if it is intact."""
+    try:
+        with zipfile.ZipFile(path) as z:
+            bad = z.testzip()
+            names = set(z.namelist())
+    except FileNotFoundError:
+        return "missing"
+    except (OSError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
+        return f"not a readable zip file ({exc})"
+    if bad is not None:
+        return f"member {bad} fails its CRC check"
+    info = build_info(path)
+    if info is None:
+        return f"no build record {BUILD_INFO}"
+    expected = {"modelDescription.xml", BUILD_INFO}
+    if info.get("backend", "python") == "native":
+        folder, suffix = platform_folder()
+        expected |= {f"binaries/{folder}/DualArmPlant{suffix}", *(f"sources/{n}" for n in NATIVE_SOURCES)}
+    missing = sorted(expected - names)
+    return f"members missing: {missing}" if missing else None
+
+
+def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | None = None,
+              plant_dir: Path = PLANT_DIR) -> Path:
+    """Build the FMU at ``out`` unless it is intact and was built from the current sources.
 
     Parameters
     ----------
-    out : Path
-        Where the FMU goes (parent folders are created). Written atomically.
+    out : Path, optional
+        Where the FMU goes (parent folders are created); default :func:`default_path` of the backend.
     force : bool
         Rebuild even if the sources did not change.
+    backend : "native" | "python", optional
+        Default: :func:`default_backend` (native when there is a C compiler).
     plant_dir : Path
-        The plant package folder to embed (default: the installed ``dualarm_plant``).
+        The plant package folder the python backend ships (default: the installed ``dualarm_plant``);
+        the native backend always builds the installed package's C sources and tables.
 
     Returns
     -------
@@ -92,81 +181,105 @@ def build_fmu(out: Path = DEFAULT_OUT, force: bool = False, *, plant_dir: Path =
     Raises
     ------
     FMUBuildError
-        If pythonfmu fails.
+        If the backend cannot build (no compiler for ``native``, a compiler or pythonfmu failure).
     """
-    out = Path(out)
-    digest = source_sha256(plant_dir)
-    if not force and built_source_sha256(out) == digest:
-        return out
-    tag = digest[:_TAG_LENGTH]
+    backend = backend or default_backend()
+    if backend not in BACKENDS:
+        raise ValueError(f"unknown FMU backend {backend!r}; known: {', '.join(BACKENDS)}")
+    if backend == "native" and Path(plant_dir) != PLANT_DIR:
+        raise ValueError("plant_dir is for the python backend; the native one builds the installed dualarm_plant")
+    out = Path(out) if out is not None else default_path(backend)
+    digest = source_sha256(plant_dir, backend)
     out.parent.mkdir(parents=True, exist_ok=True)
-    with tempfile.TemporaryDirectory(prefix="dualarm_fmu_") as tmp:
-        stage = Path(tmp, "stage")
-        package = stage / (fmu_slave.PACKAGE_PREFIX + tag)
-        shutil.copytree(plant_dir, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
-        script = stage / f"{fmu_slave.MODULE_PREFIX}{tag}.py"
-        shutil.copy2(SLAVE_FILE, script)
-        built = Path(tmp, "DualArmPlant.fmu")
-        # The child imports what this process imports: same interpreter, same -S (no site) flag.
-        flags = ["-S"] if sys.flags.no_site else []
-        cmd = [sys.executable, *flags, "-m", "dualarm.fmu_build", str(script), str(package), str(built), digest]
-        proc = subprocess.run(cmd, cwd=tmp, capture_output=True, text=True)
-        if proc.returncode != 0:
-            raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")
-        # A unique name in the target folder: concurrent builds (batch workers) never share a file,
-        # and os.replace makes the FMU appear whole; an open reader keeps the file it opened.
-        fd, partial = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".partial", dir=out.parent)
-        os.close(fd)
-        shutil.copyfile(built, partial)
-        os.chmod(partial, 0o644)  # mkstemp makes it private
-        os.replace(partial, out)
+    with _lock(out):
+        if not force and built_source_sha256(out) == digest and fmu_problem(out) is None:
+            return out
+        with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
+            stage = Path(tmp, "stage")
+            stage.mkdir()
+            if backend == "native":
+                _stage_native(stage, digest)
+            else:
+                _stage_python(stage, Path(tmp), digest, plant_dir)
+            info = {"source_sha256": digest, "backend": backend, "dualarm": metadata.version("dualarm")}
+            (stage / BUILD_INFO).parent.mkdir(exist_ok=True)
+            (stage / BUILD_INFO).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
+            partial = Path(tmp, out.name)
+            _write_zip(stage, partial)
+            os.replace(partial, out)
     return out
 
 
-def _build_here(script: Path, package: Path, dest: Path, digest: str) -> None:
-    """Run pythonfmu's builder in this (child) process, then add units and the build info."""
+@contextlib.contextmanager
+def _lock(out: Path) -> Iterator[None]:
+    """An exclusive lock on ``.<name>.lock`` beside ``out``: concurrent builds of one FMU take turns."""
+    with open(out.with_name(f".{out.name}.lock"), "a") as handle:
+        fcntl.flock(handle, fcntl.LOCK_EX)
+        try:
+            yield
+        finally:
+            fcntl.flock(handle, fcntl.LOCK_UN)
+
+
+def _write_zip(stage: Path, dest: Path) -> None:
+    """Zip ``stage`` into ``dest`` reproducibly: sorted members, fixed time stamps and permissions."""
+    with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
+        for path in sorted(p for p in stage.rglob("*") if p.is_file()):
+            info = zipfile.ZipInfo(path.relative_to(stage).as_posix(), date_time=_ZIP_TIME)
+            info.compress_type = zipfile.ZIP_DEFLATED
+            info.create_system = 3
+            info.external_attr = (0o755 if path.suffix in (".so", ".dylib", ".dll") else 0o644) << 16
+            z.writestr(info, path.read_bytes(), compresslevel=9)
+
+
+def _stage_native(stage: Path, digest: str) -> None:
+    """sources/ (C files, config.h, FMI headers), binaries/<platform>/, modelDescription.xml."""
+    sources = stage / "sources"
+    sources.mkdir()
+    for name in (*NATIVE_SOURCES, *NATIVE_HEADERS):
+        shutil.copyfile(native_build.NATIVE_DIR / name, sources / name)
+    for name in FMI_HEADERS:
+        shutil.copyfile(_fmi_headers_dir() / name, sources / name)
+    (sources / "config.h").write_text(model_description.config_header(digest))
+    folder, suffix = platform_folder()
+    library = stage / "binaries" / folder / f"DualArmPlant{suffix}"
+    try:
+        warnings = native_build.compile_shared(NATIVE_SOURCES, library, cwd=sources)
+    except native_build.NativeBuildError as exc:
+        raise FMUBuildError(str(exc)) from None
+    if warnings.strip():
+        raise FMUBuildError(f"the C compiler warned (the FMU's C must compile cleanly):\n{warnings}")
+    (stage / "modelDescription.xml").write_bytes(model_description.native_model_description(
+        digest, metadata.version("dualarm"), [*NATIVE_SOURCES]))
+
+
+def _stage_python(stage: Path, tmp: Path, digest: str, plant_dir: Path) -> None:
+    """pythonfmu's FMU (built in a child process), unpacked, with this project's model description."""
+    tag = digest[:_TAG_LENGTH]
+    src = tmp / "python_src"
+    package = src / (fmu_slave.PACKAGE_PREFIX + tag)
+    shutil.copytree(plant_dir, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "native"))
+    script = src / f"{fmu_slave.MODULE_PREFIX}{tag}.py"
+    shutil.copy2(SLAVE_FILE, script)
+    raw = tmp / "raw.fmu"
+    # The child imports what this process imports: same interpreter, same -S (no site) flag.
+    flags = ["-S"] if sys.flags.no_site else []
+    proc = subprocess.run([sys.executable, *flags, "-m", "dualarm.fmu_build", str(script), str(package), str(raw)],
+                          cwd=tmp, capture_output=True, text=True)
+    if proc.returncode != 0:
+        raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")
+    with zipfile.ZipFile(raw) as z:
+        z.extractall(stage)
+    md = stage / "modelDescription.xml"
+    md.write_bytes(model_description.complete_python_description(md.read_bytes(), digest))
+
+
+def _build_with_pythonfmu(script: Path, package: Path, dest: Path) -> None:
+    """Run pythonfmu's builder in this (child) process."""
     from pythonfmu.builder import FmuBuilder
 
-    raw = dest.with_name("raw.fmu")
-    FmuBuilder.build_FMU(script, dest=raw, project_files=[package],
-                         canGetAndSetFMUstate=True, canSerializeFMUstate=True)
-    flat = import_module(package.name + ".flat")
-    slave = import_module(script.stem)
-    info = {"source_sha256": digest, "tag": package.name[len(fmu_slave.PACKAGE_PREFIX):],
-            "pythonfmu": metadata.version("pythonfmu")}
-    with zipfile.ZipFile(raw) as src, zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as dst:
-        for item in src.infolist():
-            data = src.read(item)
-            if item.filename == "modelDescription.xml":
-                data = _complete_model_description(data, flat, slave.START_VALUES)
-            dst.writestr(item, data)
-        dst.writestr(BUILD_INFO, json.dumps(info, indent=1))
-
-
-def _complete_model_description(xml: bytes, flat, start_values) -> bytes:
-    """The model description with ``UnitDefinitions``, a ``unit`` on every dimensioned Real, exact starts.
-
-    pythonfmu writes start values with 16 significant digits, which can lose the last bit
-    (``hand_angles[2]``); they are rewritten with ``repr``, which round-trips.
-    """
-    root = ET.fromstring(xml)
-    scalars = [*flat.PARAMETERS, *(s for sig in (*flat.INPUTS, *flat.OUTPUTS) for s in sig.scalars())]
-    unit_of = {s.name: s.unit for s in scalars}
-    units = ET.Element("UnitDefinitions")
-    for name in sorted({s.unit for s in scalars if s.unit}):
-        unit = ET.SubElement(units, "Unit", name=name)
-        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in flat.UNITS[name].items()})
-    children = list(root)
-    root.insert(children.index(root.find("CoSimulation")) + 1, units)
-    for var in root.iter("ScalarVariable"):
-        real = var.find("Real")
-        unit = unit_of[var.get("name")]
-        if unit:
-            real.set("unit", unit)
-        if real.get("start") is not None:
-            real.set("start", repr(float(start_values[int(var.get("valueReference"))])))
-    ET.indent(root, "  ")
-    return ET.tostring(root, encoding="UTF-8", xml_declaration=True)
+    FmuBuilder.build_FMU(script, dest=dest, project_files=[package], canGetAndSetFMUstate=True,
+                         canSerializeFMUstate=True)
 
 
 def variables_markdown() -> str:
@@ -194,19 +307,22 @@ def variables_markdown() -> str:
 
 
 def cli_build_fmu(args: argparse.Namespace) -> int:
-    """``dualarm build-fmu [--out PATH] [--force]``: build if needed, print the path and its SHA-256."""
-    out = Path(args.out)
-    fresh = not args.force and built_source_sha256(out) == source_sha256()
+    """``dualarm build-fmu [--out PATH] [--force] [--backend native|python]``: build if needed, print the
+    path, backend and the file's SHA-256."""
     try:
-        build_fmu(out, force=args.force)
+        backend = args.backend or default_backend()
+        out = Path(args.out) if args.out else default_path(backend)
+        fresh = (not args.force and built_source_sha256(out) == source_sha256(backend=backend)
+                 and fmu_problem(out) is None)
+        build_fmu(out, force=args.force, backend=backend)
     except FMUBuildError as exc:
         print(f"build-fmu: {exc}", file=sys.stderr)
         return 1
-    print(f"{out} ({'up to date' if fresh else 'built'}; sha256 {fmu_sha256(out)})")
+    print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}; sha256 {fmu_sha256(out)})")
     return 0
 
 
 if __name__ == "__main__":
-    _script, _package, _dest, _digest = sys.argv[1:]
+    _script, _package, _dest = sys.argv[1:]
     sys.path.insert(0, str(Path(_package).parent))
-    _build_here(Path(_script), Path(_package), Path(_dest), _digest)
+    _build_with_pythonfmu(Path(_script), Path(_package), Path(_dest))

@@ -10,8 +10,8 @@ are bit-identical to the FMU's (``tests/test_inprocess_plant.py``).
 
 Errors are the FMU's: an unknown parameter name is a ``ValueError``; a configuration the plant
 refuses is an ``FMUError`` from ``fmi2ExitInitializationMode`` (status 3, outputs NaN, every
-later step refused); a step the plant refuses is an ``FMUError`` from ``fmi2DoStep`` with status
-2 (discard), the state kept.
+later step refused with status 3, as the native FMU does); a step the plant refuses is an
+``FMUError`` from ``fmi2DoStep`` with status 2 (discard), the state kept.
 """
 
 from __future__ import annotations
@@ -72,10 +72,11 @@ class InProcessPlant:
         ------
         FMUError
             ``fmi2DoStep``, status 2 (discard), if the plant refused the step (non-finite input,
-            bad step size, singular or unreachable pose) or was not initialized; the state is unchanged.
+            bad step size, singular or unreachable pose), the state unchanged; status 3 (error) if
+            there is no initialized plant.
         """
         if self._plant is None:
-            raise self._error("fmi2DoStep", 2, t, "[discard] ", flat.step_refused(t, self._failure))
+            raise self._error("fmi2DoStep", 3, t, "[error] ", flat.step_refused(t, self._failure))
         try:
             self._plant.step_floats(np.asarray(tau, dtype=float).tolist(), np.asarray(tau_d, dtype=float).tolist(), h)
         except (ValueError, PlantError) as exc:

@@ -60,9 +60,12 @@ def require_compiler() -> list[str]:
     return compiler
 
 
-def compile_shared(sources: Sequence[Path], out: Path, include_dirs: Sequence[Path] = (),
-                   defines: Sequence[str] = ()) -> str:
+def compile_shared(sources: Sequence[Path | str], out: Path, include_dirs: Sequence[Path] = (),
+                   defines: Sequence[str] = (), cwd: Path | None = None) -> str:
     """Compile C ``sources`` into the shared library ``out`` (written atomically); returns the compiler's warnings.
+
+    With ``cwd``, the compiler runs there and ``sources`` are names relative to it: no absolute path
+    reaches the library, so the same sources give the same bytes wherever they are built.
 
     Raises
     ------
@@ -75,10 +78,10 @@ def compile_shared(sources: Sequence[Path], out: Path, include_dirs: Sequence[Pa
     # The linker creates the file with the umask's permissions; a private sibling folder keeps a
     # partial library from ever standing at ``out``, and concurrent builds from sharing a file.
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
-        partial = Path(tmp, out.name)
+        partial = Path(tmp, out.name).resolve()
         cmd = [*compiler, *CFLAGS, *(f"-I{d}" for d in include_dirs), *(f"-D{d}" for d in defines), "-shared",
                *map(str, sources), "-o", str(partial), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True)
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
         if proc.returncode != 0:
             raise NativeBuildError(f"the C compiler failed ({shlex.join(cmd)}):\n{proc.stdout}{proc.stderr}")
         os.replace(partial, out)

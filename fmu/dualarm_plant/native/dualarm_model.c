@@ -7,7 +7,7 @@
 
 /* ------------------------------------------------------------------------------------------- checks */
 
-static const char *check_rule(int index, double v) {
+const char *da_parameter_rule(int index, double v) {
     if (!isfinite(v)) return "a finite number";
     if ((index >= DA_P_LINK_LENGTHS && index < DA_P_LINK_COM) || index == DA_P_OBJECT_MASS ||
         index == DA_P_OBJECT_INERTIA || index == DA_P_INTEGRATOR_STEP) {
@@ -25,7 +25,7 @@ static const char *check_rule(int index, double v) {
 
 DaStatus da_check_parameters(const double p[DA_N_PARAMETERS], char *message, size_t size) {
     for (int i = 0; i < DA_N_PARAMETERS; i++) {
-        const char *expected = check_rule(i, p[i]);
+        const char *expected = da_parameter_rule(i, p[i]);
         if (expected) {
             snprintf(message, size, "parameter %d (in dualarm_plant.flat.PARAMETERS order): expected %s, got %.17g",
                      i, expected, p[i]);

@@ -105,6 +105,9 @@ typedef struct {
     double condition;
 } DaPlant;
 
+/* What parameter `index` should be if `value` breaks its rule (e.g. "a positive number"), else NULL. */
+DA_API const char *da_parameter_rule(int index, double value);
+
 /* Check a parameter vector (finite; lengths, masses, object inertia and integrator step > 0; centres of
  * mass, link inertias, object size and gravity >= 0; elbows +1 or -1; max_condition > 1). */
 DA_API DaStatus da_check_parameters(const double p[DA_N_PARAMETERS], char *message, size_t size);

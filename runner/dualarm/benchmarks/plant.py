@@ -1,48 +1,77 @@
-"""``dualarm bench plant``: µs per 1 ms plant step in-process and through the FMU, and the FMU's overhead.
+"""``dualarm bench plant``: µs per 1 ms plant step, in-process, through each FMU backend, and from C.
 
-In-process: ``Plant.step`` then ``Plant.outputs()``. The plant computes its outputs lazily, while
-the FMU computes them every step because its host reads them, so both sides include them and the
-overhead is the FMU's; ``Plant.step`` alone is reported too, and ``Plant.step_floats`` then
-``Plant.output_floats`` (the physics on Python floats, no array at either end: what the slave
-runs inside the FMU). Through the FMU: ``PlantFMU.step`` (all inputs in one ``fmi2SetReal``, then
-``fmi2DoStep``) plus ``PlantFMU.read`` (all outputs in one ``fmi2GetReal``), i.e. fmpy's
-``FMU2Slave`` functions. Time is this process's CPU time (other processes on a shared machine do
-not count), over blocks of ``block`` steps, interleaved so that cache and frequency effects hit
-both alike; the figures are medians over the blocks.
+- ``plant_step_us``: the numpy reference, ``Plant.step`` then ``Plant.outputs()`` (the FMUs compute their
+  outputs every step because their host reads them, so the in-process side includes them);
+  ``plant_step_without_outputs_us`` is ``Plant.step`` alone, ``plant_step_floats_us`` the float entry
+  points ``Plant.step_floats`` + ``Plant.output_floats`` (what the pythonfmu slave runs).
+- ``python_fmu_step_us``: the pythonfmu FMU through ``PlantFMU.step`` (all inputs in one ``fmi2SetReal``,
+  then ``fmi2DoStep``) plus ``PlantFMU.read`` (all outputs in one ``fmi2GetReal``), fmpy's ``FMU2Slave``;
+  ``python_fmu_overhead = python_fmu_step_us / plant_step_us - 1``.
+- ``native_fmpy_step_us``: the native FMU the same way (target <= 15).
+- ``native_step_us``: the native FMU from C, ``fmi2SetReal`` + ``fmi2DoStep`` + ``fmi2GetReal`` timed in a
+  C loop (``fmu_loop.c``, compiled on first use; target <= 3).
 
-The FMU runs its own copy of the plant package, and the first steps after a switch between the
-two copies run on cold caches (10-15 µs a switch, either way, measured with blocks in random
-order). The blocks go FMU, in-process with outputs, floats, bare step: each of the two compared
-blocks follows a block of the other copy, so both pay the switch.
-
-The chain is held at rest (g = 0, zero torques): a step's cost does not depend on the state.
+Time is this process's CPU time (other processes on a shared machine do not count). The Python-side
+figures are medians over interleaved blocks of ``block`` steps, so that cache and frequency effects hit
+every side alike; each block follows a block of another copy of the code, so all pay the switch (10-15
+µs of cold caches, measured). The chain is held at rest (g = 0, zero torques): a step's cost does not
+depend on the state.
 """
 
 from __future__ import annotations
 
+import ctypes
 import statistics
+import tempfile
 import time
 from pathlib import Path
 
 import numpy as np
 from dualarm_plant import Plant, flat
+from fmpy import extract, read_model_description
 
 from ..fmi import PlantFMU
-from ..fmu_build import DEFAULT_OUT, build_fmu
+from ..fmu_build import build_fmu
+from ..native_build import cache_dir, compile_shared, sources_sha256
 
 H = 1e-3
 PARAMETERS = {"gravity": 0.0}
+C_LOOP = Path(__file__).with_name("fmu_loop.c")
 
 
-def measure(blocks: int = 150, block: int = 20, fmu_path: Path = DEFAULT_OUT) -> dict:
-    """Median µs per 1 ms step, in-process and through the FMU (built on demand at ``fmu_path``).
+def native_c_step_us(fmu_path: Path, steps: int = 20000, repeats: int = 5) -> float:
+    """Median µs per step of the native FMU driven from C (set inputs, doStep, get outputs)."""
+    import fmpy
+
+    include = Path(fmpy.__file__).parent / "c-code"
+    library = cache_dir() / "native" / f"fmu_loop-{sources_sha256([C_LOOP])[:16]}.so"
+    if not library.exists():
+        compile_shared([C_LOOP], library, include_dirs=[include])
+    bench = ctypes.CDLL(str(library)).da_bench_fmu
+    vrs = ctypes.c_uint * 31
+    bench.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_double, vrs, vrs, ctypes.c_uint]
+    bench.restype = ctypes.c_double
+    md = read_model_description(str(fmu_path))
+    refs = {v.name: v.valueReference for v in md.modelVariables}
+    vr_in = vrs(*(refs[s.name] for sig in flat.INPUTS for s in sig.scalars()))
+    vr_out = vrs(*(refs[s.name] for sig in flat.OUTPUTS for s in sig.scalars()))
+    with tempfile.TemporaryDirectory(prefix="dualarm_bench_") as tmp:
+        so = str(Path(extract(str(fmu_path), unzipdir=tmp)) / "binaries" / "linux64" / "DualArmPlant.so").encode()
+        times = [bench(so, md.guid.encode(), steps, H, vr_in, vr_out, refs["gravity"]) for _ in range(repeats)]
+    if min(times) < 0:
+        raise RuntimeError(f"the C loop failed (code {min(times)})")
+    return statistics.median(times)
+
+
+def measure(blocks: int = 150, block: int = 20, c_steps: int = 20000) -> dict:
+    """Median µs per 1 ms step of every variant (the FMUs built on demand in the cache).
 
     Returns
     -------
     dict
-        ``{"plant_step_us", "fmu_step_us", "fmu_overhead", "plant_step_without_outputs_us",
-        "plant_step_floats_us"}``; ``fmu_overhead`` is ``fmu_step_us / plant_step_us - 1`` (0.2
-        means 20 % slower).
+        ``plant_step_us``, ``plant_step_without_outputs_us``, ``plant_step_floats_us``, ``python_fmu_step_us``,
+        ``python_fmu_overhead``, ``native_fmpy_step_us``, ``native_step_us``, ``native_speed_up``
+        (``plant_step_us / native_fmpy_step_us``).
     """
     plant = Plant(flat.unflatten(PARAMETERS))
     tau = np.zeros(6)
@@ -50,33 +79,38 @@ def measure(blocks: int = 150, block: int = 20, fmu_path: Path = DEFAULT_OUT) ->
     tau_floats = tau.tolist()
     tau_d_floats = tau_d.tolist()
     clock = time.process_time_ns
-    plant_ns, fmu_ns, bare_ns, floats_ns = [], [], [], []
-    with PlantFMU(build_fmu(fmu_path)) as fmu:
-        fmu.initialize(PARAMETERS)
+    native_path = build_fmu(backend="native")
+    samples: dict[str, list[int]] = {k: [] for k in ("python_fmu", "plant", "floats", "bare", "native")}
+    with PlantFMU(build_fmu(backend="python")) as python_fmu, PlantFMU(native_path) as native:
+        python_fmu.initialize(PARAMETERS)
+        native.initialize(PARAMETERS)
         for b in range(blocks):
             t0 = clock()
             for k in range(b * block, (b + 1) * block):
-                fmu.step(k * H, H, tau, tau_d)
-                fmu.read()
+                python_fmu.step(k * H, H, tau, tau_d)
+                python_fmu.read()
             t1 = clock()
             for _ in range(block):
                 plant.step(tau, tau_d, H)
                 plant.outputs()
             t2 = clock()
+            for k in range(b * block, (b + 1) * block):
+                native.step(k * H, H, tau, tau_d)
+                native.read()
+            t3 = clock()
             for _ in range(block):
                 plant.step_floats(tau_floats, tau_d_floats, H)
                 plant.output_floats()
-            t3 = clock()
+            t4 = clock()
             for _ in range(block):
                 plant.step(tau, tau_d, H)
-            t4 = clock()
-            fmu_ns.append(t1 - t0)
-            plant_ns.append(t2 - t1)
-            floats_ns.append(t3 - t2)
-            bare_ns.append(t4 - t3)
-    plant_step = statistics.median(plant_ns) / block * 1e-3
-    fmu_step = statistics.median(fmu_ns) / block * 1e-3
-    return {"plant_step_us": round(plant_step, 2), "fmu_step_us": round(fmu_step, 2),
-            "fmu_overhead": round(fmu_step / plant_step - 1.0, 4),
-            "plant_step_without_outputs_us": round(statistics.median(bare_ns) / block * 1e-3, 2),
-            "plant_step_floats_us": round(statistics.median(floats_ns) / block * 1e-3, 2)}
+            t5 = clock()
+            for key, ns in zip(samples, (t1 - t0, t2 - t1, t4 - t3, t5 - t4, t3 - t2)):
+                samples[key].append(ns)
+    us = {key: statistics.median(values) / block * 1e-3 for key, values in samples.items()}
+    return {"plant_step_us": round(us["plant"], 2), "plant_step_without_outputs_us": round(us["bare"], 2),
+            "plant_step_floats_us": round(us["floats"], 2), "python_fmu_step_us": round(us["python_fmu"], 2),
+            "python_fmu_overhead": round(us["python_fmu"] / us["plant"] - 1.0, 4),
+            "native_fmpy_step_us": round(us["native"], 2),
+            "native_step_us": round(native_c_step_us(native_path, c_steps), 3),
+            "native_speed_up": round(us["plant"] / us["native"], 1)}

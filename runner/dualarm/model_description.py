@@ -1,0 +1,211 @@
+"""The FMU's ``modelDescription.xml``, from the variable table of :mod:`dualarm_plant.flat`, for both backends.
+
+- Value references: inputs (``tau``, ``tau_d``), then outputs, then parameters, in ``flat`` order.
+- Inputs: ``continuous``, start 0. Parameters: ``fixed``, start = the default, exact (``repr``), and
+  ``min``/``max`` where the plant has a physical range (lengths, masses, inertias, gravity >= 0,
+  elbows in [-1, 1], ``max_condition`` >= 1). Outputs: ``continuous``, ``initial="calculated"``
+  (they are computed from the parameters at initialization), no start.
+- ``ModelStructure/Outputs``: every output with ``dependencies=""``: outputs change only in
+  ``fmi2DoStep`` (the inputs are held over the step), so no output depends directly on an input.
+- ``ModelStructure/InitialUnknowns``: every output, with the parameters it depends on at
+  initialization, found by perturbing each parameter of the numpy plant (see :func:`initial_dependencies`).
+- The GUID is derived from the source hash: identical sources give an identical description.
+"""
+
+from __future__ import annotations
+
+import math
+from dataclasses import replace
+from functools import lru_cache
+from xml.etree import ElementTree as ET
+
+from dualarm_plant import Plant, PlantConfig, PlantError, flat
+
+MODEL_NAME = "DualArmPlant"
+DESCRIPTION = ("Dual-arm closed-chain plant: two planar 3R arms rigidly grasping one object, "
+               "fixed-step RK4 between communication points")
+#: Log categories of the native FMU (fmi2_functions.c logs under these; a test checks).
+LOG_CATEGORIES = {
+    "logCalls": "Debug messages (only with logging on).",
+    "logStatusWarning": "Messages with status fmi2Warning (always).",
+    "logStatusDiscard": "Messages with status fmi2Discard: refused steps and why (always).",
+    "logStatusError": "Messages with status fmi2Error: misuse, bad parameters (always).",
+    "logStatusFatal": "Messages with status fmi2Fatal (always).",
+    "logStatusPending": "Messages with status fmi2Pending (never: doStep is synchronous).",
+}
+
+INPUT_SCALARS = [s for sig in flat.INPUTS for s in sig.scalars()]
+OUTPUT_SCALARS = [s for sig in flat.OUTPUTS for s in sig.scalars()]
+VR_OUTPUTS = len(INPUT_SCALARS)
+VR_PARAMETERS = VR_OUTPUTS + len(OUTPUT_SCALARS)
+
+# flat's checks as model-description ranges
+_RANGES = {"positive": ("0", None), "nonnegative": ("0", None), "sign": ("-1", "1"), "above_one": ("1", None)}
+
+
+def guid(source_sha256: str) -> str:
+    """A GUID in the usual ``{8-4-4-4-12}`` form, the start of the source hash."""
+    h = source_sha256
+    return "{" + f"{h[0:8]}-{h[8:12]}-{h[12:16]}-{h[16:20]}-{h[20:32]}" + "}"
+
+
+@lru_cache(maxsize=1)
+def initial_dependencies() -> dict[str, tuple[str, ...]]:
+    """Output name -> the parameters that change it at initialization.
+
+    Each parameter in turn is moved (relative 1e-3 plus 1e-3, an elbow flipped) at the default
+    configuration and at one with a moving initial velocity (so that velocity-dependent terms are
+    not hidden by zero rates); an output depends on it if it changes at either base point, or if
+    the moved configuration is refused (the outputs then depend on it for being defined at all).
+    ``condition`` is the worse of the two arms' condition numbers: a small move shows only the worse
+    arm's parameters, so it is given every parameter that any joint angle depends on.
+    """
+    names = [s.name for s in OUTPUT_SCALARS]
+    bases = [flat.flatten(PlantConfig()),
+             flat.flatten(replace(PlantConfig(), initial=replace(PlantConfig().initial, dz=(0.05, -0.03, 0.2))))]
+    depends: dict[str, list[str]] = {n: [] for n in names}
+    for p in flat.PARAMETERS:
+        changed = set()
+        for base in bases:
+            reference = Plant(flat.unflatten(base)).output_floats()
+            value = base[p.name]
+            moved = -value if p.name.startswith("elbows") else value * (1 + 1e-3) + 1e-3
+            try:
+                out = Plant(flat.unflatten({**base, p.name: moved})).output_floats()
+            except (PlantError, ValueError):
+                changed.update(names)
+                continue
+            changed.update(n for n, a, b in zip(names, reference, out) if a != b and not (math.isnan(a) and math.isnan(b)))
+        for n in names:
+            if n in changed:
+                depends[n].append(p.name)
+    geometry = {p for n in names if n.startswith("q[") for p in depends[n]} | set(depends["condition"])
+    depends["condition"] = [p.name for p in flat.PARAMETERS if p.name in geometry]
+    return {n: tuple(v) for n, v in depends.items()}
+
+
+def _variable(parent: ET.Element, name: str, vr: int, description: str, causality: str, variability: str,
+              real: dict[str, str], initial: str | None = None) -> None:
+    attrs = {"name": name, "valueReference": str(vr), "description": description, "causality": causality,
+             "variability": variability}
+    if initial:
+        attrs["initial"] = initial
+    var = ET.SubElement(parent, "ScalarVariable", attrs)
+    ET.SubElement(var, "Real", {k: v for k, v in real.items() if v is not None})
+
+
+def model_variables() -> ET.Element:
+    """The ``ModelVariables`` element (value references 0.. in the order inputs, outputs, parameters)."""
+    mv = ET.Element("ModelVariables")
+    defaults = flat.flatten(PlantConfig())
+    for vr, s in enumerate(INPUT_SCALARS):
+        _variable(mv, s.name, vr, s.description, "input", "continuous", {"unit": s.unit or None, "start": "0.0"})
+    for k, s in enumerate(OUTPUT_SCALARS):
+        _variable(mv, s.name, VR_OUTPUTS + k, s.description, "output", "continuous", {"unit": s.unit or None},
+                  initial="calculated")
+    vr = VR_PARAMETERS
+    for f in flat.FIELDS:
+        low, high = _RANGES.get(f.check, (None, None))
+        for s in f.scalars():
+            _variable(mv, s.name, vr, s.description, "parameter", "fixed",
+                      {"unit": s.unit or None, "start": repr(defaults[s.name]), "min": low, "max": high})
+            vr += 1
+    return mv
+
+
+def model_structure() -> ET.Element:
+    """``ModelStructure``: Outputs (no direct feedthrough) and InitialUnknowns (parameter dependencies)."""
+    index = {s.name: i + 1 for i, s in enumerate([*INPUT_SCALARS, *OUTPUT_SCALARS, *flat.PARAMETERS])}
+    deps = initial_dependencies()
+    ms = ET.Element("ModelStructure")
+    outputs = ET.SubElement(ms, "Outputs")
+    for s in OUTPUT_SCALARS:
+        ET.SubElement(outputs, "Unknown", index=str(index[s.name]), dependencies="")
+    initial = ET.SubElement(ms, "InitialUnknowns")
+    for s in OUTPUT_SCALARS:
+        ET.SubElement(initial, "Unknown", index=str(index[s.name]),
+                      dependencies=" ".join(str(index[p]) for p in deps[s.name]))
+    return ms
+
+
+def unit_definitions() -> ET.Element:
+    """``UnitDefinitions`` for every unit the variables use."""
+    units = ET.Element("UnitDefinitions")
+    used = {s.unit for s in [*INPUT_SCALARS, *OUTPUT_SCALARS, *flat.PARAMETERS] if s.unit}
+    for name in sorted(used):
+        unit = ET.SubElement(units, "Unit", name=name)
+        ET.SubElement(unit, "BaseUnit", {k: str(v) for k, v in flat.UNITS[name].items()})
+    return units
+
+
+def log_categories(categories: dict[str, str]) -> ET.Element:
+    """``LogCategories`` from name -> description."""
+    element = ET.Element("LogCategories")
+    for name, text in categories.items():
+        ET.SubElement(element, "Category", name=name, description=text)
+    return element
+
+
+def native_model_description(source_sha256: str, version: str, source_files: list[str]) -> bytes:
+    """The native FMU's model description (needs no execution tool; sources listed for other platforms)."""
+    root = ET.Element("fmiModelDescription", {
+        "fmiVersion": "2.0", "modelName": MODEL_NAME, "guid": guid(source_sha256), "description": DESCRIPTION,
+        "author": "dualarm project", "version": version, "generationTool": f"dualarm {version} (native backend)",
+        "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
+    cs = ET.SubElement(root, "CoSimulation", {
+        "modelIdentifier": MODEL_NAME, "needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
+        "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
+        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
+        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
+    files = ET.SubElement(cs, "SourceFiles")
+    for name in source_files:
+        ET.SubElement(files, "File", name=name)
+    root.append(unit_definitions())
+    root.append(log_categories(LOG_CATEGORIES))
+    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="3.0", stepSize="0.001")
+    root.append(model_variables())
+    root.append(model_structure())
+    return _serialise(root)
+
+
+def complete_python_description(xml: bytes, source_sha256: str) -> bytes:
+    """pythonfmu's model description with this module's variables, structure, units and GUID.
+
+    pythonfmu's CoSimulation element, log categories and default experiment are kept; its generation
+    date is dropped (identical sources give an identical description).
+    """
+    root = ET.fromstring(xml)
+    root.set("guid", guid(source_sha256))
+    root.attrib.pop("generationDateAndTime", None)
+    for tag in ("UnitDefinitions", "ModelVariables", "ModelStructure"):
+        old = root.find(tag)
+        if old is not None:
+            root.remove(old)
+    children = list(root)
+    root.insert(children.index(root.find("CoSimulation")) + 1, unit_definitions())
+    root.append(model_variables())
+    root.append(model_structure())
+    return _serialise(root)
+
+
+def _serialise(root: ET.Element) -> bytes:
+    ET.indent(root, "  ")
+    return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
+
+
+def config_header(source_sha256: str) -> str:
+    """``config.h`` of the native FMU: GUID, value-reference layout, variable names, parameter defaults."""
+    names = [s.name for s in [*INPUT_SCALARS, *OUTPUT_SCALARS, *flat.PARAMETERS]]
+    defaults = flat.flatten(PlantConfig())
+    lines = [
+        "/* Generated by dualarm.model_description from dualarm_plant.flat: do not edit. */",
+        "#ifndef DUALARM_CONFIG_H", "#define DUALARM_CONFIG_H", "",
+        f'#define DA_MODEL_GUID "{guid(source_sha256)}"',
+        f"#define DA_VR_OUTPUTS {VR_OUTPUTS}", f"#define DA_VR_PARAMETERS {VR_PARAMETERS}",
+        f"#define DA_N_VARIABLES {len(names)}", "",
+        "static const char *const da_variable_names[DA_N_VARIABLES] = {",
+        *(f'    "{n}",' for n in names), "};", "",
+        "static const double da_parameter_defaults[DA_N_PARAMETERS] = {",
+        *(f"    {float.hex(defaults[s.name])},  /* {s.name} = {defaults[s.name]!r} */" for s in flat.PARAMETERS),
+        "};", "", "#endif", ""]
+    return "\n".join(lines)
