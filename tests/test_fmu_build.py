@@ -162,3 +162,21 @@ def test_build_fmu_without_a_compiler_says_what_to_install(tmp_path, capsys, mon
     err = capsys.readouterr().err
     assert "no C compiler" in err and "apt-get install gcc" in err and "--backend python" in err
     assert not (tmp_path / "X.fmu").exists()
+
+
+def test_without_a_compiler_the_python_backend_is_used_with_one_warning(tmp_path, capsys, monkeypatch):
+    monkeypatch.setenv("CC", "no-such-compiler-here")
+    out = build_fmu(tmp_path / "X.fmu")
+    err = capsys.readouterr().err.strip().splitlines()
+    assert len(err) == 1 and "no C compiler" in err[0] and "Python FMU backend" in err[0], err
+    assert json.loads(zipfile.ZipFile(out).read("resources/dualarm_build.json"))["backend"] == "python"
+
+
+def test_concurrent_builds_take_turns_and_agree(tmp_path):
+    """Two builds of one path at once (batch workers, two shells): one builds, the other waits and finds it."""
+    from concurrent.futures import ThreadPoolExecutor
+    out = tmp_path / "C.fmu"
+    with ThreadPoolExecutor(2) as pool:
+        paths = list(pool.map(lambda _: build_fmu(out, backend="native"), range(2)))
+    assert paths == [out, out] and fmu_problem(out) is None
+    assert sorted(p.name for p in tmp_path.iterdir()) == [".C.fmu.lock", "C.fmu"], "no partial files left"

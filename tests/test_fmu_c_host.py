@@ -153,3 +153,15 @@ def test_python_fmu_runs_with_libpython_preloaded(host, python_fmu, python_fmu_p
 def test_python_fmu_without_libpython_fails_as_documented(host, python_fmu, holding_torque):
     proc = _run(host, python_fmu, "step", holding_torque)
     assert proc.returncode == 4 and "undefined symbol" in proc.stderr, proc.stderr
+
+
+@pytest.mark.skipif(shutil.which("valgrind") is None, reason="valgrind is not installed")
+@pytest.mark.parametrize("scenario", ["two", "state", "reset", "nolog"])
+def test_native_fmu_is_clean_under_valgrind(host, native, holding_torque, scenario):
+    """No invalid read or write, no use of uninitialised memory, nothing definitely lost."""
+    valgrind = ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite", "-q"]
+    uri = native.resources.as_uri()
+    proc = subprocess.run([shutil.which("valgrind"), *valgrind[1:], str(host), str(native.library), native.guid, uri,
+                           scenario], input=_stdin(native, holding_torque), env={}, capture_output=True, text=True,
+                          timeout=600)
+    assert proc.returncode == 0, proc.stderr[-4000:]

@@ -150,3 +150,38 @@ def test_setting_an_output_or_unknown_reference_is_logged_and_ignored(any_fmu):
             assert _call(fmu, "setReal", [refs["tau[1]"], refs["z[1]"]], [5.0, 9.0]) == 3
             assert fmu._fmu.getReal([refs["tau[1]"]]) == [0.0]
     assert set(flat.flatten(PlantConfig())) <= set(refs)
+
+
+def test_terminated_only_when_the_simulation_really_ended(fmu_path, holding_torque):
+    """fmi2Terminated: false after a discarded step (the state is kept, a retry may succeed), true once
+    the stop time is reached; a step past the stop time is discarded."""
+    from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
+
+    with PlantFMU(fmu_path) as fmu:
+        raw = fmu._fmu
+        raw.setupExperiment(startTime=0.0, stopTime=5 * H)
+        raw.enterInitializationMode()
+        raw.exitInitializationMode()
+        fmu._used = True
+        fmu.step(0.0, H, holding_torque, np.zeros(6))
+        with pytest.raises(FMUError):
+            fmu.step(H, H, np.full(6, math.nan), np.zeros(6))
+        assert not raw.getBooleanStatus(fmi2Terminated), "a discard does not end the simulation"
+        assert raw.getRealStatus(fmi2LastSuccessfulTime) == H
+        for k in range(1, 5):   # the retry succeeds, and so does the rest up to the stop time
+            fmu.step(k * H, H, holding_torque, np.zeros(6))
+            assert raw.getBooleanStatus(fmi2Terminated) == (k == 4)
+        with pytest.raises(FMUError) as info:
+            fmu.step(5 * H, H, holding_torque, np.zeros(6))
+        assert info.value.status == 2 and "past the stop time" in info.value.messages[-1]
+
+
+def test_a_step_from_the_wrong_time_is_an_error(fmu_path, holding_torque):
+    with PlantFMU(fmu_path) as fmu:
+        fmu.initialize()
+        fmu.step(0.0, H, holding_torque, np.zeros(6))
+        before = fmu.read()
+        with pytest.raises(FMUError) as info:
+            fmu.step(0.5, H, holding_torque, np.zeros(6))
+        assert info.value.status == 3 and "but the FMU is at t = 0.001" in info.value.messages[-1]
+        np.testing.assert_array_equal(fmu.read(), before)

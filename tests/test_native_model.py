@@ -125,3 +125,37 @@ def test_errors_are_the_plant_packages(native, holding_torque):
     np.testing.assert_array_equal(c_plant.outputs(), before, err_msg="a refused step or set keeps the state")
     with pytest.raises(ValueError, match="expected a positive number"):
         native.NativePlant(flat.unflatten({}).__class__(params=PlantParams(object_mass=-1.0)))
+
+
+def test_parameter_rules_are_flats(native):
+    """The C's range check of every parameter accepts exactly what flat.unflatten accepts."""
+    import ctypes
+    rule = native.library().da_parameter_rule
+    rule.argtypes, rule.restype = [ctypes.c_int, ctypes.c_double], ctypes.c_char_p
+    index = 0
+    for f in flat.FIELDS:
+        for _ in f.scalars():
+            for value in (-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, float("nan"), float("inf")):
+                c_says = rule(index, value)
+                python_says = flat._check(f.check, value)
+                assert (c_says is None) == (python_says == ""), (f.stem, value, c_says, python_says)
+                if c_says is not None:
+                    assert c_says.decode() == python_says
+            index += 1
+
+
+def test_the_two_fmu_backends_agree_over_one_second(fmu_path, python_fmu_path, holding_torque):
+    from dualarm.fmi import PlantFMU
+    h = 1e-3
+    with PlantFMU(fmu_path) as native_fmu, PlantFMU(python_fmu_path) as python_fmu:
+        for fmu in (native_fmu, python_fmu):
+            fmu.initialize({"gravity": 9.5})
+        worst = 0.0
+        for k in range(round(1.0 / h)):
+            tau = holding_torque + 0.4 * np.sin(7.0 * k * h + np.arange(6))
+            tau_d = 0.2 * np.cos(3.0 * k * h + np.arange(6))
+            for fmu in (native_fmu, python_fmu):
+                fmu.step(k * h, h, tau, tau_d)
+            a, b = python_fmu.read(), native_fmu.read()
+            worst = max(worst, float(np.max(np.abs(a - b) / (1.0 + np.abs(a)))))
+    assert worst <= 1e-12, f"native vs python FMU over 1 s: {worst:.3g}"
