@@ -128,7 +128,8 @@ def test_model_structure_is_truthful(fmu_path):
     assert ranges["max_condition"] == ("1", None) and ranges["bases[1,1]"] == (None, None)
 
 
-def test_calculated_outputs_follow_the_parameters_in_initialization_mode(fmu_path):
+def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu):
+    fmu_path = any_fmu[1]
     from fmpy import extract
     from fmpy.fmi2 import FMU2Slave
     md = read_model_description(str(fmu_path))

@@ -106,6 +106,8 @@ class DualArmPlant(Fmi2Slave):
         return np.array(self._inputs + self._outputs + self._parameters)
 
     def get_real(self, vrs: list[int]) -> list[float]:
+        if not self._initialized and any(_OUT.start <= vr < _OUT.stop for vr in vrs):
+            self._outputs = self._calculated_outputs()   # outputs are "calculated" from the parameters
         if vrs == _OUT_REFS:
             return self._outputs
         try:
@@ -131,6 +133,15 @@ class DualArmPlant(Fmi2Slave):
                     self.log(f"setReal: no variable has value reference {vr}; ignored", Fmi2Status.error)
         except Exception as exc:
             self.log(f"setReal: {exc!r}; ignored", Fmi2Status.error)
+
+    def _calculated_outputs(self) -> list[float]:
+        """The outputs the current parameters give at initialization (NaN, logged, if they are refused)."""
+        try:
+            return _plant.Plant(_flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters)))).output_floats()
+        except (ValueError, _plant.PlantError) as exc:
+            self.log(f"getReal: outputs cannot be calculated from the parameters: {type(exc).__name__}: {exc}",
+                     Fmi2Status.error)
+            return [float("nan")] * len(_OUTPUTS)
 
     # -- life cycle ------------------------------------------------------------------------------
 
