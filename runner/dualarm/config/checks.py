@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import copy
+import functools
 from collections.abc import Mapping, Sequence
 from pathlib import Path
 from typing import Any
@@ -11,7 +12,7 @@ from pydantic import ValidationError
 from pydantic_core import PydanticCustomError
 
 from dualarm.controllers import CONTROLLERS
-from dualarm_plant import Plant, PlantError
+from dualarm_plant import Plant, PlantConfig, PlantError
 from dualarm_plant.flat import flatten, unflatten
 
 from .fields import _check_name
@@ -96,18 +97,30 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> tuple[
 
 def _check_initial(config: ExperimentConfig, source: str) -> list[str]:
     """The plant (the FMU's physics) can start at ``plant.initial``: both arms reach it, clear of singular poses."""
-    try:   # the FMU's path: parameters flattened, checked by the FMU's own rules, then the plant built
-        plant_config = unflatten(flatten(config.plant_config()))
-    except ValueError as exc:
-        return [f"{source}: plant: expected parameters the plant FMU accepts (after uncertainty), "
-                f"got {str(exc)[:300]}"]
+    problem = _plant_problem(config.plant_config())
+    if problem is None:
+        return []
+    key, text = problem
+    if key == "plant":
+        return [f"{source}: plant: expected parameters the plant FMU accepts (after uncertainty), got {text}"]
+    return [f"{source}: plant.initial.z: expected a pose both arms can reach (plant geometry) with arm Jacobian "
+            f"condition <= plant.max_condition = {config.plant.max_condition:g}, "
+            f"got {_show(list(config.plant.initial.z))} ({text})"]
+
+
+@functools.lru_cache(maxsize=256)   # a sweep over gains or seeds builds the same plant for every run
+def _plant_problem(plant_config: PlantConfig) -> tuple[str, str] | None:
+    """``(key, problem)`` if the FMU would refuse ``plant_config``, else None; the FMU's path: parameters
+    flattened and checked by the FMU's own rules, then the plant built at its initial state."""
     try:
-        Plant(plant_config)
+        checked = unflatten(flatten(plant_config))
+    except ValueError as exc:
+        return "plant", str(exc)[:300]
+    try:
+        Plant(checked)
     except PlantError as exc:
-        return [f"{source}: plant.initial.z: expected a pose both arms can reach (plant geometry) with arm Jacobian "
-                f"condition <= plant.max_condition = {config.plant.max_condition:g}, "
-                f"got {_show(list(config.plant.initial.z))} ({exc})"]
-    return []
+        return "plant.initial.z", str(exc)
+    return None
 
 
 def _check_memory(configs: Sequence[ExperimentConfig], source: str) -> list[str]:
