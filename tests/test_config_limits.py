@@ -193,3 +193,14 @@ def test_a_user_settings_model_that_raises_is_a_config_error(tmp_path, monkeypat
                                           r"RuntimeError: not a ValueError"):
         validate({"name": "t", "controllers": [{"name": "m", "type": "user_mod_settings:Mine", "k": 2.0}]}, "x.yaml")
 
+
+
+def test_an_ablation_does_not_repeat_the_files_own_errors():
+    # paper_table1 has six ablations; each inherits the bad width and the unreachable waypoint
+    errors = errors_of(PAPER, "controllers.nn_ftsmc.rbf.width=1.0e308",
+                       "trajectory.waypoints=[[5, 5, 0], [1.2, 1.9, 0.349]]")
+    assert len([e for e in errors if "rbf.width" in e]) == 1, errors
+    assert len([e for e in errors if "trajectory.waypoints[0]" in e]) == 1, errors
+    errors = errors_of(PAPER, "ablations.0.set={controllers.nn_ftsmc.rbf.width: 1.0e308}")
+    assert errors == [f"{PAPER}: ablations[0] (period_1ms): controllers[1].rbf.width: expected less than or equal "
+                      f'to 1000000, got "1.0e308"'], "an ablation's own error is still listed"

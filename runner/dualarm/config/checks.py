@@ -75,8 +75,13 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
 
 
 
-def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> tuple[list[str], list[ExperimentConfig]]:
-    """Errors of the ablations, and the config of each valid variant."""
+def _check_ablations(raw: dict, config: ExperimentConfig, source: str,
+                     known: set[str]) -> tuple[list[str], list[ExperimentConfig]]:
+    """Errors of the ablations, and the config of each valid variant.
+
+    A variant's error that is one of the file's own (``known``, without the ``<source>: `` prefix)
+    is left out: the variant inherited it, and the file's line already says it.
+    """
     errors = []
     variants = []
     names: dict[str, int] = {}
@@ -91,7 +96,7 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str) -> tuple[
         try:
             variants.append(_validate(variant, where, for_run=False, whole_run=False))
         except ConfigError as exc:
-            errors.extend(exc.errors)
+            errors.extend(e for e in exc.errors if e.removeprefix(f"{where}: ") not in known)
     return errors, variants
 
 
@@ -206,15 +211,14 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> E
                           f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
-        own = _check_initial(config, source)
-        ablation_errors, variants = _check_ablations(dict(raw), config, source)
-        if whole_run:
-            own += _check_memory([config, *variants], source)
-        errors.extend(own)
-        # a variant that inherits one of the file's own problems says nothing new
-        inherited = {e.removeprefix(f"{source}: ") for e in errors}
-        errors.extend(e for e in ablation_errors if e.split("): ", 1)[-1] not in inherited)
+        errors.extend(_check_initial(config, source))
     errors.extend(_check_path(raw, source))
+    if config is not None:
+        ablation_errors, variants = _check_ablations(dict(raw), config, source,
+                                                     {e.removeprefix(f"{source}: ") for e in errors})
+        errors.extend(ablation_errors)
+        if whole_run:
+            errors.extend(_check_memory([config, *variants], source))
     if for_run and raw.get("sweep") is not None:
         errors.append(f"{source}: sweep: expected no sweep block in a file for 'dualarm run' "
                       f"(run sweeps with 'dualarm batch {source}'), got {_show(raw['sweep'])}")
