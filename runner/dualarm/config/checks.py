@@ -54,7 +54,7 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
                 raise TypeError
             settings_cls = _controller_settings_class(type_name)
         except (TypeError, KeyError, ValueError, ImportError, AttributeError) as exc:
-            reason = f" ({exc})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
+            reason = f" ({str(exc)[:300]})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
             errors.append(f"{where}.type: expected one of {known} or \"package.module:ClassName\" "
                           f"naming a Controller subclass, got {_show(type_name) if 'type' in item else 'nothing'}"
                           f"{reason}")
