@@ -1,0 +1,83 @@
+"""``dualarm bench loop``: the paper experiment's closed loops through the default FMU, per control step.
+
+For each main controller of ``experiments/paper_table1.yaml`` (not the ablations), the wall time of
+:func:`dualarm.experiment.simulate` (the whole of it: controller set-up, the time loop, scoring)
+through one open :class:`dualarm.fmi.PlantFMU` of ``build_fmu()``'s FMU, the grid shared as
+``dualarm run`` shares it. ``us_per_step`` is that time over the run's K control periods (K FMU steps,
+K + 1 controller calls), so that ``us_per_step * real_time_factor`` is the control period;
+``real_time_factor`` is simulated seconds (K periods) over wall seconds. The runs are
+repeated, the controllers interleaved (so that load from other processes hits both alike); every
+figure is given as the median and the best of the repeats (on a shared machine the best is the
+steadier one), with the 1-minute load average before and after.
+"""
+
+from __future__ import annotations
+
+import os
+import statistics
+import time
+from pathlib import Path
+from typing import Any
+
+from ..config import load_experiment
+from ..experiment import _Grid, simulate
+from ..fmi import PlantFMU
+from ..fmu_build import build_fmu
+
+PAPER_TABLE1 = Path(__file__).resolve().parents[3] / "experiments" / "paper_table1.yaml"
+
+
+def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]:
+    """Time ``simulate`` for each controller of ``experiment``, ``repeats`` times each.
+
+    Parameters
+    ----------
+    repeats : runs per controller (at least 1)
+    experiment : the experiment file (default: the repository's ``experiments/paper_table1.yaml``)
+
+    Returns
+    -------
+    dict
+        ``{"controllers": {name: {"us_per_step": {"median", "min"}, "real_time_factor": {"median", "max"},
+        "status"}}, "steps", "simulated_s", "control_period_s", "repeats", "fmu", "load_average_1min":
+        {"before", "after"}}``; ``status`` is the run's (a diverged run stops early, and its figures
+        then cover fewer steps).
+
+    Raises
+    ------
+    ValueError
+        If ``repeats`` < 1.
+    FileNotFoundError
+        If the experiment file does not exist (e.g. an installed package without the repository).
+    """
+    if repeats < 1:
+        raise ValueError(f"repeats must be at least 1, got {repeats}")
+    if not Path(experiment).is_file():
+        raise FileNotFoundError(f"{experiment}: no such experiment file (bench loop runs the repository's "
+                                "experiments/paper_table1.yaml)")
+    config = load_experiment(experiment)
+    grid = _Grid.of(config)
+    steps = config.timing.steps
+    simulated = steps * config.timing.control_period
+    fmu_path = build_fmu()
+    load_before = os.getloadavg()[0]
+    walls: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
+    status: dict[str, str] = {}
+    with PlantFMU(fmu_path) as fmu:
+        for _ in range(repeats):
+            for spec in config.controllers:
+                start = time.perf_counter()
+                run = simulate(fmu, spec, config, grid)
+                walls[spec.name].append(time.perf_counter() - start)
+                status[spec.name] = run.metrics["status"]
+    controllers = {}
+    for name, seconds in walls.items():
+        controllers[name] = {
+            "us_per_step": {"median": round(statistics.median(seconds) / steps * 1e6, 2),
+                            "min": round(min(seconds) / steps * 1e6, 2)},
+            "real_time_factor": {"median": round(simulated / statistics.median(seconds), 2),
+                                 "max": round(simulated / min(seconds), 2)},
+            "status": status[name]}
+    return {"controllers": controllers, "steps": steps, "simulated_s": simulated,
+            "control_period_s": config.timing.control_period, "repeats": repeats, "fmu": str(fmu_path),
+            "load_average_1min": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)}}
