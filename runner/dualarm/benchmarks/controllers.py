@@ -2,7 +2,7 @@
 
 - :func:`measure` (``dualarm bench controllers``): microseconds per control step of each registered
   controller at its default (paper) settings, split into the nominal-model part
-  (``ClosedChain.terms`` and the chain products the law calls) and the controller's own part.
+  (the nominal model's ``terms`` and the chain products the law calls) and the controller's own part.
 - :func:`closed_loop`: one controller in the loop of ``dualarm run`` (:func:`dualarm.experiment.simulate`),
   configured by keyword arguments, by default against the in-process plant
   (:class:`dualarm.inprocess_plant.InProcessPlant`, the FMU's physics without the FMU); the tests use it.
@@ -29,6 +29,7 @@ from dualarm_plant import ClosedChain, PlantParams
 
 from ..config import validate
 from ..controllers import CONTROLLERS, Measurement, Reference
+from ..controllers.nominal_model import KernelChain, nominal_chain
 from ..disturbance import DisturbanceSettings
 from ..experiment import BASE_COLUMNS, ControllerRun, simulate
 from ..fmi import PlantFMU
@@ -157,7 +158,7 @@ class _CachedModel:
         return self.products[2].copy()
 
 
-def _products(chain: ClosedChain, terms, dz_d: np.ndarray, ddz_d: np.ndarray, F_z: np.ndarray):
+def _products(chain: ClosedChain | KernelChain, terms, dz_d: np.ndarray, ddz_d: np.ndarray, F_z: np.ndarray):
     """The chain's products a controller step calls, at stand-in arguments (reference motion, a wrench)."""
     return (chain.joint_rates(terms, dz_d), chain.reference_torques(terms, dz_d, ddz_d),
             chain.contact_torques(terms, F_z))
@@ -201,9 +202,10 @@ def _us(samples: np.ndarray) -> dict[str, float]:
 
 
 def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndarray]:
-    """Seconds per call of the plant-model work in a controller step: ``ClosedChain.terms``, then the
-    products FTSMC calls on its result (``joint_rates``, ``reference_torques``, ``contact_torques``)."""
-    chain = ClosedChain(nominal)
+    """Seconds per call of the plant-model work in a controller step: ``terms`` of the controllers' nominal
+    model (:func:`dualarm.controllers.nominal_model.nominal_chain`), then the products FTSMC calls on its
+    result (``joint_rates``, ``reference_torques``, ``contact_torques``)."""
+    chain = nominal_chain(nominal)
     z_d, dz_d, ddz_d = QuinticPath().evaluate(np.linspace(0.5, 1.5, repeats))
     F_z = chain.body.wrench(np.zeros(3))
     terms_s, products_s = np.empty(repeats), np.empty(repeats)
@@ -221,7 +223,7 @@ def _time_model(nominal: PlantParams, repeats: int) -> tuple[np.ndarray, np.ndar
 def measure(repeats: int = 2000) -> dict:
     """µs per control step of each registered controller at its default (the paper's) settings.
 
-    Every figure is ``{"median", "min"}`` over ``repeats`` calls. ``model``: ``terms`` (``ClosedChain.terms``),
+    Every figure is ``{"median", "min"}`` over ``repeats`` calls. ``model``: ``terms`` (of the nominal model),
     ``products`` (``joint_rates``, ``reference_torques`` and ``contact_torques`` on its result). Per controller:
     ``step`` the whole ``step``; ``own`` the same step with the plant-model calls served from a cache, i.e. the
     controller's own work (the rest of ``step`` is the model part).

@@ -13,10 +13,11 @@ from __future__ import annotations
 
 import numpy as np
 
-from dualarm_plant import ClosedChain, PlantParams
+from dualarm_plant import PlantParams
 
 from .base import Controller, ControllerSettings, Measurement, Reference, register
 from .ftsmc import Vec3
+from .nominal_model import nominal_chain
 
 
 class ComputedTorqueSettings(ControllerSettings):
@@ -41,7 +42,7 @@ class ComputedTorque(Controller):
 
     def __init__(self, settings: ComputedTorqueSettings, nominal: PlantParams, period: float) -> None:
         super().__init__(settings, nominal, period)
-        self.chain = ClosedChain(nominal)
+        self.chain = nominal_chain(nominal)
         self._Kp = np.array(settings.Kp)
         self._Kd = np.array(settings.Kd)
 

@@ -9,9 +9,10 @@
 - control law (eq. 21, dimensions fixed, ``sat`` for ``sgn``):
   ``tau = f_0 + Dhat + J_B^T E^+ (F_z^d - K_3 sat(s_0)) - K_1 s - K_2 sat(s)`` with ``Dhat = 0``.
 
-All model terms come from the plant package's :class:`ClosedChain` with nominal parameters, as the
-products the law needs (``ClosedChain.joint_rates``: ``A y``; ``reference_torques``: ``f_0``;
-``contact_torques``: ``J_B^T E^+ F``), evaluated on floats without building the matrices.
+All model terms come from the nominal model with nominal parameters (:func:`.nominal_model.nominal_chain`:
+the plant's C kernel, or the Python ``ClosedChain`` without a compiler), as the products the law needs
+(``joint_rates``: ``A y``; ``reference_torques``: ``f_0``; ``contact_torques``: ``J_B^T E^+ F``),
+evaluated without building the matrices.
 """
 
 from __future__ import annotations
@@ -21,9 +22,10 @@ from typing import Annotated
 import numpy as np
 from pydantic import Field
 
-from dualarm_plant import ClosedChain, PlantParams
+from dualarm_plant import PlantParams
 
 from .base import Controller, ControllerSettings, Measurement, Reference, register
+from .nominal_model import nominal_chain
 
 Gain = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 PositiveGain = Annotated[float, Field(gt=0.0, allow_inf_nan=False)]
@@ -103,7 +105,7 @@ class FTSMC(Controller):
 
     def __init__(self, settings: FTSMCSettings, nominal: PlantParams, period: float) -> None:
         super().__init__(settings, nominal, period)
-        self.chain = ClosedChain(nominal)
+        self.chain = nominal_chain(nominal)
         st = settings
         self._K1 = np.array(st.K1).reshape(2, 3)
         self._K2 = np.array(st.K2).reshape(2, 3)
