@@ -1,7 +1,10 @@
 """The plant FMU through fmpy: the only module of the runner that touches fmpy.
 
 Value references are resolved once; each step sets all inputs in one ``fmi2SetReal`` call and
-``read`` gets all outputs in one ``fmi2GetReal`` call, through buffers allocated once.
+``read`` gets all outputs in one ``fmi2GetReal`` call, through buffers allocated once. Those three
+per-step calls go to the library's functions directly (``argtypes`` unset, every argument a ctypes
+object made beforehand, the status checked here as fmpy checks it): fmpy's wrappers and ctypes'
+argument conversion cost more than a native FMU's whole step.
 
 >>> with PlantFMU("build/DualArmPlant.fmu") as fmu:          # doctest: +SKIP
 ...     fmu.initialize({"gravity": 0.0})
@@ -11,6 +14,7 @@ Value references are resolved once; each step sets all inputs in one ``fmi2SetRe
 
 from __future__ import annotations
 
+import ctypes
 import shutil
 from pathlib import Path
 from typing import Mapping
@@ -20,7 +24,8 @@ from dualarm_plant import flat
 from fmpy import extract, read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
-                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Real, fmi2True, fmi2ValueReference, free)
+                       fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Component, fmi2Real, fmi2True,
+                       fmi2ValueReference, fmi2Warning, free)
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
 
@@ -108,7 +113,15 @@ class PlantFMU:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise FMUError("fmi2Instantiate", 4, 0.0, self.messages + [repr(exc)]) from exc
         self._fmu = fmu
-        self._component = fmu.component
+        # Own function objects (``dll[name]`` makes a new one; fmpy's keep their argtypes).
+        self._c = fmi2Component(fmu.component)
+        self._set_real, self._do_step, self._get_real = (fmu.dll[name] for name in ("fmi2SetReal", "fmi2DoStep",
+                                                                                     "fmi2GetReal"))
+        for function in (self._set_real, self._do_step, self._get_real):
+            function.restype = ctypes.c_int
+        self._n_in = ctypes.c_size_t(len(inputs))
+        self._n_out = ctypes.c_size_t(len(outputs))
+        self._true = ctypes.c_int(fmi2True)
 
     def _log(self, env, instance_name, status, category, message) -> None:
         text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
@@ -168,18 +181,18 @@ class PlantFMU:
         self._in_array[:6] = tau
         self._in_array[6:] = tau_d
         first = len(self.messages)
-        try:
-            self._fmu.fmi2SetReal(self._component, self._vr_in, 12, self._in)
-            self._fmu.fmi2DoStep(self._component, t, h, fmi2True)
-        except FMICallException as exc:
-            raise self._fail(exc, t, first) from None
+        status = self._set_real(self._c, self._vr_in, self._n_in, self._in)
+        if status > fmi2Warning:
+            raise self._fail(FMICallException("fmi2SetReal", status), t, first)
+        status = self._do_step(self._c, ctypes.c_double(t), ctypes.c_double(h), self._true)
+        if status > fmi2Warning:
+            raise self._fail(FMICallException("fmi2DoStep", status), t, first)
 
     def read(self) -> np.ndarray:
         """All outputs, (31,), in one ``fmi2GetReal`` call; slice with ``OUTPUTS``."""
-        try:
-            self._fmu.fmi2GetReal(self._component, self._vr_out, len(self._out_array), self._out)
-        except FMICallException as exc:
-            raise self._fail(exc, float("nan"), len(self.messages)) from None
+        status = self._get_real(self._c, self._vr_out, self._n_out, self._out)
+        if status > fmi2Warning:
+            raise self._fail(FMICallException("fmi2GetReal", status), float("nan"), len(self.messages))
         return self._out_array.copy()
 
     def close(self) -> None:
