@@ -141,7 +141,9 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     outputs = fmu.OUTPUTS
     sz, sdz, sq, sdq = outputs["z"], outputs["dz"], outputs["q"], outputs["dq"]
     bound = np.asarray(config.divergence.max_abs_error)
+    bound_x, bound_y, bound_theta = bound.tolist()
     t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d
+    times = t.tolist()                            # Python floats for the controller and the FMU
 
     fmu.initialize(grid.parameters, start_time=T0)
     y = fmu.read()
@@ -153,16 +155,17 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
         Y[k] = y
         z = y[sz]
         e = z_d[k] - z
+        e_x, e_y, e_theta = e.tolist()            # three float comparisons: cheaper than numpy's on 3 values
         if not math.isfinite(y.sum()):            # NaN or inf anywhere (cheaper than np.isfinite on 31 values)
             status, error = "diverged", f"non-finite plant output at t = {t[k]:.6g} s"
-        elif (abs(e) > bound).any():
+        elif abs(e_x) > bound_x or abs(e_y) > bound_y or abs(e_theta) > bound_theta:
             i = int(np.argmax(np.abs(e) / bound))
             status, error = "diverged", (f"tracking error |e_{AXES[i]}| = {abs(e[i]):.4g} past the bound "
                                          f"{bound[i]:g} at t = {t[k]:.6g} s")
         else:
             try:
-                u = controller.step(float(t[k]), Measurement(z=z, dz=y[sdz], q=y[sq], dq=y[sdq]),
-                                    Reference(z_d=z_d[k], dz_d=dz_d[k], ddz_d=ddz_d[k]))
+                u = controller.step(times[k], Measurement(z, y[sdz], y[sq], y[sdq]),
+                                    Reference(z_d[k], dz_d[k], ddz_d[k]))
                 diag[k] = controller.diagnostics()
             except (ArithmeticError, np.linalg.LinAlgError) as exc:
                 status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {type(exc).__name__}: {exc}"
@@ -176,7 +179,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
         if k == K:
             break
         try:
-            fmu.step(float(t[k]), h, u, tau_d[k])
+            fmu.step(times[k], h, u, tau_d[k])
             y = fmu.read()
         except FMUError as exc:
             status, error, k_end = "diverged", f"FMU error in the step from t = {t[k]:.6g} s: {exc}", k
