@@ -36,6 +36,7 @@ def test_bench_loop_json_line(fmu_path, tmp_path, capsys, monkeypatch):
         assert figures["status"] == "ok"
         us, rtf = figures["us_per_step"], figures["real_time_factor"]
         assert 0 < us["min"] <= us["median"] and rtf["median"] <= rtf["max"]
+        assert 0 < figures["cpu_us_per_step"]["min"] <= figures["cpu_us_per_step"]["median"]
         # us_per_step * real_time_factor is the control period (0.8 ms), up to the rounding of both
         assert us["median"] * 1e-6 * rtf["median"] == pytest.approx(0.8e-3, rel=1e-2)
 

@@ -8,7 +8,9 @@ K + 1 controller calls), so that ``us_per_step * real_time_factor`` is the contr
 ``real_time_factor`` is simulated seconds (K periods) over wall seconds. The runs are
 repeated, the controllers interleaved (so that load from other processes hits both alike); every
 figure is given as the median and the best of the repeats (on a shared machine the best is the
-steadier one), with the 1-minute load average before and after.
+steadier one), with the 1-minute load average before and after. ``cpu_us_per_step`` is the same with
+this process's CPU time instead of wall time: what an unloaded core would give (other processes on
+a busy machine stretch the wall time, not this).
 """
 
 from __future__ import annotations
@@ -39,7 +41,7 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
     -------
     dict
         ``{"controllers": {name: {"us_per_step": {"median", "min"}, "real_time_factor": {"median", "max"},
-        "status"}}, "steps", "simulated_s", "control_period_s", "repeats", "fmu", "load_average_1min":
+        "cpu_us_per_step": {"median", "min"}, "status"}}, "steps", "simulated_s", "control_period_s", "repeats", "fmu", "load_average_1min":
         {"before", "after"}}``; ``status`` is the run's (a diverged run stops early, and its figures
         then cover fewer steps).
 
@@ -62,22 +64,29 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
     fmu_path = build_fmu()
     load_before = os.getloadavg()[0]
     walls: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
+    cpus: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
     status: dict[str, str] = {}
     with PlantFMU(fmu_path) as fmu:
         for _ in range(repeats):
             for spec in config.controllers:
-                start = time.perf_counter()
+                start, start_cpu = time.perf_counter(), time.process_time()
                 run = simulate(fmu, spec, config, grid)
                 walls[spec.name].append(time.perf_counter() - start)
+                cpus[spec.name].append(time.process_time() - start_cpu)
                 status[spec.name] = run.metrics["status"]
     controllers = {}
     for name, seconds in walls.items():
         controllers[name] = {
-            "us_per_step": {"median": round(statistics.median(seconds) / steps * 1e6, 2),
-                            "min": round(min(seconds) / steps * 1e6, 2)},
+            "us_per_step": _per_step(seconds, steps),
             "real_time_factor": {"median": round(simulated / statistics.median(seconds), 2),
                                  "max": round(simulated / min(seconds), 2)},
+            "cpu_us_per_step": _per_step(cpus[name], steps),
             "status": status[name]}
     return {"controllers": controllers, "steps": steps, "simulated_s": simulated,
             "control_period_s": config.timing.control_period, "repeats": repeats, "fmu": str(fmu_path),
             "load_average_1min": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)}}
+
+
+def _per_step(seconds: list[float], steps: int) -> dict[str, float]:
+    """Median and minimum of run times (s) as µs per step."""
+    return {"median": round(statistics.median(seconds) / steps * 1e6, 2), "min": round(min(seconds) / steps * 1e6, 2)}
