@@ -141,7 +141,7 @@ class FTSMC(Controller):
         """``Dhat`` (2, 3) N m, zero for FTSMC, and ``F_z^d`` (3,): the nominal object model
         ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``). ``e, de, dz_r, ddz_r``: 3 floats each; ``s`` (2, 3)
         and ``s_0`` (3,) arrays."""
-        return 0.0, self.chain.body.wrench(ddz_r)
+        return 0.0, np.array(self.chain.body.wrench_floats(ddz_r))    # ddz_r is floats: no array round trip
 
     def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray | float, Fz_d: np.ndarray) -> None:
         d = self._diagnostics
