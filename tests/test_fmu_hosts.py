@@ -1,5 +1,5 @@
-"""The plant FMU in FMI hosts other than PlantFMU: ecospy (in process), fmpy's ``simulate_fmu``, and the
-``fmu-manipulation-toolbox`` checker. libcosim has its own file (test_fmu_libcosim.py).
+"""The plant FMU (both backends) in FMI hosts other than PlantFMU: ecospy (in process), fmpy's ``simulate_fmu``,
+and the ``fmu-manipulation-toolbox`` checker. libcosim has its own file (test_fmu_libcosim.py).
 
 Each simulating host is given the same inputs and communication points as a ``PlantFMU`` run of the same
 FMU: same arithmetic in the same library, so the outputs must agree bit for bit.
@@ -10,8 +10,10 @@ from __future__ import annotations
 import ctypes
 import logging
 import os
+import shutil
 import sys
 import zipfile
+from pathlib import Path
 
 import numpy as np
 import pytest
@@ -52,8 +54,9 @@ def _reference(fmu_path, hold: np.ndarray, times: np.ndarray, steps: np.ndarray 
     return reference
 
 
-def test_fmpy_simulate_fmu_gives_plant_fmu_outputs(fmu_path, holding_torque):
+def test_fmpy_simulate_fmu_gives_plant_fmu_outputs(any_fmu, holding_torque):
     """fmpy's own simulation loop, inputs as a table of steps (each value held over its period)."""
+    fmu_path = any_fmu[1]
     times = np.arange(STEPS + 1) * H                       # simulate_fmu's points: start + n * interval
     rows = []
     for k in range(STEPS):                                 # u_k on [t_k, t_k+1]: the value at t_k after the event
@@ -77,25 +80,45 @@ def _ecospy():
     return ecospy
 
 
-def test_ecospy_in_process_gives_plant_fmu_outputs(fmu_path, holding_torque):
+def _ecos_outputs(uri: str, hold: np.ndarray) -> np.ndarray:
+    """All outputs (STEPS + 1, 31) of the model at ``uri`` stepped by ecospy at H with ``_inputs``."""
     ecospy = _ecospy()
     ecospy.EcosLib.set_log_level("warn")
-    times = np.arange(STEPS + 1) * H
     rows = []
     with ecospy.EcosSimulationStructure() as structure:
-        structure.add_model("plant", str(fmu_path))
+        structure.add_model("plant", uri)
         with ecospy.EcosSimulation(structure=structure, step_size=H) as sim:
             sim.init()
             rows.append([sim.get_real(f"plant::{n}") for n in OUTPUT_NAMES])
             for k in range(STEPS):
-                for name, value in zip(INPUT_NAMES, _inputs(k, holding_torque).tolist()):
+                for name, value in zip(INPUT_NAMES, _inputs(k, hold).tolist()):
                     sim.set_real(f"plant::{name}", value)
-                assert sim.step() == pytest.approx(times[k + 1], rel=0, abs=1e-12)
+                assert sim.step() == pytest.approx((k + 1) * H, rel=0, abs=1e-12)
                 rows.append([sim.get_real(f"plant::{n}") for n in OUTPUT_NAMES])
             sim.terminate()
+    return np.array(rows)
+
+
+def test_ecospy_in_process_gives_plant_fmu_outputs(any_fmu, holding_torque):
+    fmu_path = any_fmu[1]
+    got = _ecos_outputs(str(fmu_path), holding_torque)
     # ecos steps by its fixed step size H (not by differences of communication points); PlantFMU is given the same
-    reference = _reference(fmu_path, holding_torque, times, steps=np.full(STEPS, H))
-    np.testing.assert_array_equal(np.array(rows), reference, err_msg="ecospy vs PlantFMU, all outputs")
+    reference = _reference(fmu_path, holding_torque, np.arange(STEPS + 1) * H, steps=np.full(STEPS, H))
+    np.testing.assert_array_equal(got, reference, err_msg="ecospy vs PlantFMU, all outputs")
+
+
+def test_ecospy_proxy_process_runs_the_native_fmu(fmu_path, holding_torque, tmp_path, monkeypatch):
+    """ecos' ``proxyfmu`` runs the FMU in a process of its own (C++, no Python in it): the native FMU needs
+    nothing there. The wheel ships the executable without its execute bit, so a copy with it goes first on
+    PATH (where ecos looks for it)."""
+    binaries = Path(_ecospy().__file__).parent / "binaries"
+    proxy = tmp_path / "proxyfmu"
+    shutil.copyfile(binaries / "proxyfmu", proxy)
+    proxy.chmod(0o755)
+    monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    got = _ecos_outputs(f"proxyfmu://localhost?file={fmu_path}", holding_torque)
+    reference = _reference(fmu_path, holding_torque, np.arange(STEPS + 1) * H, steps=np.full(STEPS, H))
+    np.testing.assert_array_equal(got, reference, err_msg="ecospy's proxyfmu vs PlantFMU, all outputs")
 
 
 def _check(path, caplog) -> tuple[list, list[str]]:
@@ -115,7 +138,8 @@ def _check(path, caplog) -> tuple[list, list[str]]:
     return checkers, [r.getMessage() for r in caplog.records if r.levelno >= logging.ERROR]
 
 
-def test_fmu_manipulation_toolbox_checker_reports_nothing(fmu_path, caplog):
+def test_fmu_manipulation_toolbox_checker_reports_nothing(any_fmu, caplog):
+    fmu_path = any_fmu[1]
     checkers, errors = _check(fmu_path, caplog)
     assert errors == []
     assert {type(c).__name__ for c in checkers} >= {"OperationGenericCheck", "OperationSemanticCheck"}
@@ -123,8 +147,9 @@ def test_fmu_manipulation_toolbox_checker_reports_nothing(fmu_path, caplog):
     assert generic.compliant_with_version == "2.0", "the XSD check did not pass"
 
 
-def test_the_checker_would_report_a_broken_model_description(fmu_path, tmp_path, caplog):
+def test_the_checker_would_report_a_broken_model_description(any_fmu, tmp_path, caplog):
     """Control: the same FMU with two variables of one name (``tau_d[1]`` renamed ``tau[1]``) is reported."""
+    fmu_path = any_fmu[1]
     broken = tmp_path / "broken.fmu"
     with zipfile.ZipFile(fmu_path) as src, zipfile.ZipFile(broken, "w") as dst:
         for item in src.infolist():
