@@ -110,12 +110,13 @@ def test_ecospy_in_process_gives_plant_fmu_outputs(any_fmu, holding_torque):
 def test_ecospy_proxy_process_runs_the_native_fmu(fmu_path, holding_torque, tmp_path, monkeypatch):
     """ecos' ``proxyfmu`` runs the FMU in a process of its own (C++, no Python in it): the native FMU needs
     nothing there. The wheel ships the executable without its execute bit, so a copy with it goes first on
-    PATH (where ecos looks for it)."""
+    PATH (where ecos looks for it). The proxy writes ``logs/plant.txt`` into the working directory: tmp_path."""
     binaries = Path(_ecospy().__file__).parent / "binaries"
     proxy = tmp_path / "proxyfmu"
     shutil.copyfile(binaries / "proxyfmu", proxy)
     proxy.chmod(0o755)
     monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
+    monkeypatch.chdir(tmp_path)
     got = _ecos_outputs(f"proxyfmu://localhost?file={fmu_path}", holding_torque)
     reference = _reference(fmu_path, holding_torque, np.arange(STEPS + 1) * H, steps=np.full(STEPS, H))
     np.testing.assert_array_equal(got, reference, err_msg="ecospy's proxyfmu vs PlantFMU, all outputs")
