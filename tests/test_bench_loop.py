@@ -32,6 +32,7 @@ def test_bench_loop_json_line(fmu_path, tmp_path, capsys, monkeypatch):
     assert set(result["controllers"]) == {"ftsmc", "nn_ftsmc"}          # the main controllers, no ablation
     steps = result["steps"]
     assert steps == 125 and result["simulated_s"] == pytest.approx(0.1)
+    assert result["fmu_backend"] == "native"                          # the default FMU (fmu_path)
     for figures in result["controllers"].values():
         assert figures["status"] == "ok"
         us, rtf = figures["us_per_step"], figures["real_time_factor"]

@@ -24,7 +24,7 @@ from typing import Any
 from ..config import load_experiment
 from ..experiment import _Grid, simulate
 from ..fmi import PlantFMU
-from ..fmu_build import build_fmu
+from ..fmu_build import build_fmu, build_info
 
 PAPER_TABLE1 = Path(__file__).resolve().parents[3] / "experiments" / "paper_table1.yaml"
 
@@ -41,9 +41,9 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
     -------
     dict
         ``{"controllers": {name: {"us_per_step": {"median", "min"}, "real_time_factor": {"median", "max"},
-        "cpu_us_per_step": {"median", "min"}, "status"}}, "steps", "simulated_s", "control_period_s", "repeats", "fmu", "load_average_1min":
-        {"before", "after"}}``; ``status`` is the run's (a diverged run stops early, and its figures
-        then cover fewer steps).
+        "cpu_us_per_step": {"median", "min"}, "status"}}, "steps", "simulated_s", "control_period_s",
+        "repeats", "fmu", "fmu_backend", "load_average_1min": {"before", "after"}}``; ``status`` is the
+        run's (a diverged run stops early, and its figures then cover fewer steps).
 
     Raises
     ------
@@ -84,6 +84,7 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
             "status": status[name]}
     return {"controllers": controllers, "steps": steps, "simulated_s": simulated,
             "control_period_s": config.timing.control_period, "repeats": repeats, "fmu": str(fmu_path),
+            "fmu_backend": (build_info(fmu_path) or {}).get("backend", "unknown"),
             "load_average_1min": {"before": round(load_before, 2), "after": round(os.getloadavg()[0], 2)}}
 
 
