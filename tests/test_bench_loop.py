@@ -38,6 +38,9 @@ def test_bench_loop_json_line(fmu_path, tmp_path, capsys, monkeypatch):
         us, rtf = figures["us_per_step"], figures["real_time_factor"]
         assert 0 < us["min"] <= us["median"] and rtf["median"] <= rtf["max"]
         assert 0 < figures["cpu_us_per_step"]["min"] <= figures["cpu_us_per_step"]["median"]
+        parts = figures["parts_cpu_us"]
+        assert set(parts) == {"fmu", "controller", "loop"} and parts["fmu"] > 0 and parts["controller"] > 0
+        assert sum(parts.values()) == pytest.approx(figures["cpu_us_per_step"]["median"], abs=0.05)
         # us_per_step * real_time_factor is the control period (0.8 ms), up to the rounding of both
         assert us["median"] * 1e-6 * rtf["median"] == pytest.approx(0.8e-3, rel=1e-2)
 

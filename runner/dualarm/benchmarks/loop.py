@@ -11,6 +11,12 @@ figure is given as the median and the best of the repeats (on a shared machine t
 steadier one), with the 1-minute load average before and after. ``cpu_us_per_step`` is the same with
 this process's CPU time instead of wall time: what an unloaded core would give (other processes on
 a busy machine stretch the wall time, not this).
+
+``parts_cpu_us`` splits the CPU time per step: ``fmu`` is the FMU alone (``PlantFMU.step`` and
+``read``) replaying the run's torques, ``controller`` the controller alone (a fresh one, ``step`` and
+``diagnostics``) replaying the run's measurements and references, both from the run's own timeseries
+(so the same arithmetic as in the loop); ``loop`` is the rest of ``simulate`` (the time loop's own work,
+set-up and scoring).
 """
 
 from __future__ import annotations
@@ -21,8 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-from ..config import load_experiment
-from ..experiment import _Grid, simulate
+import numpy as np
+
+from ..config import ControllerSpec, ExperimentConfig, load_experiment
+from ..controllers import Measurement, Reference
+from ..experiment import ControllerRun, _Grid, simulate
 from ..fmi import PlantFMU
 from ..fmu_build import build_fmu, build_info
 
@@ -41,7 +50,7 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
     -------
     dict
         ``{"controllers": {name: {"us_per_step": {"median", "min"}, "real_time_factor": {"median", "max"},
-        "cpu_us_per_step": {"median", "min"}, "status"}}, "steps", "simulated_s", "control_period_s",
+        "cpu_us_per_step": {"median", "min"}, "parts_cpu_us": {"fmu", "controller", "loop"}, "status"}}, "steps", "simulated_s", "control_period_s",
         "repeats", "fmu", "fmu_backend", "load_average_1min": {"before", "after"}}``; ``status`` is the
         run's (a diverged run stops early, and its figures then cover fewer steps).
 
@@ -65,6 +74,8 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
     load_before = os.getloadavg()[0]
     walls: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
     cpus: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
+    fmu_cpus: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
+    controller_cpus: dict[str, list[float]] = {spec.name: [] for spec in config.controllers}
     status: dict[str, str] = {}
     with PlantFMU(fmu_path) as fmu:
         for _ in range(repeats):
@@ -74,6 +85,8 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
                 walls[spec.name].append(time.perf_counter() - start)
                 cpus[spec.name].append(time.process_time() - start_cpu)
                 status[spec.name] = run.metrics["status"]
+                fmu_cpus[spec.name].append(_fmu_alone(fmu, run, config, grid))
+                controller_cpus[spec.name].append(_controller_alone(spec, run, config, grid))
     controllers = {}
     for name, seconds in walls.items():
         controllers[name] = {
@@ -81,6 +94,7 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
             "real_time_factor": {"median": round(simulated / statistics.median(seconds), 2),
                                  "max": round(simulated / min(seconds), 2)},
             "cpu_us_per_step": _per_step(cpus[name], steps),
+            "parts_cpu_us": _parts(cpus[name], fmu_cpus[name], controller_cpus[name], steps),
             "status": status[name]}
     return {"controllers": controllers, "steps": steps, "simulated_s": simulated,
             "control_period_s": config.timing.control_period, "repeats": repeats, "fmu": str(fmu_path),
@@ -91,3 +105,44 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
 def _per_step(seconds: list[float], steps: int) -> dict[str, float]:
     """Median and minimum of run times (s) as µs per step."""
     return {"median": round(statistics.median(seconds) / steps * 1e6, 2), "min": round(min(seconds) / steps * 1e6, 2)}
+
+
+def _parts(total: list[float], fmu: list[float], controller: list[float], steps: int) -> dict[str, float]:
+    """Median CPU µs per step of the FMU, the controller and the rest (the loop) of ``simulate``."""
+    fmu_us, controller_us = statistics.median(fmu) / steps * 1e6, statistics.median(controller) / steps * 1e6
+    return {"fmu": round(fmu_us, 2), "controller": round(controller_us, 2),
+            "loop": round(statistics.median(total) / steps * 1e6 - fmu_us - controller_us, 2)}
+
+
+def _columns(run: ControllerRun, name: str, size: int) -> np.ndarray:
+    """Columns ``name[1..size]`` of a run's timeseries, (rows, size)."""
+    first = run.header.index(f"{name}[1]")
+    return np.ascontiguousarray(run.data[:, first:first + size])
+
+
+def _fmu_alone(fmu: PlantFMU, run: ControllerRun, config: ExperimentConfig, grid: _Grid) -> float:
+    """CPU seconds of the FMU's part of a run: initialize, then every step and read with the run's torques."""
+    tau, h = _columns(run, "tau", 6), config.timing.control_period
+    times = grid.t.tolist()
+    start = time.process_time()
+    fmu.initialize(grid.parameters)
+    fmu.read()
+    for k in range(len(tau) - 1):
+        fmu.step(times[k], h, tau[k], grid.tau_d[k])
+        fmu.read()
+    return time.process_time() - start
+
+
+def _controller_alone(spec: ControllerSpec, run: ControllerRun, config: ExperimentConfig, grid: _Grid) -> float:
+    """CPU seconds of the controller's part of a run: a fresh controller stepped through the run's measurements."""
+    z, dz, q, dq = (_columns(run, name, size) for name, size in (("z", 3), ("dz", 3), ("q", 6), ("dq", 6)))
+    measurements = [Measurement(z[k], dz[k], q[k], dq[k]) for k in range(len(z))]
+    references = [Reference(grid.z_d[k], grid.dz_d[k], grid.ddz_d[k]) for k in range(len(z))]
+    times = grid.t.tolist()
+    start = time.process_time()
+    controller = spec.cls(spec.settings, config.nominal_params(), config.timing.control_period)
+    controller.reset()
+    for k in range(len(z)):
+        controller.step(times[k], measurements[k], references[k])
+        controller.diagnostics()
+    return time.process_time() - start
