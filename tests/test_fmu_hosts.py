@@ -11,6 +11,7 @@ import ctypes
 import logging
 import os
 import shutil
+import subprocess
 import sys
 import zipfile
 from pathlib import Path
@@ -111,15 +112,48 @@ def test_ecospy_proxy_process_runs_the_native_fmu(fmu_path, holding_torque, tmp_
     """ecos' ``proxyfmu`` runs the FMU in a process of its own (C++, no Python in it): the native FMU needs
     nothing there. The wheel ships the executable without its execute bit, so a copy with it goes first on
     PATH (where ecos looks for it). The proxy writes ``logs/plant.txt`` into the working directory: tmp_path."""
-    binaries = Path(_ecospy().__file__).parent / "binaries"
-    proxy = tmp_path / "proxyfmu"
-    shutil.copyfile(binaries / "proxyfmu", proxy)
-    proxy.chmod(0o755)
+    _ecos_executable("proxyfmu", tmp_path)
     monkeypatch.setenv("PATH", f"{tmp_path}{os.pathsep}{os.environ['PATH']}")
     monkeypatch.chdir(tmp_path)
     got = _ecos_outputs(f"proxyfmu://localhost?file={fmu_path}", holding_torque)
     reference = _reference(fmu_path, holding_torque, np.arange(STEPS + 1) * H, steps=np.full(STEPS, H))
     np.testing.assert_array_equal(got, reference, err_msg="ecospy's proxyfmu vs PlantFMU, all outputs")
+
+
+def _ecos_executable(name: str, folder: Path) -> Path:
+    """A copy of ecospy's executable ``name`` in ``folder`` with its execute bit (the wheel ships it without)."""
+    exe = folder / name
+    shutil.copyfile(Path(_ecospy().__file__).parent / "binaries" / name, exe)
+    exe.chmod(0o755)
+    return exe
+
+
+def test_ecos_command_line_runs_the_native_fmu_in_an_empty_environment(fmu_path, tmp_path):
+    """The ``ecos simulate`` executable (C++) with nothing in its environment but where its own libtbb is:
+    it loads and steps the native FMU (inputs at their start values, 0) and writes what PlantFMU gives.
+    Its CSV has six decimals (printf %f), so the comparison is to half a unit of the last one."""
+    ecos = _ecos_executable("ecos", tmp_path)
+    steps = 20
+    proc = subprocess.run([str(ecos), "simulate", "--path", str(fmu_path), "--stopTime", str(steps * H),
+                           "--stepSize", str(H), "--noParallel", "-l", "warn"], cwd=tmp_path, capture_output=True,
+                          text=True, env={"LD_LIBRARY_PATH": os.path.join(sys.prefix, "lib")}, timeout=120)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    (csv,) = tmp_path.glob("*.csv")
+    header, *lines = csv.read_text().splitlines()
+    names = header.split(", ")                             # names such as grasp_points[1,2] hold a comma
+    table = np.array([[float(v) for v in line.split(", ")] for line in lines])
+    got = np.column_stack([table[:, names.index(f"instance::{n}[REAL]")] for n in OUTPUT_NAMES])
+    rows = []
+    with PlantFMU(fmu_path) as fmu:
+        fmu.initialize()
+        rows.append(fmu.read())
+        for k in range(steps):
+            fmu.step(k * H, H, np.zeros(6), np.zeros(6))
+            rows.append(fmu.read())
+    reference = np.array(rows)[:len(got)]                  # ecos writes the rows before its stop time
+    np.testing.assert_allclose(table[:, names.index("time")], np.arange(len(got)) * H, rtol=0, atol=1e-12)
+    assert len(got) >= steps - 1 and np.ptp(reference[:, 1]) > 1e-4, "the object should fall meanwhile"
+    np.testing.assert_allclose(got, reference, rtol=0, atol=5.000001e-7)  # %f: half a unit of the 6th decimal
 
 
 def _check(path, caplog) -> tuple[list, list[str]]:
