@@ -1,8 +1,11 @@
-"""The plant FMU (both backends) in FMI hosts other than PlantFMU: ecospy (in process), fmpy's ``simulate_fmu``,
-and the ``fmu-manipulation-toolbox`` checker. libcosim has its own file (test_fmu_libcosim.py).
+"""The plant FMU in FMI hosts other than PlantFMU: ecospy in process (both backends), ecos' ``proxyfmu``
+process and its command line (native FMU: no Python there), fmpy's ``simulate_fmu`` (both), and the
+``fmu-manipulation-toolbox`` checkers (both). libcosim has its own file (test_fmu_libcosim.py).
 
 Each simulating host is given the same inputs and communication points as a ``PlantFMU`` run of the same
-FMU: same arithmetic in the same library, so the outputs must agree bit for bit.
+FMU: same arithmetic in the same library, so the outputs must agree bit for bit (the ecos command line
+only writes six decimals). ecospy's library links against libtbb.so.12, which the ``tbb`` wheel (test
+extra) provides; the wheel's executables lack their execute bit, so the tests run copies.
 """
 
 from __future__ import annotations
