@@ -131,8 +131,18 @@ class PlantFMU:
     def _fail(self, exc: FMICallException, time: float, first: int) -> FMUError:
         # After fmi2Fatal pythonfmu has already released the Python instance: any further call on
         # it (even terminate or free) would touch freed memory, so the instance is abandoned.
-        self._fatal = self._fatal or exc.status >= 4
+        if exc.status >= 4 and not self._fatal:
+            self._fatal = True
+            self._refuse_steps("the instance was lost to an earlier fmi2Fatal; make a new PlantFMU", 4)
         return FMUError(exc.function, exc.status, time, self.messages[first:])
+
+    def _refuse_steps(self, reason: str, status: int) -> None:
+        """From now on step and read fail with ``status`` and ``reason`` logged, never calling the library
+        (the direct calls have no instance check of their own)."""
+        def refuse(*_args) -> int:
+            self.messages.append(f"[{_STATUS[status]}] PlantFMU: {reason}")
+            return status
+        self._set_real = self._do_step = self._get_real = refuse
 
     def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0) -> None:
         """Reset if already used, set parameters (names of ``dualarm_plant.flat``), enter and exit initialization.
@@ -205,6 +215,8 @@ class PlantFMU:
             except FMICallException:
                 pass  # terminate after a discarded step may refuse; freeing is what matters
             fmu.freeInstance()
+        if fmu is not None:
+            self._refuse_steps("the instance is closed", 3)
         if self._unzipdir is not None:
             shutil.rmtree(self._unzipdir, ignore_errors=True)
             self._unzipdir = None
