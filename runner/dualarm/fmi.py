@@ -200,9 +200,10 @@ class PlantFMU:
 
     def read(self) -> np.ndarray:
         """All outputs, (31,), in one ``fmi2GetReal`` call; slice with ``OUTPUTS``."""
+        first = len(self.messages)
         status = self._get_real(self._c, self._vr_out, self._n_out, self._out)
         if status > fmi2Warning:
-            raise self._fail(FMICallException("fmi2GetReal", status), float("nan"), len(self.messages))
+            raise self._fail(FMICallException("fmi2GetReal", status), float("nan"), first)
         return self._out_array.copy()
 
     def close(self) -> None:
