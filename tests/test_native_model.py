@@ -59,9 +59,9 @@ def test_chain_terms_match_numpy_at_random_states(native):
             state = chain.evaluate(*z.tolist(), *dz.tolist())
         except (UnreachablePoseError, SingularPoseError):
             with pytest.raises((UnreachablePoseError, SingularPoseError)):
-                c_chain.evaluate(z, dz)
+                c_chain.terms(z, dz)
             continue
-        c_state = c_chain.evaluate(z, dz)
+        c_state = c_chain.terms(z, dz)
         zddot = chain.zddot(state, tau_net.tolist())
         c_zddot = c_chain.zddot(c_state, tau_net)
         assert _rel(zddot, c_zddot) <= 1e-12, ("zddot", z, dz)
@@ -71,9 +71,9 @@ def test_chain_terms_match_numpy_at_random_states(native):
         terms = chain.terms(z, dz)
         y, w = rng.normal(size=3), rng.normal(size=3)
         assert _rel(terms.q, [[t.q1, t.q2, t.q3] for t in state.arms]) == 0.0
-        assert _rel(chain.joint_rates(terms, y).ravel(), c_chain.joint_rates(c_state, y)) <= 1e-12
-        assert _rel(chain.reference_torques(terms, y, w).ravel(), c_chain.reference_torques(c_state, y, w)) <= 1e-12
-        assert _rel(chain.contact_torques(terms, w).ravel(), c_chain.contact_torques(c_state, w)) <= 1e-12
+        assert _rel(chain.joint_rates(terms, y), c_chain.joint_rates(c_state, y)) <= 1e-12
+        assert _rel(chain.reference_torques(terms, y, w), c_chain.reference_torques(c_state, y, w)) <= 1e-12
+        assert _rel(chain.contact_torques(terms, w), c_chain.contact_torques(c_state, w)) <= 1e-12
         checked += 1
     assert checked >= 150, f"only {checked} of {STATES} random states were reachable"
 

@@ -16,7 +16,8 @@ from numpy.testing import assert_allclose
 
 from dualarm.benchmarks.controllers import closed_loop
 from dualarm.controllers import CONTROLLERS, nominal_model
-from dualarm.controllers.nominal_model import KernelChain, nominal_chain
+from dualarm.controllers.nominal_model import nominal_chain
+from dualarm.native_model import NativeChain
 from dualarm.native_build import NativeBuildError, find_compiler
 from dualarm_plant import ClosedChain, PlantParams, UnreachablePoseError
 
@@ -34,12 +35,12 @@ def _states(n: int, seed: int):
 
 def test_nominal_chain_is_the_kernel_when_a_compiler_exists():
     chain = nominal_chain(PARAMS)
-    assert isinstance(chain, KernelChain)
+    assert isinstance(chain, NativeChain)
     assert chain.body.m_o == ClosedChain(PARAMS).body.m_o
 
 
 def test_kernel_products_equal_the_python_chain():
-    kernel, python = KernelChain(PARAMS), ClosedChain(PARAMS)
+    kernel, python = NativeChain(PARAMS), ClosedChain(PARAMS)
     for z, dz, y, w in _states(200, seed=11):
         tk, tp = kernel.terms(z, dz), python.terms(z, dz)
         for name, args in (("joint_rates", (y,)), ("reference_torques", (y, w)), ("contact_torques", (w,))):
@@ -49,7 +50,7 @@ def test_kernel_products_equal_the_python_chain():
 
 
 def test_kernel_terms_are_independent_and_results_are_fresh_arrays():
-    kernel = KernelChain(PARAMS)
+    kernel = NativeChain(PARAMS)
     (z1, dz1, y, _), (z2, dz2, _, _) = _states(2, seed=12)
     t1 = kernel.terms(z1, dz1)
     before = kernel.joint_rates(t1, y)
@@ -63,17 +64,17 @@ def test_kernel_terms_are_independent_and_results_are_fresh_arrays():
 def test_kernel_raises_the_plant_error_for_an_unreachable_pose():
     """The loop stops a controller on an ArithmeticError; the kernel raises the plant's error class."""
     with pytest.raises(UnreachablePoseError, match="arm 1: hand pose .* out of reach"):
-        KernelChain(PlantParams()).terms(np.array([10.0, 10.0, 0.0]), np.zeros(3))
+        NativeChain(PlantParams()).terms(np.array([10.0, 10.0, 0.0]), np.zeros(3))
     assert issubclass(UnreachablePoseError, ArithmeticError)
 
 
 def test_kernel_rejects_a_bad_parameter():
     with pytest.raises(ValueError, match="expected a positive number"):
-        KernelChain(PlantParams(object_mass=-1.0))
+        NativeChain(PlantParams(object_mass=-1.0))
 
 
 def test_without_a_compiler_the_controllers_fall_back_to_the_python_chain(monkeypatch):
-    nominal_model._kernel.cache_clear()
+    nominal_model.native_available.cache_clear()
     monkeypatch.setattr(nominal_model, "library", _no_library)
     try:
         with pytest.warns(RuntimeWarning, match="Python nominal model"):
@@ -82,10 +83,8 @@ def test_without_a_compiler_the_controllers_fall_back_to_the_python_chain(monkey
         with warnings.catch_warnings():
             warnings.simplefilter("error")                 # warned once, not per controller
             assert isinstance(CONTROLLERS["ftsmc"](CONTROLLERS["ftsmc"].Settings(), PARAMS, 1e-3).chain, ClosedChain)
-        with pytest.raises(NativeBuildError):
-            KernelChain(PARAMS)
     finally:
-        nominal_model._kernel.cache_clear()
+        nominal_model.native_available.cache_clear()
 
 
 def _no_library():

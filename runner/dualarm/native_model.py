@@ -1,7 +1,8 @@
 """The plant's C equations (``dualarm_plant/native/dualarm_model.c``) in this process, through ctypes.
 
 The same C that the native FMU runs, compiled alone as a library (:func:`dualarm.native_build.model_library`).
-:class:`NativeChain` evaluates the closed chain at a state; :class:`NativePlant` steps it like
+:class:`NativeChain` is the closed chain with ``ClosedChain``'s methods (the controllers' nominal model,
+:func:`dualarm.controllers.nominal_model.nominal_chain`); :class:`NativePlant` steps it like
 ``dualarm_plant.Plant``. The C structs are opaque buffers here (their sizes come from the library).
 Errors are the plant package's: ``UnreachablePoseError``, ``SingularPoseError``, ``NonFiniteError``,
 and ``ValueError`` for a bad parameter or step size.
@@ -16,7 +17,8 @@ import ctypes
 from functools import lru_cache
 
 import numpy as np
-from dualarm_plant import NonFiniteError, PlantConfig, PlantParams, SingularPoseError, UnreachablePoseError, flat
+from dualarm_plant import (NonFiniteError, PlantConfig, PlantParams, RigidObject, SingularPoseError,
+                           UnreachablePoseError, flat)
 
 from dualarm.native_build import model_library
 
@@ -24,6 +26,19 @@ _MESSAGE_SIZE = 512
 _ERRORS = {1: UnreachablePoseError, 2: SingularPoseError, 3: NonFiniteError, 4: ValueError}
 _D = ctypes.POINTER(ctypes.c_double)
 _P = ctypes.c_void_p
+
+
+@lru_cache(maxsize=1)
+def _fast_library() -> ctypes.CDLL:
+    """A second handle on the model library whose functions keep ``argtypes`` unset (no per-call argument
+    conversion): for :class:`NativeChain`'s hot path, where every argument is already a ctypes object."""
+    lib = ctypes.CDLL(str(model_library()))
+    for name in ("da_chain_evaluate", "da_chain_zddot"):
+        getattr(lib, name).restype = ctypes.c_int
+    for name in ("da_chain_joint_rates", "da_chain_reference_torques", "da_chain_contact_torques",
+                 "da_chain_wrenches"):
+        getattr(lib, name).restype = None
+    return lib
 
 
 @lru_cache(maxsize=1)
@@ -53,7 +68,7 @@ def _vector(values, size: int) -> ctypes.Array:
     return (ctypes.c_double * size)(*array.tolist())
 
 
-def _raise(status: int, message: ctypes.Array) -> None:
+def raise_for_status(status: int, message: ctypes.Array) -> None:
     if status:
         raise _ERRORS.get(status, RuntimeError)(message.value.decode("utf-8", "replace"))
 
@@ -65,56 +80,109 @@ def parameter_vector(config: PlantConfig) -> ctypes.Array:
 
 
 class NativeChain:
-    """The closed chain of ``params`` in C: :meth:`evaluate` gives a state, the other methods use one.
+    """The closed chain of ``params`` in C, with :class:`dualarm_plant.ClosedChain`'s methods on a state.
 
-    Shapes and units are those of ``dualarm_plant.ClosedChain``'s float methods.
+    ``terms(z, dz)`` evaluates the chain into an opaque C state (a ctypes array); ``joint_rates``,
+    ``reference_torques`` and ``contact_torques`` (each (2, 3), as ``ClosedChain``'s), ``zddot`` (3,),
+    ``wrenches`` (6,) and ``condition`` use one. Shapes and units are ``ClosedChain``'s.
+
+    These are the controllers' hot path (several calls a control step): the per-call functions come from
+    a second handle on the library whose ``argtypes`` stay unset, every argument is a ctypes object made
+    once, inputs are copied into buffers allocated once, and each result is returned as a new array.
+
+    Attributes
+    ----------
+    params : PlantParams
+    body : RigidObject  the object (``body.wrench``), as ``ClosedChain.body``
+
+    Raises
+    ------
+    NativeBuildError
+        Without a C compiler.
+    ValueError
+        If the C rejects a parameter.
     """
 
     def __init__(self, params: PlantParams) -> None:
-        self._lib = lib = library()
+        checked, lib = library(), _fast_library()
+        self.params = params
+        self.body = RigidObject(params)
         self._message = ctypes.create_string_buffer(_MESSAGE_SIZE)
-        self._chain = ctypes.create_string_buffer(lib.da_chain_size())
+        self._message_size = ctypes.c_size_t(_MESSAGE_SIZE)
+        self._chain = ctypes.create_string_buffer(checked.da_chain_size())
         p = parameter_vector(PlantConfig(params=params))
-        _raise(lib.da_check_parameters(p, self._message, _MESSAGE_SIZE), self._message)
-        lib.da_chain_init(self._chain, p)
+        raise_for_status(checked.da_check_parameters(p, self._message, _MESSAGE_SIZE), self._message)
+        checked.da_chain_init(self._chain, p)
+        # A state as an array of doubles (the struct holds only doubles): cheaper to make than a string buffer.
+        self._State = ctypes.c_double * -(-checked.da_chain_state_size() // ctypes.sizeof(ctypes.c_double))
+        self._evaluate, self._zddot = lib.da_chain_evaluate, lib.da_chain_zddot
+        self._joint_rates, self._reference_torques = lib.da_chain_joint_rates, lib.da_chain_reference_torques
+        self._contact_torques, self._wrenches = lib.da_chain_contact_torques, lib.da_chain_wrenches
+        self._condition = checked.da_chain_condition
+        self._in = (ctypes.c_double * 12)()           # inputs: two object-space vectors, then 6 torques
+        self._a = (ctypes.c_double * 3).from_buffer(self._in)
+        self._b = (ctypes.c_double * 3).from_buffer(self._in, 24)
+        self._tau = (ctypes.c_double * 6).from_buffer(self._in, 48)
+        self._in_a, self._in_b = np.ctypeslib.as_array(self._a), np.ctypeslib.as_array(self._b)
+        self._in_tau = np.ctypeslib.as_array(self._tau)
+        self._out = (ctypes.c_double * 6)()
+        self._out3 = (ctypes.c_double * 3).from_buffer(self._out)
+        self._out_array = np.ctypeslib.as_array(self._out)
+        self._out_arms = self._out_array.reshape(2, 3)
 
-    def evaluate(self, z, dz) -> ctypes.Array:
-        """A chain state (opaque buffer) at pose z (3,) and velocity dz (3,); raises as ``ClosedChain.evaluate``."""
-        state = ctypes.create_string_buffer(self._lib.da_chain_state_size())
-        _raise(self._lib.da_chain_evaluate(self._chain, _vector(z, 3), _vector(dz, 3), state, self._message,
-                                           _MESSAGE_SIZE), self._message)
+    def terms(self, z, dz) -> ctypes.Array:
+        """The chain's torque-independent terms at pose z (3,) and velocity dz (3,), as an opaque C state.
+
+        Raises
+        ------
+        UnreachablePoseError, SingularPoseError
+            As :meth:`dualarm_plant.ClosedChain.terms`.
+        """
+        state = self._State()
+        self._in_a[:] = z
+        self._in_b[:] = dz
+        status = self._evaluate(self._chain, self._a, self._b, state, self._message, self._message_size)
+        if status:
+            raise_for_status(status, self._message)
         return state
 
-    def _call(self, name: str, *args, size: int = 6) -> np.ndarray:
-        out = (ctypes.c_double * size)()
-        getattr(self._lib, name)(*args, out)
-        return np.array(out)
+    def joint_rates(self, terms: ctypes.Array, y) -> np.ndarray:
+        """``A y`` (2, 3), rad/s, for an object-space vector y (3,)."""
+        self._in_a[:] = y
+        self._joint_rates(terms, self._a, self._out)
+        return self._out_arms.copy()
 
-    def zddot(self, state, tau_net) -> np.ndarray:
-        """Object acceleration (3,) for tau - tau_d (6,), N m."""
-        out = (ctypes.c_double * 3)()
-        _raise(self._lib.da_chain_zddot(state, _vector(tau_net, 6), out, self._message, _MESSAGE_SIZE), self._message)
-        return np.array(out)
+    def reference_torques(self, terms: ctypes.Array, dz_r, ddz_r) -> np.ndarray:
+        """``H qddot_r + C qdot_r + G`` (2, 3), N m, for the object-space reference motion ``dz_r``, ``ddz_r`` (3,)."""
+        self._in_a[:] = dz_r
+        self._in_b[:] = ddz_r
+        self._reference_torques(self._chain, terms, self._a, self._b, self._out)
+        return self._out_arms.copy()
 
-    def wrenches(self, state, zddot, tau_net) -> np.ndarray:
-        """Contact wrenches on the object (6,), (N, N, N m) per arm."""
-        return self._call("da_chain_wrenches", self._chain, state, _vector(zddot, 3), _vector(tau_net, 6))
+    def contact_torques(self, terms: ctypes.Array, F_z) -> np.ndarray:
+        """``J_B^T E^+ F_z`` (2, 3), N m, for the total object wrench ``F_z`` (3,), (N, N, N m)."""
+        self._in_a[:] = F_z
+        self._contact_torques(self._chain, terms, self._a, self._out)
+        return self._out_arms.copy()
 
-    def condition(self, state) -> float:
+    def zddot(self, terms: ctypes.Array, tau_net) -> np.ndarray:
+        """Object acceleration (3,) for joint torques minus disturbances ``tau_net`` (6,), N m."""
+        self._in_tau[:] = np.ravel(tau_net)
+        status = self._zddot(terms, self._tau, self._out3, self._message, self._message_size)
+        if status:
+            raise_for_status(status, self._message)
+        return self._out_array[:3].copy()
+
+    def wrenches(self, terms: ctypes.Array, zddot, tau_net) -> np.ndarray:
+        """Contact wrenches on the object (6,), (N, N, N m) per arm, for ``zddot`` (3,) and ``tau_net`` (6,)."""
+        self._in_a[:] = zddot
+        self._in_tau[:] = np.ravel(tau_net)
+        self._wrenches(self._chain, terms, self._a, self._tau, self._out)
+        return self._out_array.copy()
+
+    def condition(self, terms: ctypes.Array) -> float:
         """Worst arm Jacobian condition number (Frobenius norm)."""
-        return float(self._lib.da_chain_condition(self._chain, state))
-
-    def joint_rates(self, state, y) -> np.ndarray:
-        """``A y`` (6,) for an object-space vector y (3,)."""
-        return self._call("da_chain_joint_rates", state, _vector(y, 3))
-
-    def reference_torques(self, state, dz_r, ddz_r) -> np.ndarray:
-        """``H qddot_r + C qdot_r + G`` (6,), N m."""
-        return self._call("da_chain_reference_torques", self._chain, state, _vector(dz_r, 3), _vector(ddz_r, 3))
-
-    def contact_torques(self, state, F_z) -> np.ndarray:
-        """``J_B^T E^+ F_z`` (6,), N m."""
-        return self._call("da_chain_contact_torques", self._chain, state, _vector(F_z, 3))
+        return float(self._condition(self._chain, terms))
 
 
 class NativePlant:
@@ -124,21 +192,21 @@ class NativePlant:
         self._lib = lib = library()
         self._message = ctypes.create_string_buffer(_MESSAGE_SIZE)
         self._plant = ctypes.create_string_buffer(lib.da_plant_size())
-        _raise(lib.da_plant_init(self._plant, parameter_vector(config or PlantConfig()), self._message,
+        raise_for_status(lib.da_plant_init(self._plant, parameter_vector(config or PlantConfig()), self._message,
                                  _MESSAGE_SIZE), self._message)
 
     def step(self, tau, tau_d, h: float) -> None:
         """Advance by h s with tau (6,) and tau_d (6,), N m, held; raises as ``Plant.step`` (state kept)."""
-        _raise(self._lib.da_plant_step(self._plant, _vector(tau, 6), _vector(tau_d, 6), float(h), self._message,
+        raise_for_status(self._lib.da_plant_step(self._plant, _vector(tau, 6), _vector(tau_d, 6), float(h), self._message,
                                        _MESSAGE_SIZE), self._message)
 
     def set_state(self, t: float, z, dz, tau, tau_d) -> None:
         """Make ``(t, z, dz)`` with held ``tau``, ``tau_d`` the current state (checked as after a step)."""
-        _raise(self._lib.da_plant_set(self._plant, float(t), _vector(z, 3), _vector(dz, 3), _vector(tau, 6),
+        raise_for_status(self._lib.da_plant_set(self._plant, float(t), _vector(z, 3), _vector(dz, 3), _vector(tau, 6),
                                       _vector(tau_d, 6), self._message, _MESSAGE_SIZE), self._message)
 
     def outputs(self) -> np.ndarray:
         """The 31 outputs at the current time."""
         out = (ctypes.c_double * flat.OUTPUT_SIZE)()
-        _raise(self._lib.da_plant_outputs(self._plant, out, self._message, _MESSAGE_SIZE), self._message)
+        raise_for_status(self._lib.da_plant_outputs(self._plant, out, self._message, _MESSAGE_SIZE), self._message)
         return np.array(out)

@@ -29,7 +29,8 @@ from dualarm_plant import ClosedChain, PlantParams
 
 from ..config import validate
 from ..controllers import CONTROLLERS, Measurement, Reference
-from ..controllers.nominal_model import KernelChain, nominal_chain
+from ..controllers.nominal_model import nominal_chain
+from ..native_model import NativeChain
 from ..disturbance import DisturbanceSettings
 from ..experiment import BASE_COLUMNS, ControllerRun, simulate
 from ..fmi import PlantFMU
@@ -158,7 +159,7 @@ class _CachedModel:
         return self.products[2].copy()
 
 
-def _products(chain: ClosedChain | KernelChain, terms, dz_d: np.ndarray, ddz_d: np.ndarray, F_z: np.ndarray):
+def _products(chain: ClosedChain | NativeChain, terms, dz_d: np.ndarray, ddz_d: np.ndarray, F_z: np.ndarray):
     """The chain's products a controller step calls, at stand-in arguments (reference motion, a wrench)."""
     return (chain.joint_rates(terms, dz_d), chain.reference_torques(terms, dz_d, ddz_d),
             chain.contact_torques(terms, F_z))
