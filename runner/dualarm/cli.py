@@ -22,6 +22,7 @@ _COMMANDS = {
     "schema": ("dualarm.config", "print the JSON Schema of experiment files"),
     "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
+    "stability": ("dualarm.stability", "predict each controller's stability: spectral radius, largest period and gain"),
 }
 
 
@@ -71,6 +72,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=["process", "dask"], default="process")
     p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+
+    p = add("stability")
+    p.add_argument("file", type=Path)
+    _add_set_option(p)
+    p.add_argument("--json", action="store_true", help="print one JSON line {controllers: {NAME: {...}}}")
     return parser
 
 

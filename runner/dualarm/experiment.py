@@ -19,6 +19,13 @@ Divergence: a non-finite output or torque, an ``FMUError`` (e.g. the plant refus
 an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``divergence.max_abs_error``
 stops that controller at t_k; its status becomes "diverged" with the cause and ``t_end``, its
 partial timeseries is kept, and the other controllers still run.
+
+Oscillation: a run that reaches the end inside the bound but whose torques chatter over its last
+``divergence.oscillation_window`` seconds (``dualarm.oscillation``) gets status "oscillating", with
+the cause and the onset ``t_oscillation``; like "diverged" it is not ok (exit 1 for a main run).
+
+Metrics are computed over the whole run and over ``metrics.window`` (``window`` in each controller's
+metrics, ``improvement_pct_window`` beside ``improvement_pct``).
 """
 
 from __future__ import annotations
@@ -43,7 +50,9 @@ from dualarm.fmi import FMUError, PlantFMU
 from dualarm.fmu_build import build_fmu, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
-from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
+from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
+from dualarm.oscillation import detect
+from dualarm.stability import predictions, unstable_warnings
 from dualarm.results import (atomic_run_dir, column_names, write_config, write_json, write_metrics_csv,
                              write_timeseries)
 from dualarm.trajectory import QuinticPath
@@ -201,8 +210,14 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     blocks = [*BASE_COLUMNS, *signals.items()]
     data = np.hstack([*(columns[name].reshape(n, -1) for name, _ in BASE_COLUMNS), diag])
     has_tau = np.all(np.isfinite(tau), axis=1)
-    metrics = {"status": status, "error": error, "t_end": float(t[k_end]),
-               **controller_metrics(e[finite], tau[has_tau], F_int[finite])}
+    t_oscillation = None
+    if status == "ok":
+        osc = detect(t[:n], tau, config.divergence.oscillation_window, config.divergence.max_torque_second_difference)
+        if osc is not None:
+            status, error, t_oscillation = "oscillating", osc.cause, osc.onset
+    metrics = {"status": status, "error": error, "t_end": float(t[k_end]), "t_oscillation": t_oscillation,
+               **controller_metrics(e[finite], tau[has_tau], F_int[finite]),
+               "window": window_metrics(t[:n][finite], e[finite], config.metrics.window)}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
 
@@ -250,7 +265,7 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
 
 
 def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | None = None,
-                   fmu_path: Path | None = None, progress: bool = False) -> RunResult:
+                   fmu_path: Path | None = None, progress: bool = False, predict_stability: bool = True) -> RunResult:
     """Simulate every controller (and every ablation), write the run directory atomically, draw the report.
 
     Parameters
@@ -265,6 +280,9 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
     progress : bool
         Show a tqdm progress bar on stderr.
+    predict_stability : bool
+        Add the stability predictor's verdict per controller (``dualarm.stability``) as ``stability``
+        in metrics.json (about 0.3-2 s per controller).
 
     Returns
     -------
@@ -288,7 +306,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
             vruns = _run_all(fmu, variant, cache, bar)
             vmetrics = {name: r.metrics for name, r in vruns.items()}
             ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
-                              "improvement_pct": improvements(vmetrics, variant.baseline_name)})
+                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
+                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
     finally:
         if bar is not None:
             bar.close()
@@ -296,10 +315,16 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
             fmu.close()
 
     controllers = {name: r.metrics for name, r in runs.items()}
+    if predict_stability:
+        predicted = predictions(config)
+    else:
+        predicted = {}
     metrics = {"baseline": config.baseline_name, "controllers": controllers,
                "improvement_pct": improvements(controllers, config.baseline_name),
+               "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
                "ablations": ablations,
-               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()}}
+               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+               "stability": predicted}
     with atomic_run_dir(out_dir) as tmp:
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
         write_json(tmp / "versions.json", versions(fmu_path))
@@ -308,7 +333,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         write_json(tmp / "metrics.json", _finite(metrics))
         write_metrics_csv(tmp / "metrics.csv", metrics)
     write_report(Path(out_dir))
-    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+    errors = [f"{name}: {m['status']}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
     return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
 
 
@@ -322,8 +347,12 @@ def _summary(result: RunResult) -> str:
         if imp is not None:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
                          + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
-    lines += [f"diverged: {e}" for e in result.errors]
-    lines += [f"ablation {a['name']}: {name} diverged (recorded in metrics.json): {m['error']}"
+    for name, imp in result.metrics["improvement_pct_window"].items():
+        if imp is not None:
+            lines.append(f"improvement of {name} over {result.metrics['baseline']} in the window: "
+                         + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
+    lines += [f"not ok: {e}" for e in result.errors]
+    lines += [f"ablation {a['name']}: {name} {m['status']} (recorded in metrics.json): {m['error']}"
               for a in result.metrics["ablations"] for name, m in a["controllers"].items() if m["status"] != "ok"]
     lines.append(f"results in {result.out_dir}/")
     return "\n".join(lines)
@@ -341,6 +370,8 @@ def cli_run(args: Any) -> int:
         return EXIT_BAD_INPUT
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
+    for line in unstable_warnings(result.metrics["stability"]):
+        print(f"warning: {line}", file=sys.stderr)
     if args.json:
         files = sorted(str(p) for p in result.out_dir.rglob("*") if p.is_file())
         print(json.dumps({"out_dir": str(result.out_dir), "files": files, "failed": result.failed,

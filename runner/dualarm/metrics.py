@@ -5,6 +5,8 @@
 - RMS torque: ``sqrt(mean over samples and the 6 joints of tau^2)``, N m
 - RMS internal force: ``sqrt(mean over samples and both contacts of f_x^2 + f_y^2)`` of the
   internal (squeeze) wrench ``(I - E^+ E) F``, N (moments left out: other unit)
+- the same RMSE and max abs error over a time window ``[t0, t1]`` (default from 1 s to the end:
+  after the reaching phase of a run that starts off the path)
 - improvement % of a controller over the baseline: ``100 (rmse_base - rmse) / rmse_base`` per axis
   (the paper's last column: (0.0564 - 0.0177) / 0.0564 = 68.6 %)
 """
@@ -91,8 +93,30 @@ def controller_metrics(e: np.ndarray, tau: np.ndarray, F_int: np.ndarray) -> dic
             "rms_internal_force": rms_internal_force(F_int)}
 
 
-def improvements(controllers: Mapping[str, Mapping], baseline: str | None) -> dict[str, dict[str, float] | None]:
-    """Improvement % of every controller but the baseline; None where either run diverged."""
+def window_metrics(t: np.ndarray, e: np.ndarray, window: tuple[float, float | None]) -> dict[str, object]:
+    """RMSE and max abs error over the samples with ``t0 <= t <= t1``.
+
+    Parameters
+    ----------
+    t : (N,) s;  e : (N, 3) tracking errors (m, m, rad) at those times
+    window : (t0, t1) s; t1 None: to the last sample
+
+    Returns
+    -------
+    ``{"t": [t0, t1], "rmse": {x, y, theta}, "max_abs_error": {...}}`` with t1 the last sample in the
+    window; values None if no sample falls in it (a run shorter than t0, or stopped before)
+    """
+    t0, t1 = window
+    inside = (t >= t0 - 1e-12) & (t <= (np.inf if t1 is None else t1 + 1e-12))
+    if not inside.any():
+        return {"t": [t0, t1], "rmse": dict.fromkeys(AXES), "max_abs_error": dict.fromkeys(AXES)}
+    return {"t": [t0, float(t[inside][-1])], "rmse": rmse(e[inside]), "max_abs_error": max_abs_error(e[inside])}
+
+
+def improvements(controllers: Mapping[str, Mapping], baseline: str | None,
+                 window: bool = False) -> dict[str, dict[str, float] | None]:
+    """Improvement % of every controller but the baseline (over the whole run, or over the metrics
+    window with ``window=True``); None where either run is not ok or has no samples in the window."""
     if baseline is None or baseline not in controllers:
         return {}
     base = controllers[baseline]
@@ -101,5 +125,7 @@ def improvements(controllers: Mapping[str, Mapping], baseline: str | None) -> di
         if name == baseline:
             continue
         ok = base["status"] == "ok" and m["status"] == "ok"
-        out[name] = improvement_pct(base["rmse"], m["rmse"]) if ok else None
+        b, o = (base["window"]["rmse"], m["window"]["rmse"]) if window else (base["rmse"], m["rmse"])
+        ok = ok and None not in (*b.values(), *o.values())
+        out[name] = improvement_pct(b, o) if ok else None
     return out

@@ -95,13 +95,18 @@ def metrics_rows(metrics: Mapping) -> tuple[list[str], list[list[object]]]:
     """``metrics.csv`` content: one row per controller."""
     header = ["controller", "status", "t_end"]
     header += [f"rmse_{a}" for a in AXES] + [f"max_abs_error_{a}" for a in AXES]
-    header += ["rms_torque", "rms_internal_force"] + [f"improvement_pct_{a}" for a in AXES] + ["error"]
+    header += ["rms_torque", "rms_internal_force"] + [f"improvement_pct_{a}" for a in AXES]
+    header += ["window_t0", "window_t1"] + [f"window_rmse_{a}" for a in AXES] + [f"window_max_abs_error_{a}" for a in AXES]
+    header += [f"window_improvement_pct_{a}" for a in AXES] + ["error"]
     rows = []
     for name, m in metrics["controllers"].items():
         imp = metrics["improvement_pct"].get(name) or {}
+        wimp = metrics.get("improvement_pct_window", {}).get(name) or {}
+        w = m["window"]
         rows.append([name, m["status"], m["t_end"], *(m["rmse"][a] for a in AXES),
                      *(m["max_abs_error"][a] for a in AXES), m["rms_torque"], m["rms_internal_force"],
-                     *(imp.get(a, "") for a in AXES), m["error"] or ""])
+                     *(imp.get(a, "") for a in AXES), *w["t"], *(w["rmse"][a] for a in AXES),
+                     *(w["max_abs_error"][a] for a in AXES), *(wimp.get(a, "") for a in AXES), m["error"] or ""])
     return header, rows
 
 

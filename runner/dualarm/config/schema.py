@@ -144,10 +144,31 @@ class OutputsSection(_Model):
 
 
 class DivergenceSection(_Model):
-    """When a run is stopped as diverged (besides NaN and FMU errors)."""
+    """When a run is stopped as diverged (besides NaN and FMU errors), and when a finished run is
+    marked as oscillating (``dualarm.oscillation``)."""
 
     max_abs_error: _vector(3, "positive", "m, m, rad") = Field(
         (0.1, 0.1, 0.5), description="bound on |z_d - z| per axis (m, m, rad)")
+    oscillation_window: Positive = Field(
+        0.5, description="s; the oscillation criterion looks at the torques over the run's last this many seconds")
+    max_torque_second_difference: Positive = Field(
+        0.1, description="N m; a run whose torques' RMS second difference over the last oscillation_window "
+                         "exceeds this is 'oscillating' (smooth runs: < 0.002; limit cycles: 0.7 to 1e5)")
+
+
+class MetricsSection(_Model):
+    """What the metrics are computed over, besides the whole run."""
+
+    window: tuple[Annotated[float, Field(ge=0.0, allow_inf_nan=False)],
+                  Annotated[float, Field(gt=0.0, allow_inf_nan=False)] | None] = Field(
+        (1.0, None), description="s; [t0, t1] of the window metrics (t1 null: to the end of the run)")
+
+    @model_validator(mode="after")
+    def _ordered(self) -> "MetricsSection":
+        t0, t1 = self.window
+        if t1 is not None and not t1 > t0:
+            raise _expected(f"window [t0, t1] with t1 > t0 (or t1 null), got [{t0}, {t1}]")
+        return self
 
 
 class Ablation(_Model):
@@ -261,6 +282,7 @@ class ExperimentConfig(_Model):
     timing: TimingSection = TimingSection()
     outputs: OutputsSection = OutputsSection()
     divergence: DivergenceSection = DivergenceSection()
+    metrics: MetricsSection = MetricsSection()
     ablations: tuple[Ablation, ...] = ()
     sweep: SweepSection | None = None
 
