@@ -13,7 +13,8 @@ factors 1-2, the authors' disturbance x 1 and x 5) r stays below 0.002 N m; the 
 measured (FTSMC with layers 0.1 at 1 ms, NN-FTSMC past its period or gain limit) give 0.7 to
 1e5 N m. The default threshold, 0.1 N m, sits between them with a factor of about 7 on either side.
 
-The onset reported is the start of the last stretch of the run in which the same RMS over a
+The first ``window`` seconds of a run are never looked at (the start transient: weights from zero,
+a reaching phase), so a run shorter than two windows is not checked. The onset reported is the start of the last stretch of the run in which the same RMS over a
 sliding window of ``ONSET_WINDOW`` seconds stays above the threshold.
 """
 
@@ -51,10 +52,11 @@ def detect(t: np.ndarray, tau: np.ndarray, window: float, threshold: float) -> O
     ----------
     t : (K,) s, the control instants
     tau : (K, 6) N m, the torque applied from each
-    window : s, the stretch at the end of the run the criterion is evaluated on
+    window : s, the stretch at the end of the run the criterion is evaluated on (from ``t[0] + window`` at the
+        earliest)
     threshold : N m, largest RMS second difference of a smooth run
     """
-    last = t >= t[-1] - window
+    last = t >= max(t[-1] - window, t[0] + window)      # never the start transient: runs < 2 windows pass
     rms = second_difference_rms(tau[last])
     if not rms > threshold:
         return None
