@@ -44,7 +44,7 @@ timing:
 metrics:
   window: [1.0, null]
 outputs:
-  plots: [disturbance, x, y, theta, torques, estimates]
+  plots: [paper_figures, disturbance, x, y, theta, torques, estimates]
   animation: false
 divergence:
   max_abs_error: [0.1, 0.1, 0.5]

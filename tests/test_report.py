@@ -20,7 +20,7 @@ from run_dir_factory import make_run_dir
 
 AXES = ("x", "y", "theta")
 ALL_PLOTS = {"fig2_disturbance", "fig3_x", "fig4_y", "fig5_theta", "fig6_object_wrench", "joint_torques",
-             "contact_forces", "internal_forces", "estimates_nn_ftsmc", "sliding_variables"}
+             "contact_forces", "internal_forces", "estimates_nn_ftsmc", "sliding_variables", "paper_figs2-5"}
 # report.md prints measured numbers with 4 significant digits: relative rounding error <= 5e-4
 PRINT_RTOL = 5e-4
 # tests other than the first draw a few plots only: the drawing code is shared by all of them

@@ -44,7 +44,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "stability"])
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")

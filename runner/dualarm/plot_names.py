@@ -9,4 +9,4 @@ from __future__ import annotations
 
 #: Plot names accepted in a config's ``outputs.plots`` list, in drawing order.
 PLOT_NAMES = ("disturbance", "x", "y", "theta", "object_wrench", "torques", "contact_forces",
-              "internal_forces", "estimates", "sliding")
+              "internal_forces", "estimates", "sliding", "paper_figures")

@@ -296,6 +296,9 @@ def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[
         elif plot == "sliding":
             if any(has_signal(f, "s_0") or has_signal(f, "s") for f in data.runs.values()):
                 out.append(("sliding_variables", lambda: plot_sliding(data)))
+        elif plot == "paper_figures":
+            from dualarm.paper_figures import plot_paper_figures
+            out.append(("paper_figs2-5", lambda: plot_paper_figures(data)))
     return out
 
 

@@ -1,4 +1,4 @@
-"""``dualarm bench plant|controllers|batch``: each target is ``dualarm.benchmarks.<target>.measure() -> dict``.
+"""``dualarm bench plant|controllers|batch|stability``: each target is ``dualarm.benchmarks.<target>.measure() -> dict``.
 
 Hot paths are measured here and printed, never asserted in tests.
 """
