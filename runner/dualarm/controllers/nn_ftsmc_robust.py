@@ -7,7 +7,7 @@ variable. Against ``K1 = 100`` and the chain's inertia that loop is lightly damp
 (less effective damping: the nominal model under-compensates ``gamma edot``), a longer control
 period (one step of delay in the weights) or the large sliding variable of a reaching phase (the
 weights integrate it) push it over. Three changes, each backed by the stability map's evidence
-(``python -m dualarm.benchmarks.stability_map``):
+(``dualarm batch experiments/stability_map.yaml``, its summary's map table and heatmaps):
 
 1. **Normalised gain.** ``W += -k_I h phi s^T / ||phi||^2``: each step moves the network's output
    by ``-k_I h s``, so the integral gain is ``k_I`` whatever N, the width or feature normalisation
