@@ -68,8 +68,8 @@ def test_short_paper_run_writes_every_output_file(short_run):
     assert line["out_dir"] == str(out) and line["failed"] is False
     assert line["metrics"]["controllers"]["nn_ftsmc"]["status"] == "ok"
     versions = json.loads((out / "versions.json").read_text())
-    assert set(versions) == {"dualarm", "fmu_sha256", "numpy", "fmpy", "pythonfmu", "python"}
-    assert len(versions["fmu_sha256"]) == 64
+    assert set(versions) == {"dualarm", "fmu_sha256", "fmu_source_sha256", "numpy", "fmpy", "pythonfmu", "python"}
+    assert len(versions["fmu_sha256"]) == 64 and len(versions["fmu_source_sha256"]) == 64
 
 
 def test_timeseries_columns_grid_and_signals(short_run):
@@ -173,14 +173,19 @@ def test_tracking_bound_stops_a_run_with_time_and_cause(tmp_path, use_fmu):
     assert abs(e_x[-1]) > 1e-6 and np.all(np.abs(e_x[:-1]) <= 1e-6), "stopped at the first sample past the bound"
 
 
-def test_run_directory_is_replaced_atomically(tmp_path, use_fmu):
+def test_an_earlier_run_of_ours_is_replaced_whole_and_a_foreign_file_in_it_refused(tmp_path, use_fmu, capsys):
     out = tmp_path / "again"
-    out.mkdir()
-    (out / "stale.txt").write_text("old run")
-    code = main(["run", str(PAPER), "--out", str(out), "--set", "timing.duration=0.02", "--set", "ablations=[]",
-                 "--set", "outputs.animation=false"])
-    assert code == 0
-    assert not (out / "stale.txt").exists(), "the old directory is replaced as a whole"
-    assert (out / "metrics.json").is_file()
-    assert sorted(p.name for p in tmp_path.iterdir()) == ["again"], "no temporary siblings left"
+    args = ["run", str(PAPER), "--out", str(out), "--set", "ablations=[]", "--set", "outputs.animation=false",
+            "--set", "outputs.plots=[x]"]
+    assert main(args + ["--set", "timing.duration=0.03"]) == 0
+    assert main(args + ["--set", "timing.duration=0.02"]) == 0, "a run folder of ours is replaced"
+    assert yaml.safe_load((out / "config.yaml").read_text())["timing"]["duration"] == 0.02
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["again"], "no temporary siblings or lock left"
+    (out / "my_notes.txt").write_text("mine")
+    before = sorted(p.relative_to(out) for p in out.rglob("*"))
+    capsys.readouterr()
+    assert main(args + ["--set", "timing.duration=0.01"]) == 2
+    err = capsys.readouterr().err
+    assert f"{out} holds files dualarm did not write (my_notes.txt)" in err, err
+    assert sorted(p.relative_to(out) for p in out.rglob("*")) == before, "nothing touched"
     assert yaml.safe_load((out / "config.yaml").read_text())["timing"]["duration"] == 0.02

@@ -15,10 +15,15 @@ Recorded rows: row k holds the FMU's outputs at t_k (``ddz``, ``F``, ``Fz`` ther
 plant's outputs with the torques of the previous period still held, as the FMU reports them;
 at k = 0 with zero torques), ``tau_k`` and the controller's diagnostics of that step.
 
-Divergence: a non-finite output or torque, an ``FMUError`` (e.g. the plant refusing a pose),
-an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``divergence.max_abs_error``
+Divergence: a non-finite output or torque, an ``FMUError`` in a step (e.g. the plant refusing a
+pose), an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``divergence.max_abs_error``
 stops that controller at t_k; its status becomes "diverged" with the cause and ``t_end``, its
 partial timeseries is kept, and the other controllers still run.
+
+Errors: anything else that goes wrong for one controller (the FMU refusing to initialise, e.g. an
+unreachable ``plant.initial.z``; a controller that cannot be constructed, raises any other
+exception, or returns torques of another shape than (6,)) stops that controller with status
+"error" and the cause, in the same way; the other controllers' results are kept and written.
 """
 
 from __future__ import annotations
@@ -31,7 +36,7 @@ import time
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any
+from typing import Any, Iterable
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -40,12 +45,12 @@ from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_e
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm.fmu_build import build_fmu, fmu_sha256
+from dualarm.fmu_build import build_fmu, built_source_sha256, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
-from dualarm.results import (atomic_run_dir, column_names, write_config, write_json, write_metrics_csv,
-                             write_timeseries)
+from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
+                             write_metrics_csv, write_timeseries)
 from dualarm.trajectory import QuinticPath
 from dualarm_plant.flat import flatten
 
@@ -66,15 +71,30 @@ class RunResult:
     ----------
     out_dir : the run directory
     metrics : the content of metrics.json
-    failed : True if a controller of the main run diverged (exit code 1). A diverging
+    failed : True if a controller of the main run did not finish "ok" (exit code 1). A diverging
         ablation variant is a finding, recorded in ``metrics["ablations"]``, not a failure.
-    errors : one line per diverged controller of the main run
+    errors : one line per such controller of the main run
     """
 
     out_dir: Path
     metrics: dict
     failed: bool
     errors: list[str] = field(default_factory=list)
+
+    @property
+    def status(self) -> str:
+        """The run's status for a batch: :func:`run_status` of its main controllers."""
+        return run_status(m["status"] for m in self.metrics["controllers"].values())
+
+
+def run_status(statuses: Iterable[str]) -> str:
+    """One status for a run from its controllers': "error" if one errored, else "diverged" if one
+    diverged, else the first other status that is not "ok" (e.g. "oscillating"), else "ok"."""
+    statuses = list(statuses)
+    for status in ("error", "diverged", *statuses):
+        if status in statuses and status != "ok":
+            return status
+    return "ok"
 
 
 @dataclass
@@ -134,22 +154,28 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     grid = grid if grid is not None else _Grid.of(config)
     h, K = config.timing.control_period, config.timing.steps
     nominal = config.nominal_params()
-    controller = spec.cls(spec.settings, nominal, h)
-    controller.reset()
-    signals = dict(controller.signals)
-    n_diag = sum(signals.values())
     outputs = fmu.OUTPUTS
     sz, sdz, sq, sdq = outputs["z"], outputs["dz"], outputs["q"], outputs["dq"]
     bound = np.asarray(config.divergence.max_abs_error)
     t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d
-
-    fmu.initialize(grid.parameters, start_time=T0)
-    y = fmu.read()
-    Y = np.full((K + 1, y.size), np.nan)
+    Y = np.full((K + 1, max(part.stop for part in outputs.values())), np.nan)
     tau = np.full((K + 1, 6), np.nan)
-    diag = np.full((K + 1, n_diag), np.nan)
     status, error, k_end, reported = "ok", None, K, 0
-    for k in range(K + 1):
+    signals: dict[str, int] = {}
+    try:
+        controller = spec.cls(spec.settings, nominal, h)
+        controller.reset()
+        signals = dict(controller.signals)
+    except Exception as exc:  # a user's controller may raise anything; it fails this controller only
+        status, error, k_end = "error", f"controller {spec.name!r} could not be set up: {_cause(exc)}", -1
+    diag = np.full((K + 1, sum(signals.values())), np.nan)
+    if status == "ok":
+        try:
+            fmu.initialize(grid.parameters, start_time=T0)
+            y = fmu.read()
+        except Exception as exc:  # FMUError (e.g. an unreachable plant.initial.z) or the FMU layer's own
+            status, error, k_end = "error", f"FMU initialization failed: {_cause(exc)}", -1
+    for k in range(K + 1 if status == "ok" else 0):
         Y[k] = y
         z = y[sz]
         e = z_d[k] - z
@@ -163,11 +189,16 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             try:
                 u = controller.step(float(t[k]), Measurement(z=z, dz=y[sdz], q=y[sq], dq=y[sdq]),
                                     Reference(z_d=z_d[k], dz_d=dz_d[k], ddz_d=ddz_d[k]))
+                if np.shape(u) != (6,):
+                    raise _WrongShape(f"returned torques of shape {np.shape(u)}, expected (6,)")
+                tau[k] = u
                 diag[k] = controller.diagnostics()
             except (ArithmeticError, np.linalg.LinAlgError) as exc:
-                status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {type(exc).__name__}: {exc}"
+                status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {_cause(exc)}"
+            except Exception as exc:  # a bug or a wrong shape in a (user's) controller: this controller only
+                status, error = "error", f"controller {spec.name!r} failed at t = {t[k]:.6g} s: {_cause(exc)}"
             else:
-                tau[k] = u
+                u = tau[k]
                 if not math.isfinite(u.sum()):
                     status, error = "diverged", f"non-finite torque from the controller at t = {t[k]:.6g} s"
         if status != "ok":
@@ -180,6 +211,9 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             y = fmu.read()
         except FMUError as exc:
             status, error, k_end = "diverged", f"FMU error in the step from t = {t[k]:.6g} s: {exc}", k
+            break
+        except Exception as exc:  # the FMU layer failing otherwise is not a plant's divergence
+            status, error, k_end = "error", f"FMU failed in the step from t = {t[k]:.6g} s: {_cause(exc)}", k
             break
         if progress is not None and k % 100 == 99:
             progress.update(100)
@@ -201,10 +235,19 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     blocks = [*BASE_COLUMNS, *signals.items()]
     data = np.hstack([*(columns[name].reshape(n, -1) for name, _ in BASE_COLUMNS), diag])
     has_tau = np.all(np.isfinite(tau), axis=1)
-    metrics = {"status": status, "error": error, "t_end": float(t[k_end]),
+    metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]),
                **controller_metrics(e[finite], tau[has_tau], F_int[finite])}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
+
+
+class _WrongShape(ValueError):
+    """A controller returned torques of another shape than (6,)."""
+
+
+def _cause(exc: BaseException) -> str:
+    """``Type: message`` of an exception, for metrics.json."""
+    return f"{type(exc).__name__}: {exc}"
 
 
 def _finite(obj: Any) -> Any:
@@ -216,9 +259,11 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def versions(fmu_path: Path) -> dict[str, str]:
-    """Versions that made a run: project, FMU sha256, numpy, fmpy, pythonfmu, python."""
+def versions(fmu_path: Path) -> dict[str, str | None]:
+    """Versions that made a run: project, FMU sha256 (file), the FMU's source sha256 (what a batch run id
+    hashes), numpy, fmpy, pythonfmu, python."""
     return {"dualarm": metadata.version("dualarm"), "fmu_sha256": fmu_sha256(fmu_path),
+            "fmu_source_sha256": built_source_sha256(fmu_path),
             "numpy": np.__version__, "fmpy": metadata.version("fmpy"), "pythonfmu": metadata.version("pythonfmu"),
             "python": platform.python_version()}
 
@@ -258,7 +303,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     config : ExperimentConfig
         Validated (``dualarm.config.validate``); a sweep block is ignored here.
     out_dir : Path
-        The run directory (replaced as a whole if it exists).
+        The run directory: created, or replaced as a whole if it is an earlier run folder of ours
+        (``dualarm.results.atomic_run_dir``); checked and locked before anything is simulated.
     fmu : PlantFMU, optional
         An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
     fmu_path : Path, optional
@@ -269,14 +315,40 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     Returns
     -------
     RunResult
+
+    Raises
+    ------
+    dualarm.results.OutDirError
+        ``out_dir`` is something else (a file, a folder with other files) or another process writes it.
     """
     fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
     variants = ablation_configs(config)
     total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
+    with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
+        runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
+        controllers = {name: r.metrics for name, r in runs.items()}
+        metrics = {"baseline": config.baseline_name, "controllers": controllers,
+                   "improvement_pct": improvements(controllers, config.baseline_name),
+                   "ablations": ablations,
+                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()}}
+        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
+        write_json(tmp / "versions.json", versions(fmu_path))
+        for name, r in runs.items():
+            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
+        write_json(tmp / "metrics.json", _finite(metrics))
+        write_metrics_csv(tmp / "metrics.csv", metrics)
+        write_report(tmp)
+    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+    return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
+
+
+def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,
+                  fmu_path: Path, bar_steps: int) -> tuple[dict[str, ControllerRun], list[dict]]:
+    """The main run's controllers and each ablation's metrics (an FMU opened here if ``fmu`` is None)."""
     bar = None
-    if progress:
+    if bar_steps:
         from tqdm import tqdm
-        bar = tqdm(total=total, unit="step", desc=config.name, file=sys.stderr, leave=False)
+        bar = tqdm(total=bar_steps, unit="step", desc=config.name, file=sys.stderr, leave=False)
     own = fmu is None
     if own:
         fmu = PlantFMU(fmu_path)
@@ -294,22 +366,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
             bar.close()
         if own:
             fmu.close()
-
-    controllers = {name: r.metrics for name, r in runs.items()}
-    metrics = {"baseline": config.baseline_name, "controllers": controllers,
-               "improvement_pct": improvements(controllers, config.baseline_name),
-               "ablations": ablations,
-               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()}}
-    with atomic_run_dir(out_dir) as tmp:
-        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
-        for name, r in runs.items():
-            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
-        write_json(tmp / "metrics.json", _finite(metrics))
-        write_metrics_csv(tmp / "metrics.csv", metrics)
-    write_report(Path(out_dir))
-    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
-    return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
+    return runs, ablations
 
 
 def _summary(result: RunResult) -> str:
@@ -322,7 +379,8 @@ def _summary(result: RunResult) -> str:
         if imp is not None:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
                          + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
-    lines += [f"diverged: {e}" for e in result.errors]
+    lines += [f"{name} {m['status']}: {m['error']}" for name, m in result.metrics["controllers"].items()
+              if m["status"] != "ok"]
     lines += [f"ablation {a['name']}: {name} diverged (recorded in metrics.json): {m['error']}"
               for a in result.metrics["ablations"] for name, m in a["controllers"].items() if m["status"] != "ok"]
     lines.append(f"results in {result.out_dir}/")
@@ -332,7 +390,8 @@ def _summary(result: RunResult) -> str:
 def cli_run(args: Any) -> int:
     """``dualarm run FILE [--out DIR] [--set K=V ...] [--json]``.
 
-    Exit codes: 0 ok, 1 a controller diverged, 2 config error (nothing written).
+    Exit codes: 0 ok, 1 a controller diverged or failed (recorded in metrics.json), 2 config error or an
+    ``--out`` that is not ours to replace (nothing written).
     """
     try:
         config = load_experiment(args.file, args.overrides or [], for_run=True)
@@ -340,7 +399,11 @@ def cli_run(args: Any) -> int:
         print("\n".join(exc.errors), file=sys.stderr)
         return EXIT_BAD_INPUT
     out_dir = args.out if args.out is not None else Path("reports") / config.name
-    result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
+    try:
+        result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
+    except OutDirError as exc:
+        print(f"dualarm run: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     if args.json:
         files = sorted(str(p) for p in result.out_dir.rglob("*") if p.is_file())
         print(json.dumps({"out_dir": str(result.out_dir), "files": files, "failed": result.failed,

@@ -299,6 +299,11 @@ def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[
     return out
 
 
+def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str]:
+    """The file stems :func:`write_plots` would write for ``which``, in drawing order (nothing drawn)."""
+    return [stem for stem, _ in _figures(data, which)]
+
+
 def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
     """Draw the requested plots into ``out_dir`` (created) as PNG files.
 

@@ -11,6 +11,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import sys
 from dataclasses import dataclass
 from pathlib import Path
@@ -23,8 +24,10 @@ from pydantic import ValidationError
 
 from dualarm.config import OutputsSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
-from dualarm.plots import PlotData, columns, write_plots
-from dualarm.results import write_text_atomic
+from dualarm.plots import PlotData, columns, planned_plots, write_plots
+from dualarm.metrics_file import read_metrics
+from dualarm.results import (OutDirError, RunDirError, damage, files_under, read_manifest, run_dir_lock,
+                             write_manifest, write_text_atomic)
 from dualarm_plant import PlantParams
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -56,10 +59,6 @@ MODEL_ASSUMPTIONS = (
     "sgn in the control law is replaced by a boundary-layer saturation (paper, section 4).",
     "The same disturbance signal is applied to every controller of the run.",
 )
-
-
-class RunDirError(ValueError):
-    """A directory is not a readable run directory (a file is missing or malformed)."""
 
 
 @dataclass(frozen=True)
@@ -106,27 +105,54 @@ def load_run(run_dir: Path) -> RunRecord:
     if not run_dir.is_dir():
         raise RunDirError(f"{run_dir} is not a run directory: " + ("not a directory" if run_dir.exists()
                                                                    else "no such directory"))
+    problem = damage(run_dir) if read_manifest(run_dir) is not None else None
+    if problem is not None:
+        raise RunDirError(f"{run_dir} is damaged: {problem}")
     config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
     versions = _read_structured(run_dir / "versions.json", json.loads)
-    metrics = _read_structured(run_dir / "metrics.json", json.loads)
+    metrics = read_metrics(run_dir / "metrics.json")
     names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
     if not names:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
+    period = (config.get("timing") or {}).get("control_period")
     runs = {}
     for name in names:
         path = run_dir / "timeseries" / f"{name}.csv"
         if not path.is_file():
             raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
-        if name not in metrics.get("controllers", {}):
+        if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        try:
-            runs[name] = pd.read_csv(path)
-        except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError) as exc:
-            raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
-        for col in ("t", "z[1]", "z_d[1]", "e[1]", "q[1]", "tau_d[1]"):
-            if col not in runs[name].columns:
-                raise RunDirError(f"{path}: missing column {col!r}")
+        runs[name] = _read_timeseries(path, metrics["controllers"][name]["t_end"], period)
     return RunRecord(run_dir, config, versions, metrics, runs)
+
+
+def _read_timeseries(path: Path, t_end: float | None, period: Any) -> pd.DataFrame:
+    """One controller's timeseries, refused if truncated: it must end with a whole line and its rows
+    must run from t = 0 to metrics.json's ``t_end`` every ``control_period``."""
+    with open(path, "rb") as f:
+        f.seek(0, os.SEEK_END)
+        if f.tell() == 0:
+            raise RunDirError(f"{path}: empty file")
+        f.seek(-1, os.SEEK_END)
+        whole = f.read(1) == b"\n"
+    try:
+        frame = pd.read_csv(path)
+    except (pd.errors.ParserError, pd.errors.EmptyDataError, UnicodeDecodeError, ValueError) as exc:
+        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+    for col in ("t", "z[1]", "z_d[1]", "e[1]", "q[1]", "tau_d[1]"):
+        if col not in frame.columns:
+            raise RunDirError(f"{path}: missing column {col!r}")
+    t = pd.to_numeric(frame["t"], errors="coerce").to_numpy(dtype=float)
+    rows = (round(t_end / period) + 1 if isinstance(period, (int, float)) and period > 0 and t_end is not None
+            and len(frame) else len(frame))
+    # t is written with 12 significant digits: 1e-9 relative is far above its rounding, far below a period
+    if not whole or len(frame) != rows or not np.all(np.isfinite(t)) or \
+            (len(frame) and t_end is not None and not math.isclose(t[-1], t_end, rel_tol=1e-9, abs_tol=1e-12)):
+        last = f"{t[-1]:.6g} s" if len(frame) else "no rows"
+        raise RunDirError(f"{path}: truncated or damaged: {len(frame)} rows ending at t = {last}"
+                          + ("" if whole else " (the last line is cut)")
+                          + f", metrics.json says the run ended at t = {t_end} s ({rows} rows)")
+    return frame
 
 
 def _section(model, raw: Any, record: RunRecord):
@@ -430,6 +456,11 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
 def write_report(run_dir: Path) -> Path:
     """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
 
+    Only files of ours are replaced or removed: a file at one of the paths to draw that the run
+    folder's manifest does not list is refused (nothing drawn), and of the earlier plots and
+    animation only those the manifest lists are removed when the config no longer asks for them.
+    The manifest is rewritten last with what the folder now holds of ours.
+
     Parameters
     ----------
     run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
@@ -441,7 +472,8 @@ def write_report(run_dir: Path) -> Path:
     Raises
     ------
     RunDirError
-        If ``run_dir`` is not a run directory (names the missing or malformed file).
+        If ``run_dir`` is not a run directory, is damaged (a file missing or truncated, metrics.json
+        of the wrong shape: names the file and what is wrong) or holds a file of the user's at a path to draw.
     """
     record = load_run(Path(run_dir))
     outputs = _section(OutputsSection, record.config.get("outputs"), record)
@@ -449,30 +481,42 @@ def write_report(run_dir: Path) -> Path:
     ctrl = record.metrics["controllers"]
     data = PlotData(experiment=str(record.config.get("name", record.run_dir.name)), runs=record.runs,
                     diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"})
+    own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
-    plots = write_plots(data, plot_dir, outputs.plots)
-    for stale in sorted(plot_dir.glob("*.png")):
-        if stale not in plots.values():
-            stale.unlink()
     gif = record.run_dir / "animation.gif"
+    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, outputs.plots)]
+    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
+    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
+               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
+    if foreign:
+        raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
+                          "(move them away first)")
+    plots = write_plots(data, plot_dir, outputs.plots)
+    drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
+    for name in sorted(own):   # our earlier plots and animation that this config no longer asks for
+        if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
+            (record.run_dir / name).unlink(missing_ok=True)
     if outputs.animation:
         from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
         write_animation(record.runs, params, gif, title=data.experiment)
-    elif gif.exists():
-        gif.unlink()
     text = render_markdown(record, params, plots, gif if outputs.animation else None)
-    return write_text_atomic(record.run_dir / "report.md", text)
+    path = write_text_atomic(record.run_dir / "report.md", text)
+    present = files_under(record.run_dir)
+    write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)
+    return path
 
 
 def cli_report(args: Any) -> int:
     """``dualarm report DIR``: redraw plots, animation and report.md from saved results (no simulation).
 
-    Exit 0 with the report's path printed, or 2 if DIR is not a run directory (the missing file named).
+    Exit 0 with the report's path printed, or 2 if DIR is not a readable run directory (the missing,
+    damaged or foreign file named) or another dualarm process is writing it.
     """
     try:
-        path = write_report(Path(args.dir))
-    except RunDirError as exc:
+        with run_dir_lock(Path(args.dir)):
+            path = write_report(Path(args.dir))
+    except (RunDirError, OutDirError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(path)
