@@ -5,7 +5,8 @@ of its session factory, imports only this light module and not the test file's p
 
 The fake writes a run directory like ``run_experiment`` does (temp dir + rename) with metrics that
 are a known function of the config. Behaviour by ``disturbance.scale``: 5 -> a controller diverges
-(status failed), 7 -> the run raises, 9 -> the worker process dies (``os._exit``).
+(status diverged), 7 -> the run raises, 9 -> the worker process dies (``os._exit``), 11 -> the worker
+sends SIGTERM to its parent (the batch) and finishes its run.
 """
 
 from __future__ import annotations
@@ -13,6 +14,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
@@ -27,6 +29,10 @@ class FakeResult:
     metrics: dict
     failed: bool
     errors: list[str] = field(default_factory=list)
+
+    @property
+    def status(self) -> str:
+        return "diverged" if self.failed else "ok"
 
 
 def fake_rmse(config) -> dict[str, float]:
@@ -48,6 +54,8 @@ class FakeSession:
             raise RuntimeError("fake run raised")
         if scale == 9:
             os._exit(3)
+        if scale == 11:
+            os.kill(os.getppid(), signal.SIGTERM)
         self.runs += 1
         ref = fake_rmse(config)
         diverged = scale == 5

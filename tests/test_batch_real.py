@@ -16,7 +16,7 @@ from dualarm.batch.executors import FMUSession, ProcessExecutor
 from dualarm.batch.store import RunStore
 from dualarm.batch.sweep import derive_seeds, expand_raw
 from dualarm.cli import main
-from dualarm.fmu_build import fmu_sha256
+from dualarm.fmu_build import built_source_sha256, fmu_sha256
 
 EXPERIMENT = {
     "name": "real_batch", "seed": 4,
@@ -36,7 +36,7 @@ def planned():
 @pytest.fixture(scope="module")
 def pool_batch(tmp_path_factory, planned, fmu_path):
     out = tmp_path_factory.mktemp("pool")
-    return run_batch(planned, out, ProcessExecutor(FMUSession, fmu_path, jobs=2), fmu_sha256(fmu_path)), out
+    return run_batch(planned, out, ProcessExecutor(FMUSession, fmu_path, jobs=2), built_source_sha256(fmu_path)), out
 
 
 def test_real_runs_record_their_seed_fmu_and_metrics(pool_batch, planned, fmu_path):
@@ -50,7 +50,9 @@ def test_real_runs_record_their_seed_fmu_and_metrics(pool_batch, planned, fmu_pa
         config = yaml.safe_load((run_dir / "config.yaml").read_text())
         assert config["seed"] == row["seed"], "the seed is in the run's resolved config"
         assert config["uncertainty"]["mass_factor"] == row["sweep:uncertainty.mass_factor"]
-        assert json.loads((run_dir / "versions.json").read_text())["fmu_sha256"] == fmu_sha256(fmu_path)
+        versions = json.loads((run_dir / "versions.json").read_text())
+        assert versions["fmu_sha256"] == fmu_sha256(fmu_path)
+        assert versions["fmu_source_sha256"] == built_source_sha256(fmu_path)
         metrics = json.loads((run_dir / "metrics.json").read_text())
         for name in ("ftsmc", "nn_ftsmc"):
             for axis in ("x", "y", "theta"):
@@ -69,7 +71,7 @@ def test_real_dask_cluster_gives_the_same_summary_as_the_process_pool(pool_batch
     with distributed.LocalCluster(n_workers=2, threads_per_worker=1, processes=True, host="127.0.0.1",
                                   dashboard_address=None) as cluster:
         executor = DaskExecutor(FMUSession, fmu_path, cluster.scheduler_address)
-        dask = run_batch(planned, tmp_path, executor, fmu_sha256(fmu_path))
+        dask = run_batch(planned, tmp_path, executor, built_source_sha256(fmu_path))
     assert (dask.ran, dask.failed) == (4, 0)
     assert len(executor.workers_used) == 2
     # the same FMU and configs on another host process must give bit-identical results
@@ -94,23 +96,23 @@ def test_cli_config_errors_exit_2_and_write_nothing(tmp_path, capsys):
     assert not out.exists(), "nothing written on a config error"
 
 
-def test_cli_json_counts_resume_and_exit_1_on_a_failed_run(tmp_path, fmu_path, monkeypatch, capsys):
+def test_cli_json_counts_a_divergence_as_a_result_and_resume_skips_it(tmp_path, fmu_path, monkeypatch, capsys):
     monkeypatch.setattr(dualarm.fmu_build, "build_fmu", lambda *args, **kwargs: fmu_path)
     experiment = dict(EXPERIMENT, sweep={"zip": [{"divergence.max_abs_error": [[0.1, 0.1, 0.5], [1e-9, 1e-9, 1e-9]]}]})
     path = tmp_path / "e.yaml"
     path.write_text(yaml.safe_dump(experiment))
     out = tmp_path / "out"
     args = ["batch", str(path), "--out", str(out), "--jobs", "2", "--json"]
-    assert main(args) == 1, "a diverged run makes the batch exit 1"
+    assert main(args) == 0, "a diverged run is a result: exit 0 when no run errored"
     first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert first == {"runs": 2, "ran": 2, "skipped": 0, "failed": 1, "summary": str(out / "summary.csv")}
+    assert first == {"runs": 2, "ran": 2, "skipped": 0, "damaged": 0, "ok": 1, "diverged": 1, "oscillating": 0,
+                     "failed": 0, "summary": str(out / "summary.csv")}
     table = pd.read_csv(out / "summary.csv")
-    assert sorted(table["status"]) == ["failed", "ok"]
-    assert "diverged" in table.loc[table["status"] == "failed", "error"].item() or \
-        table.loc[table["status"] == "failed", "error"].item() != ""
-    assert main(args) == 1
+    assert sorted(table["status"]) == ["diverged", "ok"]
+    assert "past the bound" in table.loc[table["status"] == "diverged", "error"].item()
+    assert main(args) == 0
     second = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert (second["ran"], second["skipped"], second["failed"]) == (0, 2, 1), "resume skips finished runs"
+    assert (second["ran"], second["skipped"], second["diverged"]) == (0, 2, 1), "resume skips finished runs"
     assert main(args + ["--force", "--dry-run"]) == 0
     listing = capsys.readouterr().out
-    assert listing.count("ok") + listing.count("failed") >= 2
+    assert listing.count("ok") + listing.count("diverged") >= 2

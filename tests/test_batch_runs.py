@@ -2,7 +2,7 @@
 
 The fake sessions (tests/batch_fakes.py) write a run directory with metrics that are a known
 function of the config, so the summary can be checked by hand. Behaviour by ``disturbance.scale``:
-5 -> a controller diverges (status failed), 7 -> the run raises, 9 -> the worker process dies.
+5 -> a controller diverges (status diverged), 7 -> the run raises, 9 -> the worker process dies.
 """
 
 from __future__ import annotations
@@ -47,10 +47,11 @@ def test_failed_raising_and_crashing_runs_are_recorded_and_the_rest_finish(tmp_p
     runs = planned([0.0, 5.0, 7.0, 9.0, 1.0])
     executor = ProcessExecutor(FakeSession, fake_fmu, jobs=2)
     result = run_batch(runs, tmp_path / "b", executor, FMU_SHA)
-    assert (result.runs, result.ran, result.skipped, result.failed) == (5, 5, 0, 3)
+    assert (result.runs, result.ran, result.skipped, result.failed) == (5, 5, 0, 2), "errors only"
+    assert result.statuses == {"ok": 2, "diverged": 1, "error": 2}
     table = pd.read_csv(result.summary)
     status = dict(zip(table["sweep:disturbance.scale"], table["status"]))
-    assert status == {0.0: "ok", 5.0: "failed", 7.0: "error", 9.0: "error", 1.0: "ok"}
+    assert status == {0.0: "ok", 5.0: "diverged", 7.0: "error", 9.0: "error", 1.0: "ok"}
     error = dict(zip(table["sweep:disturbance.scale"], table["error"].fillna("")))
     assert "fake divergence" in error[5.0]
     assert "RuntimeError: fake run raised" in error[7.0]
@@ -63,7 +64,7 @@ def test_failed_raising_and_crashing_runs_are_recorded_and_the_rest_finish(tmp_p
     assert ok["nn_ftsmc.improvement_pct.x"].tolist() == pytest.approx([60.0, 60.0], rel=1e-12)
 
     again = run_batch(runs, tmp_path / "b", ProcessExecutor(FakeSession, fake_fmu, jobs=2), FMU_SHA)
-    assert (again.ran, again.skipped, again.failed) == (2, 3, 3), "errors are retried; ok and failed runs are finished"
+    assert (again.ran, again.skipped, again.failed) == (2, 3, 2), "errors are retried; ok and diverged runs are finished"
 
 
 def test_resume_skips_finished_and_redoes_half_written_runs_and_force_redoes_all(tmp_path, fake_fmu):
@@ -170,7 +171,8 @@ def test_dask_cluster_gives_the_same_summary_as_the_process_pool(tmp_path, fake_
                                   dashboard_address=None) as cluster:
         executor = DaskExecutor(FakeSession, fake_fmu, cluster.scheduler_address)
         dask = run_batch(runs, tmp_path / "dask", executor, FMU_SHA)
-    assert (dask.runs, dask.ran, dask.failed) == (pool.runs, pool.ran, pool.failed) == (3, 3, 2)
+    assert (dask.runs, dask.ran, dask.failed) == (pool.runs, pool.ran, pool.failed) == (3, 3, 1)
+    assert dask.statuses == pool.statuses == {"ok": 1, "diverged": 1, "error": 1}
     assert (tmp_path / "dask" / "summary.csv").read_text() == (tmp_path / "pool" / "summary.csv").read_text()
     assert (tmp_path / "dask" / "summary.md").read_text() == (tmp_path / "pool" / "summary.md").read_text()
     sha = hashlib.sha256(fake_fmu.read_bytes()).hexdigest()

@@ -1,17 +1,29 @@
 """The ``dualarm`` command line: one subcommand per job, each handled by the module that owns it.
 
-Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage).
+Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage), 130 after
+Ctrl-C, 143 after SIGTERM (which stops a command the way Ctrl-C does: temporary files removed, a
+batch's summary of what finished written).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from pathlib import Path
 from typing import Sequence
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143   # 128 + SIGINT, 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM, so that it unwinds like Ctrl-C's KeyboardInterrupt."""
+
+
+def _terminate(signum: int, frame: object) -> None:
+    raise Terminated()
 
 # subcommand -> (module that handles it, one-line help)
 _COMMANDS = {
@@ -79,8 +91,14 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     module = importlib.import_module(_COMMANDS[args.command][0])
     handler = getattr(module, "cli_" + args.command.replace("-", "_"))
+    previous = signal.signal(signal.SIGTERM, _terminate)
     try:
         return handler(args)
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    finally:
+        signal.signal(signal.SIGTERM, previous)

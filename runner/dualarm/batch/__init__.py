@@ -24,31 +24,40 @@ def _usage_error(message: str) -> int:
 
 
 def cli_batch(args: argparse.Namespace) -> int:
-    """``dualarm batch FILE...``: exit 0 all runs ok, 1 a run failed, 2 bad input (nothing written)."""
+    """``dualarm batch FILE...``: exit 0 when no run errored (a diverged run is a result), 1 when one did,
+    2 bad input (nothing written), 130 / 143 after Ctrl-C / SIGTERM (the summary of what finished written)."""
     from dualarm.batch.executors import FMUSession, ProcessExecutor
     from dualarm.batch.store import RunStore, plan_ids
     from dualarm.batch.sweep import expand_files
-    from dualarm.fmu_build import build_fmu, fmu_sha256
+    from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+    from dualarm.fmu_build import build_fmu, built_source_sha256
+    from dualarm.results import OutDirError, run_dir_lock
 
     if args.jobs is not None and args.jobs < 1:
         return _usage_error(f"--jobs must be at least 1, got {args.jobs}")
     if (args.executor == "dask") != (args.scheduler is not None):
         return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
+    out = Path(args.out or DEFAULT_OUT)
+    if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
+        return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
     try:
         planned = expand_files(args.files, args.overrides)
     except ConfigError as exc:
         for error in exc.errors:
             print(error, file=sys.stderr)
         return EXIT_BAD_INPUT
-    out = args.out or DEFAULT_OUT
     fmu_path = build_fmu()
-    sha = fmu_sha256(fmu_path)
+    sha = built_source_sha256(fmu_path)
+    if sha is None:
+        return _usage_error(f"{fmu_path} carries no source hash (not built by dualarm build-fmu)")
 
     if args.dry_run:
         store = RunStore(out)
         listing = []
         for run, rid in zip(planned, plan_ids(planned, sha)):
             state = (store.status(rid) or {}).get("status", "pending")
+            if store.damage(rid) is not None:
+                state = "damaged"
             listing.append({"run_id": rid, "state": state, "file": str(run.source), "index": run.index,
                             "params": run.params, "seed": run.seed})
         if args.json:
@@ -62,26 +71,34 @@ def cli_batch(args: argparse.Namespace) -> int:
 
     if args.executor == "dask":
         try:
-            from dualarm.batch.dask_executor import DaskExecutor
+            from dualarm.batch.dask_executor import DaskExecutor, SchedulerUnreachable
         except ImportError as exc:
             return _usage_error(f"--executor dask needs the dask extra (pip install 'dualarm[dask]'): {exc}")
         executor = DaskExecutor(FMUSession, fmu_path, args.scheduler)
+        try:
+            executor.connect()
+        except SchedulerUnreachable as exc:
+            return _usage_error(str(exc))
     else:
         executor = ProcessExecutor(FMUSession, fmu_path, args.jobs)
         todo = len(RunStore(out).todo(plan_ids(planned, sha), args.force))
         if todo:
             executor.start(min(executor.size, todo))   # workers start up while this process imports the rest
-    try:
-        from dualarm.batch.driver import run_batch   # the summary's pandas, matplotlib, scipy.stats
+    from dualarm.batch.driver import batch_counts, run_batch   # the summary's pandas, matplotlib, scipy.stats
 
-        result = run_batch(planned, out, executor, sha, force=args.force,
-                           progress=not args.json and sys.stderr.isatty())
+    try:
+        with run_dir_lock(out):
+            result = run_batch(planned, out, executor, sha, force=args.force,
+                               progress=not args.json and sys.stderr.isatty())
+    except OutDirError as exc:
+        return _usage_error(str(exc))
+    except KeyboardInterrupt as stop:
+        counts = batch_counts(planned, out, sha)
+        print(f"{'terminated' if isinstance(stop, Terminated) else 'interrupted'}: " + counts.line(), file=sys.stderr)
+        if args.json:
+            print(json.dumps({**counts.as_json(), "interrupted": True}))
+        return EXIT_TERMINATED if isinstance(stop, Terminated) else EXIT_INTERRUPTED
     finally:
-        if isinstance(executor, ProcessExecutor):
-            executor.shutdown()
-    if args.json:
-        print(json.dumps(result.as_json()))
-    else:
-        print(f"{result.runs} runs: {result.ran} ran, {result.skipped} skipped, {result.failed} failed; "
-              f"summary: {result.summary} and {result.summary.with_suffix('.md')}")
+        executor.shutdown()
+    print(json.dumps(result.as_json()) if args.json else result.line())
     return EXIT_RUN_FAILED if result.failed else EXIT_OK

@@ -24,6 +24,7 @@ from dualarm.batch.executors import Outcome, Session, SessionFactory, Task, exec
 from dualarm.batch.store import pack_dir
 
 PLUGIN_PREFIX = "dualarm-fmu-"
+CONNECT_SECONDS = 5.0   # s, to reach the scheduler: a wrong address is an error in seconds, not 30 s
 
 
 class FMUPlugin(WorkerPlugin):
@@ -75,6 +76,10 @@ def _run_on_worker(plugin_name: str, task: Task) -> Outcome:
     return Outcome(outcome.run_id, outcome.status, outcome.errors, outcome.elapsed_s, outcome.worker, archive)
 
 
+class SchedulerUnreachable(OSError):
+    """The Dask scheduler could not be reached within :data:`CONNECT_SECONDS` (or the address is malformed)."""
+
+
 @dataclass
 class DaskExecutor:
     """Runs tasks on a Dask cluster.
@@ -84,33 +89,65 @@ class DaskExecutor:
     factory : opens a worker's session from the FMU path (``FMUSession`` for real runs)
     fmu_path : the FMU file on this machine
     scheduler : the scheduler's address (``tcp://host:8786``)
+    connect_s : how long to try to reach the scheduler, s
     """
 
     factory: SessionFactory
     fmu_path: Path
     scheduler: str
+    connect_s: float = CONNECT_SECONDS
     workers_used: set[str] = field(default_factory=set)
+    _client: Client | None = field(default=None, init=False, repr=False)
+
+    def connect(self) -> None:
+        """Open the client now (``run`` does it otherwise).
+
+        Raises
+        ------
+        SchedulerUnreachable
+            Naming the address and the cause, after at most ``connect_s`` seconds.
+        """
+        if self._client is not None:
+            return
+        try:
+            self._client = Client(self.scheduler, timeout=self.connect_s)
+        except (OSError, ValueError, TypeError) as exc:   # TimeoutError is an OSError
+            raise SchedulerUnreachable(f"cannot reach the Dask scheduler at {self.scheduler!r} within "
+                                       f"{self.connect_s:g} s: {exc}") from None
+
+    def shutdown(self) -> None:
+        """Close the client (the cluster goes on)."""
+        if self._client is not None:
+            self._client.close()
+            self._client = None
 
     def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
         """Run every task on the cluster; a task whose worker died (Dask's KilledWorker) is an error outcome."""
         tasks = list(tasks)
         if not tasks:
             return
-        with Client(self.scheduler) as client:
-            plugin = FMUPlugin(self.factory, Path(self.fmu_path).read_bytes())
-            client.register_plugin(plugin, name=plugin.name)
-            futures = {client.submit(_run_on_worker, plugin.name, task, key=f"dualarm-run-{task.run_id}", pure=False):
-                       task for task in tasks}
-            try:
-                for future in as_completed(futures):
-                    task = futures[future]
-                    try:
-                        outcome = future.result()
-                    except Exception as exc:  # KilledWorker, a lost connection: the run is an error, the batch goes on
-                        outcome = Outcome(task.run_id, "error", [f"dask: {type(exc).__name__}: {exc}"])
-                    self.workers_used.add(outcome.worker)
-                    on_outcome(outcome)
-            finally:
-                client.cancel(list(futures))
-                with contextlib.suppress(Exception):  # a lost scheduler must not hide the first error
-                    client.unregister_worker_plugin(plugin.name)
+        self.connect()
+        try:
+            self._run(self._client, tasks, on_outcome)
+        finally:
+            self.shutdown()
+
+    def _run(self, client: Client, tasks: list[Task], on_outcome: Callable[[Outcome], None]) -> None:
+        """Register the FMU plugin, submit every task, report outcomes as they complete."""
+        plugin = FMUPlugin(self.factory, Path(self.fmu_path).read_bytes())
+        client.register_plugin(plugin, name=plugin.name)
+        futures = {client.submit(_run_on_worker, plugin.name, task, key=f"dualarm-run-{task.run_id}", pure=False):
+                   task for task in tasks}
+        try:
+            for future in as_completed(futures):
+                task = futures[future]
+                try:
+                    outcome = future.result()
+                except Exception as exc:  # KilledWorker, a lost connection: the run is an error, the batch goes on
+                    outcome = Outcome(task.run_id, "error", [f"dask: {type(exc).__name__}: {exc}"])
+                self.workers_used.add(outcome.worker)
+                on_outcome(outcome)
+        finally:
+            client.cancel(list(futures))
+            with contextlib.suppress(Exception):  # a lost scheduler must not hide the first error
+                client.unregister_worker_plugin(plugin.name)

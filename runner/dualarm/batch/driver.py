@@ -2,6 +2,8 @@
 
 from __future__ import annotations
 
+import sys
+from collections import Counter
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Protocol, Sequence
@@ -9,9 +11,13 @@ from typing import Callable, Iterable, Protocol, Sequence
 from tqdm import tqdm
 
 from dualarm.batch.executors import Outcome, Task
-from dualarm.batch.store import RunStore, plan_ids
+from dualarm.batch.store import ERROR, RunStore, plan_ids
 from dualarm.batch.summary import write_summary
 from dualarm.batch.sweep import PlannedRun
+
+NOT_RUN = "not run"
+#: Statuses of a finished run that always appear in ``--json`` (0 if none); others appear when they occur.
+RESULT_STATUSES = ("ok", "diverged", "oscillating")
 
 
 class Executor(Protocol):
@@ -22,36 +28,72 @@ class Executor(Protocol):
 
 @dataclass(frozen=True)
 class BatchResult:
-    """Counts of a batch (``--json``): runs planned, ran now, skipped (finished before), failed (now
-    failed or error, including finished runs that had failed), and the summary.csv path."""
+    """Counts of a batch (``--json``): runs planned, ran now, skipped (finished before), damaged (finished
+    before but damaged, so run again), the number of runs per status, and the summary.csv path.
+
+    ``failed`` counts the runs that errored (status "error"; retried by the next batch) or did not run;
+    a diverged or oscillating run is a result, counted under its status.
+    """
 
     runs: int
     ran: int
     skipped: int
-    failed: int
+    damaged: int
+    statuses: dict[str, int]
     summary: Path
 
+    @property
+    def failed(self) -> int:
+        return sum(n for status, n in self.statuses.items() if status in (ERROR, NOT_RUN))
+
     def as_json(self) -> dict:
-        return {"runs": self.runs, "ran": self.ran, "skipped": self.skipped, "failed": self.failed,
-                "summary": str(self.summary)}
+        counts = {status: n for status, n in self.statuses.items() if status not in (ERROR, NOT_RUN)}
+        return {"runs": self.runs, "ran": self.ran, "skipped": self.skipped, "damaged": self.damaged,
+                **{status: counts.pop(status, 0) for status in RESULT_STATUSES}, **counts,
+                "failed": self.failed, "summary": str(self.summary)}
+
+    def line(self) -> str:
+        """The one-line text summary."""
+        counts = ", ".join(f"{n} {status}" for status, n in self.statuses.items())
+        damaged = f" ({self.damaged} damaged, run again)" if self.damaged else ""
+        return (f"{self.runs} runs: {self.ran} ran{damaged}, {self.skipped} skipped; {counts}; "
+                f"summary: {self.summary} and {self.summary.with_suffix('.md')}")
 
 
-def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_sha256: str, *,
+def batch_counts(planned: Sequence[PlannedRun], out: Path, fmu_source_sha256: str, *, ran: int = 0,
+                 damaged: int = 0) -> BatchResult:
+    """The counts of ``out`` as it stands (also after an interrupt): every planned run by its recorded status."""
+    store = RunStore(out)
+    unique = list(dict.fromkeys(plan_ids(planned, fmu_source_sha256)))
+    statuses = Counter((store.status(rid) or {}).get("status", NOT_RUN) for rid in unique)
+    ordered = {s: statuses.pop(s) for s in (*RESULT_STATUSES, ERROR, NOT_RUN) if s in statuses}
+    return BatchResult(len(unique), ran, len(unique) - ran, damaged, {**ordered, **statuses},
+                       Path(out) / "summary.csv")
+
+
+def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_source_sha256: str, *,
               force: bool = False, progress: bool = False) -> BatchResult:
     """Run a batch into ``out``: every planned run not yet finished (all with ``force``), then the summary.
+
+    A finished run that is damaged (``RunStore.damage``) is reported on stderr and run again. On
+    an interrupt (KeyboardInterrupt, which ``dualarm`` also raises on SIGTERM) the summary of what
+    finished is written and the interrupt goes on.
 
     Parameters
     ----------
     planned : the expanded runs (``sweep.expand_files``)
     out : the batch directory
     executor : where the runs execute
-    fmu_sha256 : the FMU's hash (part of every run id)
+    fmu_source_sha256 : the FMU's source hash (part of every run id)
     force : re-run finished runs
     progress : show a progress bar with an ETA (stderr)
     """
     store = RunStore(out)
-    ids = plan_ids(planned, fmu_sha256)
+    ids = plan_ids(planned, fmu_source_sha256)
     unique = dict(zip(ids, planned))
+    damaged = {rid: problem for rid in unique if (problem := store.damage(rid)) is not None}
+    for rid, problem in damaged.items():
+        print(f"run {rid} was finished but is damaged ({problem}); running it again", file=sys.stderr)
     todo = store.todo(ids, force)
     tasks = [Task(rid, unique[rid].config, store.clear(rid)) for rid in todo]
 
@@ -63,7 +105,7 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             store.mark(outcome.run_id, {
                 "status": outcome.status, "errors": outcome.errors, "run_id": outcome.run_id,
                 "file": str(run.source), "index": run.index, "params": run.params, "seed": run.seed,
-                "fmu_sha256": fmu_sha256, "elapsed_s": outcome.elapsed_s, "worker": outcome.worker})
+                "fmu_source_sha256": fmu_source_sha256, "elapsed_s": outcome.elapsed_s, "worker": outcome.worker})
             bar.update(1)
             if outcome.status != "ok":
                 bar.write(f"run {outcome.run_id} {outcome.status}: " + (outcome.errors[-1].strip().splitlines() or [""])[-1])
@@ -74,7 +116,5 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             write_summary(planned, ids, store)
             raise
 
-    summary = write_summary(planned, ids, store)
-    failed = sum(1 for rid in unique if (store.status(rid) or {}).get("status") != "ok")
-    finished_before = len(unique) - len(todo)
-    return BatchResult(len(unique), len(todo), finished_before, failed, summary)
+    write_summary(planned, ids, store)
+    return batch_counts(planned, out, fmu_source_sha256, ran=len(todo), damaged=len(damaged))

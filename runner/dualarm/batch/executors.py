@@ -36,7 +36,7 @@ class Session(Protocol):
 
     def run(self, config: ExperimentConfig, out_dir: Path) -> object:
         """Run one config into ``out_dir`` (which does not exist yet); returns a RunResult-like object
-        with ``.failed: bool`` and ``.errors: list[str]``."""
+        with ``.status: str`` ("ok", "diverged", "oscillating", ... or "error") and ``.errors: list[str]``."""
 
     def close(self) -> None:
         """Release the session's resources (the FMU instance)."""
@@ -84,7 +84,8 @@ class Outcome:
     Attributes
     ----------
     run_id : the task's id
-    status : "ok", "failed" (finished, a controller diverged) or "error" (exception, crash; no results)
+    status : the run's status ("ok", "diverged", "oscillating", ...: finished, a result) or "error"
+        (an exception, a crash, a controller that raised: retried by the next batch)
     errors : error messages (the run's divergence causes, or a traceback)
     elapsed_s : wall time of the run in the worker, s
     worker : "host:pid" of the worker
@@ -121,7 +122,7 @@ def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcom
     start = time.perf_counter()
     try:
         result = session.run(task.config, task.out_dir if out_dir is None else out_dir)
-        status, errors = ("failed" if result.failed else "ok"), [str(e) for e in result.errors]
+        status, errors = result.status, [str(e) for e in result.errors]
     except Exception:  # a run's bug must not end the batch; the traceback is its record
         status, errors = "error", [traceback.format_exc()]
     return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())

@@ -1,4 +1,4 @@
-"""Run directories of a batch: named by a hash, finished only when their marker is written.
+"""Run directories of a batch: named by a hash, finished only when their marker is written and intact.
 
 Layout of a batch directory ``DIR``::
 
@@ -6,14 +6,19 @@ Layout of a batch directory ``DIR``::
     DIR/summary.csv, summary.md, plots/
 
 The run id is the first 16 hex digits of ``sha256(canonical JSON of the resolved config + "\\n" +
-FMU sha256)``; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
-separators=(",", ":"))``. The same config on the same FMU always lands in the same directory, and
-a changed FMU never reuses an old result.
+FMU source sha256)``; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
+separators=(",", ":"))``, and the FMU source sha256 is the hash of the sources the FMU was built
+from, stored inside it (``dualarm.fmu_build.built_source_sha256``). It depends neither on the FMU
+file's bytes (a rebuild of the same sources keeps every id) nor on the working directory: the
+same config on the same plant sources always lands in the same directory, and a changed plant
+never reuses an old result.
 
 ``batch.json`` is written last, atomically (temp file + ``os.replace``), with the run's status:
-``ok`` or ``failed`` (the run finished; a controller diverged) mark the run finished; ``error``
-(an exception or a crashed worker, no results) records the error and is retried by the next
-batch. A directory without ``batch.json`` is half-written (interrupted) and is redone.
+``ok``, ``diverged``, ``oscillating`` or any other status a run reports (a result: the run
+finished) or ``error`` (an exception, a crashed worker, a controller that raised), which is
+retried by the next batch. A directory without ``batch.json`` is half-written (interrupted) and
+is redone; so is a finished one that is damaged (its manifest's files missing or resized,
+metrics.json unreadable or of the wrong shape), after saying so.
 """
 
 from __future__ import annotations
@@ -24,17 +29,18 @@ import json
 import os
 import shutil
 import tarfile
-import tempfile
 from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from dualarm.config import ExperimentConfig
+from dualarm.metrics_file import read_metrics
+from dualarm.results import RunDirError, damage, unique_sibling, write_json
 
 if TYPE_CHECKING:
     from dualarm.batch.sweep import PlannedRun
 
 MARKER = "batch.json"
-FINISHED_STATUSES = ("ok", "failed")
+ERROR = "error"
 RUN_ID_DIGITS = 16
 
 
@@ -43,34 +49,15 @@ def canonical_json(config: ExperimentConfig) -> str:
     return json.dumps(config.model_dump(mode="json"), sort_keys=True, separators=(",", ":"), allow_nan=False)
 
 
-def run_id(config: ExperimentConfig, fmu_sha256: str) -> str:
-    """The run's directory name: 16 hex digits of sha256(canonical config JSON + "\\n" + FMU sha256)."""
-    digest = hashlib.sha256((canonical_json(config) + "\n" + fmu_sha256).encode()).hexdigest()
+def run_id(config: ExperimentConfig, fmu_source_sha256: str) -> str:
+    """The run's directory name: 16 hex digits of sha256(canonical config JSON + "\\n" + FMU source sha256)."""
+    digest = hashlib.sha256((canonical_json(config) + "\n" + fmu_source_sha256).encode()).hexdigest()
     return digest[:RUN_ID_DIGITS]
 
 
-def plan_ids(planned: Sequence["PlannedRun"], fmu_sha256: str) -> list[str]:
+def plan_ids(planned: Sequence["PlannedRun"], fmu_source_sha256: str) -> list[str]:
     """The run id of every planned run (equal configs share an id and run once)."""
-    return [run_id(run.config, fmu_sha256) for run in planned]
-
-
-def write_text_atomic(path: Path, text: str) -> None:
-    """Write ``text`` to ``path`` so that readers see the old file or the whole new one, never a part."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", dir=path.parent)
-    try:
-        with os.fdopen(fd, "w") as f:
-            f.write(text)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, path)
-    except BaseException:
-        Path(tmp).unlink(missing_ok=True)
-        raise
-
-
-def write_json_atomic(path: Path, data: Any) -> None:
-    """``write_text_atomic`` of indented JSON."""
-    write_text_atomic(path, json.dumps(data, indent=2) + "\n")
+    return [run_id(run.config, fmu_source_sha256) for run in planned]
 
 
 def pack_dir(path: Path) -> bytes:
@@ -99,16 +86,31 @@ class RunStore:
         return self.runs / rid
 
     def status(self, rid: str) -> dict[str, Any] | None:
-        """The run's ``batch.json`` contents, or None if it has none (never ran, or half-written)."""
+        """The run's ``batch.json`` contents, or None if it has none (never ran, half-written, unreadable)."""
         try:
-            return json.loads((self.run_dir(rid) / MARKER).read_text())
-        except (FileNotFoundError, json.JSONDecodeError):
+            record = json.loads((self.run_dir(rid) / MARKER).read_text())
+        except (OSError, ValueError):
             return None
+        return record if isinstance(record, dict) and isinstance(record.get("status"), str) else None
+
+    def damage(self, rid: str) -> str | None:
+        """What is wrong with a run recorded as finished (files missing or resized, metrics.json unreadable
+        or of the wrong shape), or None if it is intact or not recorded as finished."""
+        record = self.status(rid)
+        if record is None or record["status"] == ERROR:
+            return None
+        problem = damage(self.run_dir(rid))
+        if problem is None:
+            try:
+                read_metrics(self.run_dir(rid) / "metrics.json")
+            except RunDirError as exc:
+                problem = str(exc)
+        return problem
 
     def is_finished(self, rid: str) -> bool:
-        """True if the run produced its results (status ``ok`` or ``failed``)."""
-        status = self.status(rid)
-        return status is not None and status.get("status") in FINISHED_STATUSES
+        """True if the run produced its results (any status but ``error``) and they are intact."""
+        record = self.status(rid)
+        return record is not None and record["status"] != ERROR and self.damage(rid) is None
 
     def todo(self, ids: Sequence[str], force: bool = False) -> list[str]:
         """The distinct ids among ``ids``, in order, that still have to run (all of them with ``force``)."""
@@ -125,7 +127,8 @@ class RunStore:
     def unpack(self, rid: str, archive: bytes) -> None:
         """Install a run directory sent as a tar archive (by a remote worker), atomically."""
         self.runs.mkdir(parents=True, exist_ok=True)
-        staging = Path(tempfile.mkdtemp(prefix=f".{rid}.", dir=self.runs))
+        staging = unique_sibling(self.run_dir(rid), "tmp")
+        os.mkdir(staging)   # mode 0777 minus the umask, like every run folder
         try:
             with tarfile.open(fileobj=io.BytesIO(archive), mode="r") as tar:
                 tar.extractall(staging, filter="data")
@@ -139,4 +142,4 @@ class RunStore:
         """Write the run's ``batch.json`` (last, atomically); creates the directory for an error record."""
         path = self.run_dir(rid)
         path.mkdir(parents=True, exist_ok=True)
-        write_json_atomic(path / MARKER, dict(record))
+        write_json(path / MARKER, dict(record))

@@ -21,7 +21,9 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import stats
 
-from dualarm.batch.store import RunStore, write_text_atomic
+from dualarm.batch.store import ERROR, RunStore
+from dualarm.metrics_file import read_metrics
+from dualarm.results import RunDirError, write_text_atomic
 from dualarm.batch.sweep import PlannedRun
 from dualarm.plots import AXES, save_png
 
@@ -75,9 +77,11 @@ def summary_rows(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore
                                "index": run.index, "seed": run.seed, "status": record["status"],
                                "error": _first_lines(record.get("errors", []))}
         row.update({param_column(k): _cell(v) for k, v in run.params.items()})
-        metrics_path = store.run_dir(rid) / "metrics.json"
-        if record["status"] in ("ok", "failed") and metrics_path.exists():
-            row.update(_metric_cells(json.loads(metrics_path.read_text())))
+        if record["status"] not in (ERROR, "not run"):
+            try:
+                row.update(_metric_cells(read_metrics(store.run_dir(rid) / "metrics.json")))
+            except RunDirError as exc:   # damaged after it finished: shown, never a blocker
+                row["status"], row["error"] = "damaged", str(exc)
         rows.append(row)
     frame = pd.DataFrame(rows)
     for column in BASE_COLUMNS:

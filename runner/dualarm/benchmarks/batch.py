@@ -26,7 +26,7 @@ from dualarm.batch.executors import FMUSession, Outcome, ProcessExecutor, Task
 from dualarm.batch.store import RunStore
 from dualarm.batch.sweep import expand_raw
 from dualarm.fmi import PlantFMU
-from dualarm.fmu_build import build_fmu, fmu_sha256
+from dualarm.fmu_build import build_fmu, built_source_sha256
 
 RUNS = 16
 WORKERS = (1, 2)
@@ -59,7 +59,7 @@ class _Timed:
 def measure() -> dict[str, Any]:
     """Run the 16-run batch with 1 and with 2 workers; returns the figures (seconds unless named)."""
     fmu_path = build_fmu()
-    sha = fmu_sha256(fmu_path)
+    sha = built_source_sha256(fmu_path)
     planned = expand_raw(EXPERIMENT, Path("<bench batch>"))
     out: dict[str, Any] = {"runs": len(planned), "simulated_s_per_run": DURATION}
     for jobs in WORKERS:
