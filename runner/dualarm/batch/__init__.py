@@ -26,7 +26,7 @@ def _usage_error(message: str) -> int:
 def cli_batch(args: argparse.Namespace) -> int:
     """``dualarm batch FILE...``: exit 0 when no run errored (a diverged run is a result), 1 when one did,
     2 bad input (nothing written), 130 / 143 after Ctrl-C / SIGTERM (the summary of what finished written)."""
-    from dualarm.batch.executors import FMUSession, ProcessExecutor
+    from dualarm.batch.executors import FMUSession, ProcessExecutor, start_fork_server
     from dualarm.batch.store import RunStore, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
@@ -37,6 +37,8 @@ def cli_batch(args: argparse.Namespace) -> int:
         return _usage_error(f"--jobs must be at least 1, got {args.jobs}")
     if (args.executor == "dask") != (args.scheduler is not None):
         return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
+    if args.executor == "process" and not args.dry_run:
+        start_fork_server()   # the workers' imports, in the background while this process expands the files
     out = Path(args.out or DEFAULT_OUT)
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")

@@ -1,4 +1,11 @@
-"""Running a batch's runs: the work of one run in a worker, and a pool of spawned worker processes.
+"""Running a batch's runs: the work of one run in a worker, and a pool of worker processes.
+
+Workers are forked from a multiprocessing *fork server* that has imported :data:`PRELOAD` (the run
+loop, the report, the FMU layer: numpy, pandas, pydantic, scipy, fmpy) once, so a worker starts
+in milliseconds instead of re-importing them for ~1 s (a spawned interpreter did). The server
+is a fresh single-threaded interpreter, never a fork of the caller, so none of the caller's
+threads or open FMUs leak into a worker. :func:`start_fork_server` starts it early (``dualarm
+batch`` does so first thing), so its imports overlap the caller's own work.
 
 A worker opens a *session* once (the real one loads the FMU, ``FMUSession``) and runs many
 configs through it; ``run_experiment`` resets the FMU between runs (``PlantFMU.initialize``).
@@ -10,6 +17,7 @@ works, which is how the tests run the executors without simulating.
 from __future__ import annotations
 
 import multiprocessing as mp
+from multiprocessing import forkserver
 import os
 import queue
 import signal
@@ -28,7 +36,15 @@ POLL_SECONDS = 0.2
 SHUTDOWN_SECONDS = 10.0
 PARENT_CHECK_SECONDS = 2.0
 PREFETCH = 2        # tasks held by a worker: the one it runs and the next
-_CONTEXT = mp.get_context("spawn")
+#: Modules the fork server imports once for every worker (what a run needs; see the module docstring).
+PRELOAD = ("dualarm.batch.executors", "dualarm.experiment", "dualarm.fmi")
+_CONTEXT = mp.get_context("forkserver")
+_CONTEXT.set_forkserver_preload(list(PRELOAD))
+
+
+def start_fork_server() -> None:
+    """Start the workers' fork server now, if it is not running; returns at once (it imports in the background)."""
+    forkserver.ensure_running()
 
 
 class Session(Protocol):
@@ -54,7 +70,7 @@ class FMUSession:
     """
 
     def __init__(self, fmu_path: Path) -> None:
-        from dualarm.experiment import run_experiment   # here, so a worker's start-up includes every import
+        from dualarm.experiment import run_experiment   # preloaded by the fork server: no import cost here
         from dualarm.fmi import PlantFMU
 
         self._run_experiment = run_experiment
@@ -128,8 +144,7 @@ def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcom
     return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())
 
 
-def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: Connection, slot: int,
-                 parent: int) -> None:
+def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: Connection, slot: int) -> None:
     """A pool worker: open the session once, then run tasks until a None arrives (or the parent dies).
 
     Messages go through a pipe (``send`` returns once the message is in it), so a worker that dies
@@ -144,19 +159,19 @@ def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, resul
         return
     results.send(("ready", slot, time.perf_counter() - start))
     try:
-        while (task := _next_task(tasks, parent)) is not None:
+        while (task := _next_task(tasks)) is not None:
             results.send(("done", slot, execute(session, task)))
     finally:
         session.close()
 
 
-def _next_task(tasks: mp.Queue, parent: int) -> Task | None:
-    """The next task, or None when told to stop or when the parent process is gone (killed)."""
+def _next_task(tasks: mp.Queue) -> Task | None:
+    """The next task, or None when told to stop or when the process that started this one is gone (killed)."""
     while True:
         try:
             return tasks.get(timeout=PARENT_CHECK_SECONDS)
         except queue.Empty:
-            if os.getppid() != parent:
+            if not mp.parent_process().is_alive():   # the batch's process, not the fork server
                 return None
 
 
@@ -172,7 +187,7 @@ class _Worker:
 
 @dataclass
 class ProcessExecutor:
-    """A pool of spawned worker processes, each with one session for all its runs.
+    """A pool of worker processes (forked from the fork server), each with one session for all its runs.
 
     A worker that dies (segfault, kill, ``os._exit``) costs only the run it was doing, which is
     reported as an ``error`` outcome; the task queued behind it goes back to the pool and a new
@@ -180,6 +195,8 @@ class ProcessExecutor:
     next), so it never waits for the parent to record an outcome; near the end of a batch tasks go
     one at a time to whichever worker is free. :meth:`start` spawns the workers before the tasks
     are known, so their start-up overlaps the caller's own work (``dualarm batch`` imports the summary side).
+    The first worker of a process also waits for the fork server's imports unless :func:`start_fork_server`
+    ran earlier.
 
     Parameters
     ----------
@@ -189,7 +206,7 @@ class ProcessExecutor:
 
     Attributes
     ----------
-    startup_s : per worker, wall time from spawn to ready (interpreter start, imports, session), s
+    startup_s : per worker, wall time from start to ready (fork, imports not preloaded, session), s
     session_open_s : per worker, time spent opening the session (imports, FMU load) inside the worker, s
     """
 
@@ -219,7 +236,7 @@ class ProcessExecutor:
         reader, writer = _CONTEXT.Pipe(duplex=False)
         slot = self._next_slot
         proc = _CONTEXT.Process(target=_worker_main, name=f"dualarm-batch-{slot}", daemon=True,
-                                args=(self.factory, self.fmu_path, tasks_q, writer, slot, os.getpid()))
+                                args=(self.factory, self.fmu_path, tasks_q, writer, slot))
         proc.start()
         writer.close()   # the worker holds the only write end: its death reads as end of file
         self._workers[slot] = _Worker(proc, tasks_q, reader, spawned_at=time.perf_counter())
