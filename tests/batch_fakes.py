@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import hashlib
 import json
+import multiprocessing
 import os
 import signal
 from dataclasses import dataclass, field
@@ -55,7 +56,7 @@ class FakeSession:
         if scale == 9:
             os._exit(3)
         if scale == 11:
-            os.kill(os.getppid(), signal.SIGTERM)
+            os.kill(multiprocessing.parent_process().pid, signal.SIGTERM)   # the batch, not the fork server
         self.runs += 1
         ref = fake_rmse(config)
         diverged = scale == 5

@@ -22,8 +22,23 @@ class Terminated(KeyboardInterrupt):
     """Raised in the main thread on SIGTERM, so that it unwinds like Ctrl-C's KeyboardInterrupt."""
 
 
-def _terminate(signum: int, frame: object) -> None:
-    raise Terminated()
+_stops: list[int] = []   # the signals received by this command
+
+
+def _stop(signum: int, frame: object) -> None:
+    _stops.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def raise_if_stopped() -> None:
+    """Raise the Ctrl-C or SIGTERM this command received again.
+
+    For the code that turns exceptions into recorded failures: the interrupt may have been raised
+    inside code that reports it as an error of its own (the FMU's slave runs Python inside the FMU
+    call, and an interrupt there comes back as an FMU error).
+    """
+    if _stops:
+        raise Terminated() if _stops[-1] == signal.SIGTERM else KeyboardInterrupt()
 
 # subcommand -> (module that handles it, one-line help)
 _COMMANDS = {
@@ -91,7 +106,8 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     module = importlib.import_module(_COMMANDS[args.command][0])
     handler = getattr(module, "cli_" + args.command.replace("-", "_"))
-    previous = signal.signal(signal.SIGTERM, _terminate)
+    _stops.clear()
+    previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return handler(args)
     except Terminated:
@@ -101,4 +117,5 @@ def main(argv: Sequence[str] | None = None) -> int:
         print("interrupted", file=sys.stderr)
         return EXIT_INTERRUPTED
     finally:
-        signal.signal(signal.SIGTERM, previous)
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)

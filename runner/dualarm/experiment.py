@@ -41,6 +41,7 @@ from typing import Any, Iterable
 import numpy as np
 from threadpoolctl import threadpool_limits
 
+from dualarm.cli import raise_if_stopped
 from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment, validate, variant_raw
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
@@ -167,6 +168,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
         controller.reset()
         signals = dict(controller.signals)
     except Exception as exc:  # a user's controller may raise anything; it fails this controller only
+        raise_if_stopped()
         status, error, k_end = "error", f"controller {spec.name!r} could not be set up: {_cause(exc)}", -1
     diag = np.full((K + 1, sum(signals.values())), np.nan)
     if status == "ok":
@@ -174,6 +176,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             fmu.initialize(grid.parameters, start_time=T0)
             y = fmu.read()
         except Exception as exc:  # FMUError (e.g. an unreachable plant.initial.z) or the FMU layer's own
+            raise_if_stopped()
             status, error, k_end = "error", f"FMU initialization failed: {_cause(exc)}", -1
     for k in range(K + 1 if status == "ok" else 0):
         Y[k] = y
@@ -194,8 +197,10 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                 tau[k] = u
                 diag[k] = controller.diagnostics()
             except (ArithmeticError, np.linalg.LinAlgError) as exc:
+                raise_if_stopped()
                 status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {_cause(exc)}"
             except Exception as exc:  # a bug or a wrong shape in a (user's) controller: this controller only
+                raise_if_stopped()
                 status, error = "error", f"controller {spec.name!r} failed at t = {t[k]:.6g} s: {_cause(exc)}"
             else:
                 u = tau[k]
@@ -210,9 +215,11 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             fmu.step(float(t[k]), h, u, tau_d[k])
             y = fmu.read()
         except FMUError as exc:
+            raise_if_stopped()
             status, error, k_end = "diverged", f"FMU error in the step from t = {t[k]:.6g} s: {exc}", k
             break
         except Exception as exc:  # the FMU layer failing otherwise is not a plant's divergence
+            raise_if_stopped()
             status, error, k_end = "error", f"FMU failed in the step from t = {t[k]:.6g} s: {_cause(exc)}", k
             break
         if progress is not None and k % 100 == 99:
@@ -233,12 +240,17 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                "F": F, "Fz": Y[:, outputs["Fz"]], "F_int": F_int,
                "condition": Y[:, outputs["condition"]].reshape(n, 1)}
     blocks = [*BASE_COLUMNS, *signals.items()]
-    data = np.hstack([*(columns[name].reshape(n, -1) for name, _ in BASE_COLUMNS), diag])
+    data = np.hstack([*(columns[name].reshape(n, size) for name, size in BASE_COLUMNS), diag])
     has_tau = np.all(np.isfinite(tau), axis=1)
-    metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]),
-               **controller_metrics(e[finite], tau[has_tau], F_int[finite])}
+    scored = controller_metrics(e[finite], tau[has_tau], F_int[finite]) if finite.any() else NO_METRICS
+    metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]), **scored}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
+
+
+#: The metrics of a controller that has no finite sample (it failed before or at its first step).
+NO_METRICS = {"rmse": dict.fromkeys(AXES), "max_abs_error": dict.fromkeys(AXES), "rms_torque": None,
+              "rms_internal_force": None}
 
 
 class _WrongShape(ValueError):

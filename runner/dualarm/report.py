@@ -199,6 +199,11 @@ def _show(value: Any) -> str:
     return str(value)
 
 
+def _ratio(value: float | None, reference: float) -> float | None:
+    """``value / reference``, None for a missing value (a run with no finite sample)."""
+    return None if value is None else value / reference
+
+
 def _one_line(text: str) -> str:
     return " ".join(str(text).split())
 
@@ -298,7 +303,7 @@ def _results(record: RunRecord) -> list[str]:
     for axis in AXES:
         row = [f"{axis} ({_UNITS[axis]})"]
         for n in names:
-            row.append(_num(ctrl[n]["rmse"][axis]) + ("" if ctrl[n]["status"] == "ok" else " (diverged)"))
+            row.append(_num(ctrl[n]["rmse"][axis]) + ("" if ctrl[n]["status"] == "ok" else f" ({ctrl[n]['status']})"))
             if _paper_type(record, n):
                 row.append(f"{PAPER_RMSE[_paper_type(record, n)][axis]:g}")
         row += [_num(imp[n][axis]) if imp[n] else "-" for n in imp_names]
@@ -313,7 +318,7 @@ def _results(record: RunRecord) -> list[str]:
         lines += ["### Ratio of our RMSE to the paper's", ""]
         lines += _table(["controller"] + [a for a in AXES],
                         [[f"{n} / {PAPER_NAMES[_paper_type(record, n)]}"]
-                         + [_num(ctrl[n]["rmse"][a] / PAPER_RMSE[_paper_type(record, n)][a]) for a in AXES]
+                         + [_num(_ratio(ctrl[n]["rmse"][a], PAPER_RMSE[_paper_type(record, n)][a])) for a in AXES]
                          for n in paired])
         lines.append("")
 
@@ -344,11 +349,12 @@ def _closeness(record: RunRecord) -> list[str]:
         kind = _paper_type(record, n)
         if not kind:
             continue
-        ratios = [ctrl[n]["rmse"][a] / PAPER_RMSE[kind][a] for a in AXES]
         if ctrl[n]["status"] != "ok":
-            sentences.append(f"{n} diverged at t = {_num(ctrl[n]['t_end'])} s, so its RMSE (over the truncated run) "
+            sentences.append(f"{n} stopped ({ctrl[n]['status']}) at t = {_num(ctrl[n]['t_end'])} s, so its RMSE "
+                             "(over the truncated run) "
                              f"is not comparable with the paper's {PAPER_NAMES[kind]} values.")
             continue
+        ratios = [ctrl[n]["rmse"][a] / PAPER_RMSE[kind][a] for a in AXES]
         ratios_all += ratios
         sentences.append(f"{n}'s RMSE is {', '.join(_num(r) for r in ratios)} times the paper's "
                          f"{PAPER_NAMES[kind]} values on x, y and theta.")

@@ -136,7 +136,8 @@ def check_replaceable(out_dir: Path) -> None:
     if not os.path.lexists(out_dir):
         return
     if out_dir.is_symlink() or not out_dir.is_dir():
-        raise OutDirError(f"{out_dir} exists and is not a folder; nothing was written (choose another --out)")
+        kind = "a symbolic link" if out_dir.is_symlink() else "not a folder"
+        raise OutDirError(f"{out_dir} exists and is {kind}; nothing was written (choose another --out)")
     own = read_manifest(out_dir)
     if own is None and any(out_dir.iterdir()):
         raise OutDirError(f"{out_dir} exists and is not a run folder written by dualarm (no valid {MANIFEST}); "
@@ -213,8 +214,7 @@ def _swap_in(tmp: Path, out_dir: Path) -> None:
 def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
     """Yield a new temporary folder that becomes ``out_dir`` (with its manifest) when the block succeeds.
 
-    Checked on entry and again before the swap (:func:`check_replaceable`), all under
-    :func:`run_dir_lock`. On an exception the temporary folder is removed and ``out_dir`` is left
+    Checked on entry, under :func:`run_dir_lock`, and again before the swap (:func:`check_replaceable`). On an exception the temporary folder is removed and ``out_dir`` is left
     as it was.
 
     Raises
@@ -223,6 +223,7 @@ def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
         ``out_dir`` is not ours to replace, or another process is writing it.
     """
     out_dir = Path(out_dir)
+    check_replaceable(out_dir)               # before the lock too: a refusal creates nothing, not even a lock file
     with run_dir_lock(out_dir):
         check_replaceable(out_dir)
         _remove_leftovers(out_dir)
