@@ -122,13 +122,15 @@ def load_run(run_dir: Path) -> RunRecord:
             raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        runs[name] = _read_timeseries(path, metrics["controllers"][name]["t_end"], period)
+        runs[name] = _read_timeseries(path, metrics["controllers"][name], period)
     return RunRecord(run_dir, config, versions, metrics, runs)
 
 
-def _read_timeseries(path: Path, t_end: float | None, period: Any) -> pd.DataFrame:
+def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
     """One controller's timeseries, refused if truncated: it must end with a whole line and its rows
-    must run from t = 0 to metrics.json's ``t_end`` every ``control_period``."""
+    must run from t = 0 to metrics.json's ``t_end`` every ``control_period`` (no rows only for a
+    controller whose status is "error" and that failed before its first sample)."""
+    t_end = metrics["t_end"]
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
         if f.tell() == 0:
@@ -143,8 +145,9 @@ def _read_timeseries(path: Path, t_end: float | None, period: Any) -> pd.DataFra
         if col not in frame.columns:
             raise RunDirError(f"{path}: missing column {col!r}")
     t = pd.to_numeric(frame["t"], errors="coerce").to_numpy(dtype=float)
+    never_started = metrics["status"] == "error" and len(frame) == 0
     rows = (round(t_end / period) + 1 if isinstance(period, (int, float)) and period > 0 and t_end is not None
-            and len(frame) else len(frame))
+            and not never_started else len(frame))
     # t is written with 12 significant digits: 1e-9 relative is far above its rounding, far below a period
     if not whole or len(frame) != rows or not np.all(np.isfinite(t)) or \
             (len(frame) and t_end is not None and not math.isclose(t[-1], t_end, rel_tol=1e-9, abs_tol=1e-12)):
