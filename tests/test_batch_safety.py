@@ -142,7 +142,6 @@ def test_an_unreachable_dask_scheduler_is_a_clear_error(tmp_path, fake_cli, caps
 
 def test_finished_runs_stay_finished_after_a_rebuild_and_from_another_working_directory(tmp_path, monkeypatch,
                                                                                         capsys):
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
     experiment = {"name": "identity", "controllers": [{"name": "ftsmc", "type": "ftsmc"}],
                   "timing": {"duration": 0.01, "control_period": 0.8e-3, "plant_step": 0.8e-3},
                   "outputs": {"plots": [], "animation": False}, "sweep": {"seeds": 2}}
@@ -155,7 +154,7 @@ def test_finished_runs_stay_finished_after_a_rebuild_and_from_another_working_di
     monkeypatch.chdir(tmp_path / "a")
     assert main(args) == 0
     assert last_json(capsys)["ran"] == 2
-    fmu = build_fmu(force=True)                       # the same sources rebuilt: a new file
+    fmu = build_fmu(force=True)                       # the same sources rebuilt (the session's private cache)
     assert built_source_sha256(fmu) == source_sha256()
     monkeypatch.chdir(tmp_path / "b")                 # and another working directory
     assert main(args) == 0

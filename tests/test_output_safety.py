@@ -3,7 +3,6 @@
 from __future__ import annotations
 
 import os
-import shutil
 import signal
 import subprocess
 import sys
@@ -192,15 +191,12 @@ def test_the_lock_serialises_writers_in_one_process_too(tmp_path):
     write_own_run(tmp_path / "run")
 
 
-def test_sigterm_during_a_run_exits_143_and_leaves_no_temporary_folder(tmp_path, fmu_path):
-    # dualarm builds its FMU by default: give it a copy of the session's (same sources, no rebuild)
-    (tmp_path / "build").mkdir()
-    shutil.copy(fmu_path, tmp_path / "build" / "DualArmPlant.fmu")
-    env = dict(os.environ, XDG_CACHE_HOME=str(tmp_path / "cache"))
+def test_sigterm_during_a_run_exits_143_and_leaves_no_temporary_folder(tmp_path):
+    # the child builds (or reuses) its FMU in the session's private cache (DUALARM_CACHE_DIR, conftest)
     out = tmp_path / "out"
     proc = subprocess.Popen([sys.executable, "-m", "dualarm", "run", str(PAPER), "--out", str(out),
                              "--set", "timing.duration=3.0", "--set", "ablations=[]"],
-                            cwd=tmp_path, env=env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+                            cwd=tmp_path, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
     deadline = time.monotonic() + 120
     while not list(tmp_path.glob(".out.tmp-*")) and proc.poll() is None and time.monotonic() < deadline:
         time.sleep(0.05)
