@@ -76,9 +76,11 @@ def test_sigterm_writes_the_summary_of_what_finished_and_exits_143(tmp_path, fak
     captured = capsys.readouterr()
     assert "terminated: 8 runs" in captured.err and "Traceback" not in captured.err, captured.err
     line = json.loads(captured.out.strip().splitlines()[-1])
-    assert line["interrupted"] is True and line["ok"] >= 2 and line["failed"] >= 1, line
+    # the run before scale 11 finished; the outcome of the next one may still be in the pipe
+    assert line["interrupted"] is True and line["ok"] >= 1 and line["failed"] >= 1, line
+    assert line["ran"] == line["ok"] + line["diverged"] and line["skipped"] == 0, line
     table = pd.read_csv(out / "summary.csv")
-    assert len(table) == 8 and "not run" in set(table["status"]) and (table["status"] == "ok").sum() >= 2
+    assert len(table) == 8 and "not run" in set(table["status"]) and (table["status"] == "ok").sum() == line["ok"]
     store = RunStore(out)
     leftovers = [p.name for p in store.runs.iterdir() if p.name.startswith(".")]
     assert leftovers == [], "no temporary folders"

@@ -81,11 +81,11 @@ def cli_batch(args: argparse.Namespace) -> int:
             executor.connect()
         except SchedulerUnreachable as exc:
             return _usage_error(str(exc))
-    else:
+    todo = RunStore(out).todo(plan_ids(planned, sha), args.force)
+    if args.executor != "dask":
         executor = ProcessExecutor(FMUSession, fmu_path, args.jobs)
-        todo = len(RunStore(out).todo(plan_ids(planned, sha), args.force))
         if todo:
-            executor.start(min(executor.size, todo))   # workers start up while this process imports the rest
+            executor.start(min(executor.size, len(todo)))   # workers start up while this process imports the rest
     from dualarm.batch.driver import batch_counts, run_batch   # the summary's pandas, matplotlib, scipy.stats
 
     try:
@@ -95,7 +95,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     except OutDirError as exc:
         return _usage_error(str(exc))
     except KeyboardInterrupt as stop:
-        counts = batch_counts(planned, out, sha)
+        counts = batch_counts(planned, out, sha, todo)
         print(f"{'terminated' if isinstance(stop, Terminated) else 'interrupted'}: " + counts.line(), file=sys.stderr)
         if args.json:
             print(json.dumps({**counts.as_json(), "interrupted": True}))

@@ -60,14 +60,17 @@ class BatchResult:
                 f"summary: {self.summary} and {self.summary.with_suffix('.md')}")
 
 
-def batch_counts(planned: Sequence[PlannedRun], out: Path, fmu_source_sha256: str, *, ran: int = 0,
+def batch_counts(planned: Sequence[PlannedRun], out: Path, fmu_source_sha256: str, todo: Sequence[str], *,
                  damaged: int = 0) -> BatchResult:
-    """The counts of ``out`` as it stands (also after an interrupt): every planned run by its recorded status."""
+    """The counts of ``out`` as it stands (also after an interrupt): every planned run by its recorded
+    status; ``todo`` are the ids this batch set out to run (cleared before it ran them), so those
+    with a record now ran, and the others were skipped."""
     store = RunStore(out)
     unique = list(dict.fromkeys(plan_ids(planned, fmu_source_sha256)))
     statuses = Counter((store.status(rid) or {}).get("status", NOT_RUN) for rid in unique)
     ordered = {s: statuses.pop(s) for s in (*RESULT_STATUSES, ERROR, NOT_RUN) if s in statuses}
-    return BatchResult(len(unique), ran, len(unique) - ran, damaged, {**ordered, **statuses},
+    ran = sum(1 for rid in todo if store.status(rid) is not None)
+    return BatchResult(len(unique), ran, len(unique) - len(todo), damaged, {**ordered, **statuses},
                        Path(out) / "summary.csv")
 
 
@@ -117,4 +120,4 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             raise
 
     write_summary(planned, ids, store)
-    return batch_counts(planned, out, fmu_source_sha256, ran=len(todo), damaged=len(damaged))
+    return batch_counts(planned, out, fmu_source_sha256, todo, damaged=len(damaged))
