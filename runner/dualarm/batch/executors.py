@@ -151,6 +151,7 @@ def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, resul
     in a run has delivered the outcome of every run before it.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
+    signal.signal(signal.SIGTERM, _stop_worker)   # the parent stopping a busy worker: unwind, temporaries removed
     start = time.perf_counter()
     try:
         session = factory(fmu_path)
@@ -163,6 +164,10 @@ def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, resul
             results.send(("done", slot, execute(session, task)))
     finally:
         session.close()
+
+
+def _stop_worker(signum: int, frame: object) -> None:
+    raise SystemExit(128 + signum)
 
 
 def _next_task(tasks: mp.Queue) -> Task | None:
