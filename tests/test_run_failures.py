@@ -75,7 +75,8 @@ def test_user_controllers_that_raise_or_return_the_wrong_shape_fail_alone(tmp_pa
     assert m["ftsmc"]["rmse"]["x"] > 0 and m["nn_ftsmc"]["t_end"] == pytest.approx(0.02, abs=1e-12)
     assert m["raises"]["status"] == "error"
     assert m["raises"]["error"].startswith("controller 'raises' failed at t = 0.0056 s: KeyError: 'lost a key'")
-    assert m["three"]["status"] == "error" and "shape (3,), expected (6,)" in m["three"]["error"]
+    assert m["three"]["status"] == "error" and m["three"]["error"] == \
+        "controller 'three' failed at t = 0 s: returned torques of shape (3,), expected (6,)"
     assert m["none"]["status"] == "error" and "shape (), expected (6,)" in m["none"]["error"]
     assert m["broken"]["status"] == "error" and m["broken"]["error"] == \
         "controller 'broken' could not be set up: RuntimeError: cannot start"

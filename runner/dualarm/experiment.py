@@ -33,6 +33,7 @@ import math
 import platform
 import sys
 import time
+import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
@@ -201,7 +202,8 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                 status, error = "diverged", f"controller failed at t = {t[k]:.6g} s: {_cause(exc)}"
             except Exception as exc:  # a bug or a wrong shape in a (user's) controller: this controller only
                 raise_if_stopped()
-                status, error = "error", f"controller {spec.name!r} failed at t = {t[k]:.6g} s: {_cause(exc)}"
+                cause = str(exc) if isinstance(exc, _WrongShape) else _cause(exc)
+                status, error = "error", f"controller {spec.name!r} failed at t = {t[k]:.6g} s: {cause}"
             else:
                 u = tau[k]
                 if not math.isfinite(u.sum()):
@@ -242,7 +244,9 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     blocks = [*BASE_COLUMNS, *signals.items()]
     data = np.hstack([*(columns[name].reshape(n, size) for name, size in BASE_COLUMNS), diag])
     has_tau = np.all(np.isfinite(tau), axis=1)
-    scored = controller_metrics(e[finite], tau[has_tau], F_int[finite]) if finite.any() else NO_METRICS
+    with warnings.catch_warnings():   # no torque sample (failed at its first step): NaN, written as null
+        warnings.simplefilter("ignore", RuntimeWarning)
+        scored = controller_metrics(e[finite], tau[has_tau], F_int[finite]) if finite.any() else NO_METRICS
     metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]), **scored}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
