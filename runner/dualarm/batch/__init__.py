@@ -82,11 +82,13 @@ def cli_batch(args: argparse.Namespace) -> int:
         except SchedulerUnreachable as exc:
             return _usage_error(str(exc))
     todo = RunStore(out).todo(plan_ids(planned, sha), args.force)
+    # the summary's pandas, matplotlib, scipy.stats: imported while the fork server still imports its own
+    from dualarm.batch.driver import batch_counts, run_batch
+
     if args.executor != "dask":
         executor = ProcessExecutor(FMUSession, fmu_path, args.jobs)
         if todo:
-            executor.start(min(executor.size, len(todo)))   # workers start up while this process imports the rest
-    from dualarm.batch.driver import batch_counts, run_batch   # the summary's pandas, matplotlib, scipy.stats
+            executor.start(min(executor.size, len(todo)))   # workers load the FMU while this process goes on
 
     try:
         with run_dir_lock(out):
