@@ -1,152 +1,219 @@
-"""The stability map of a batch: per cell and controller, the simulated status beside the predicted one,
-and the improvement over the baseline, as a table and as heatmaps.
+"""The status map of a swept batch file: per sweep point (cell) and controller, the simulated status beside
+the predicted one and the least improvement over the baseline, as a Markdown table and as heatmaps.
 
-``python -m dualarm.batch.cell_map OUT [--json]`` reads a batch directory (``OUT/runs/*/config.yaml`` and
-``metrics.json``), prints the cells in which each controller is ok, each controller's least improvement
-(over the whole run for runs that start on the path, over the metrics window for runs that start off it),
-and the predictor's agreement with simulation (a cell agrees when "predicted stable" equals "simulated ok");
-it draws ``OUT/plots/map_status.png`` and ``OUT/plots/map_improvement.png``. Statuses: ok, oscillating,
-diverged, error (anything else a run recorded).
+It works on the batch summary's frame (:func:`dualarm.batch.summary.summary_rows`: one row per run with
+``sweep:<key>`` columns, ``<controller>.status``, ``<controller>.predicted`` from the run's
+``metrics.json`` ``stability`` entry (``dualarm stability``), ``<controller>.improvement_pct.<axis>``,
+``<controller>.improvement_pct_window.<axis>``, ``baseline`` and ``start_off_path``). The batch summary
+draws it (``summary.md``, ``plots/<experiment>_map_status.png`` and ``..._map_improvement.png``);
+``python -m dualarm.batch.cell_map OUT [--json]`` prints the table again from ``OUT/summary.csv``.
+
+- Cells: one per sweep point; the runs of its seeds pooled (the worst status, the least improvement,
+  "unstable" if any run was predicted unstable).
+- Statuses, best to worst: ok, oscillating, diverged, error (a controller that failed, a run that
+  errored, was damaged or did not run). Every cell gets a colour and a label: none is left blank.
+- Improvement of a cell: the least over x, y, theta of the improvement over the baseline, over the
+  whole run for a run that starts on its path and over the metrics window (``metrics.window``) for one
+  that starts off it (the reaching phase from the initial error dominates its whole-run RMSE). None
+  where the controller or the baseline is not ok.
+- Agreement: a cell agrees when "predicted stable" equals "simulated ok" (cells with a prediction).
+- Heatmap axes: the two independent swept keys with the most values (x the first; a key whose value
+  follows from an earlier one, such as a ``zip`` partner, is left out); one panel per combination of
+  the other keys' values, one row of panels per controller.
 """
 
 from __future__ import annotations
 
 import argparse
+import itertools
 import json
 import sys
 from pathlib import Path
+from typing import Any, Sequence
 
 import numpy as np
-import yaml
+import pandas as pd
 from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
-from dualarm.plots import save_png
+from dualarm.config import ExperimentConfig
 
-STATUS_CODES = {"ok": 0, "oscillating": 1, "diverged": 2, "error": 3}
+STATUSES = ("ok", "oscillating", "diverged", "error")
 STATUS_COLOURS = ListedColormap(["#4caf50", "#ff9800", "#e53935", "#9e9e9e"])
 AXES = ("x", "y", "theta")
+#: Improvements below this (%) are drawn at it (a diverging baseline comparison can reach -1e6 %).
+FLOOR_PCT = -100.0
 
 
-def load_cells(out: Path) -> list[dict]:
-    """One dict per run: period_ms, mass, offset (bool), scale, and per controller status, predicted, improvement."""
-    cells = []
-    for run in sorted((out / "runs").glob("*/metrics.json")):
-        m = json.loads(run.read_text())
-        cfg = yaml.safe_load((run.parent / "config.yaml").read_text())
-        start = np.asarray(cfg["plant"]["initial"]["z"], dtype=float)
-        offset = bool(np.any(np.abs(start - np.asarray(cfg["trajectory"]["waypoints"][0], dtype=float)) > 1e-9))
-        imp_key = "improvement_pct_window" if offset else "improvement_pct"
-        ctrls = {}
-        for name, c in m["controllers"].items():
-            p = (m.get("stability") or {}).get(name, {})
-            imp = (m.get(imp_key) or {}).get(name)
-            ctrls[name] = {"status": c["status"] if c["status"] in STATUS_CODES else "error",
-                           "predicted": None if "stable" not in p else bool(p["stable"]),
-                           "improvement": None if not imp else min(imp[a] for a in AXES)}
-        cells.append({"period_ms": round(cfg["timing"]["control_period"] * 1e3, 6),
-                      "mass": cfg["uncertainty"]["mass_factor"], "offset": offset,
-                      "scale": cfg["disturbance"]["scale"], "baseline": m.get("baseline"), "controllers": ctrls})
-    return cells
+def starts_off_path(config: ExperimentConfig) -> bool:
+    """True if the run's initial object pose differs from its path's first waypoint (by > 1e-9)."""
+    start = np.asarray(config.plant.initial.z, dtype=float)
+    return bool(np.any(np.abs(start - np.asarray(config.trajectory.waypoints[0], dtype=float)) > 1e-9))
 
 
-def summary(cells: list[dict]) -> dict:
-    """Counts per controller: ok cells, least improvement where the baseline is ok, predictor agreement."""
-    names = list(cells[0]["controllers"]) if cells else []
-    out = {"cells": len(cells), "controllers": {}}
-    for name in names:
-        ok = [c for c in cells if c["controllers"][name]["status"] == "ok"]
-        base_ok = [c for c in cells if c["controllers"][c["baseline"]]["status"] == "ok"] if cells[0]["baseline"] else []
-        imps = [c["controllers"][name]["improvement"] for c in base_ok]
-        held = [c for c in base_ok if c["controllers"][name]["status"] == "ok"]
-        predicted = [c for c in cells if c["controllers"][name]["predicted"] is not None]
-        agree = [c for c in predicted if c["controllers"][name]["predicted"] == (c["controllers"][name]["status"] == "ok")]
-        out["controllers"][name] = {
-            "ok": len(ok), "ok_where_baseline_ok": f"{len(held)} of {len(base_ok)}",
-            "least_improvement_pct": None if name == cells[0]["baseline"] or None in imps or not imps else min(imps),
-            "predictor_agrees": f"{len(agree)} of {len(predicted)}"}
+def independent_keys(frame: pd.DataFrame) -> list[str]:
+    """Swept keys (``sweep:`` prefix dropped) whose values are not a function of an earlier kept key's."""
+    keys: list[str] = []
+    for column in (c for c in frame.columns if c.startswith("sweep:") and frame[c].notna().any()):
+        if not any(frame.groupby(f"sweep:{k}")[column].nunique().max() <= 1 for k in keys):
+            keys.append(column.removeprefix("sweep:"))
+    return keys
+
+
+def _status(row: pd.Series, name: str) -> str:
+    value = row.get(f"{name}.status")
+    return value if value in STATUSES else "error"
+
+
+def _improvement(row: pd.Series, name: str) -> float | None:
+    window = "_window" if bool(row.get("start_off_path")) else ""
+    values = [row.get(f"{name}.improvement_pct{window}.{a}") for a in AXES]
+    finite = [float(v) for v in values if v is not None and np.isfinite(v)]
+    return min(finite) if len(finite) == len(AXES) else None
+
+
+def cells(frame: pd.DataFrame, controllers: Sequence[str]) -> list[dict[str, Any]]:
+    """One dict per sweep point: ``point`` (key -> value), ``baseline``, and per controller ``status``,
+    ``predicted`` (True / False / None) and ``improvement`` (%, None where not ok)."""
+    keys = independent_keys(frame)
+    groups = frame.groupby([f"sweep:{k}" for k in keys], sort=False) if keys else [((), frame)]
+    out = []
+    for point, group in groups:
+        point = point if isinstance(point, tuple) else (point,)
+        entry: dict[str, Any] = {"point": dict(zip(keys, point)), "controllers": {},
+                                 "baseline": next((b for b in group.get("baseline", []) if isinstance(b, str)), None)}
+        for name in controllers:
+            statuses = [_status(row, name) for _, row in group.iterrows()]
+            predicted = [row.get(f"{name}.predicted") for _, row in group.iterrows()]
+            imps = [_improvement(row, name) for _, row in group.iterrows()]
+            status = max(statuses, key=STATUSES.index)
+            entry["controllers"][name] = {
+                "status": status,
+                "predicted": False if "unstable" in predicted else (True if "stable" in predicted else None),
+                "improvement": None if None in imps or status != "ok" else min(imps)}
+        out.append(entry)
     return out
 
 
-def _grid(cells: list[dict], offset: bool, scale: float, name: str, field: str):
-    periods = sorted({c["period_ms"] for c in cells})
-    masses = sorted({c["mass"] for c in cells})
-    grid = np.full((len(masses), len(periods)), np.nan)
-    text = [["" for _ in periods] for _ in masses]
-    for c in cells:
-        if c["offset"] != offset or c["scale"] != scale:
-            continue
-        i, j = masses.index(c["mass"]), periods.index(c["period_ms"])
-        ctrl = c["controllers"][name]
-        pred = {True: "S", False: "U", None: "?"}[ctrl["predicted"]]
-        if field == "status":
-            grid[i, j] = STATUS_CODES[ctrl["status"]]
-            text[i][j] = f"{ctrl['status'][:3]}\npred {pred}"
-        else:
-            v = ctrl["improvement"]
-            grid[i, j] = np.nan if v is None else max(v, -100.0)
-            text[i][j] = (f"{v:.1f}" if v is not None else ctrl["status"][:3]) + f"\npred {pred}"
-    return periods, masses, grid, text
+def summary(map_cells: Sequence[dict]) -> dict[str, Any]:
+    """Per controller: cells ok, ok where the baseline is ok, least improvement (over the cells where both
+    are ok) and the predictor's agreement with simulation."""
+    result: dict[str, Any] = {"cells": len(map_cells), "controllers": {}}
+    names = list(map_cells[0]["controllers"]) if map_cells else []
+    for name in names:
+        of = [c["controllers"][name] for c in map_cells]
+        base_ok = [c for c in map_cells if c["baseline"] in c["controllers"]
+                   and c["controllers"][c["baseline"]]["status"] == "ok"]
+        held = [c for c in base_ok if c["controllers"][name]["status"] == "ok"]
+        imps = [c["controllers"][name]["improvement"] for c in held if c["controllers"][name]["improvement"] is not None]
+        predicted = [c for c in of if c["predicted"] is not None]
+        agree = [c for c in predicted if c["predicted"] == (c["status"] == "ok")]
+        result["controllers"][name] = {
+            "ok": sum(c["status"] == "ok" for c in of),
+            **{s: sum(c["status"] == s for c in of) for s in STATUSES[1:]},
+            "ok_where_baseline_ok": f"{len(held)} of {len(base_ok)}",
+            "least_improvement_pct": min(imps) if imps else None,
+            "predictor_agrees": f"{len(agree)} of {len(predicted)}" if predicted else None}
+    return result
 
 
-def plot(cells: list[dict], field: str) -> Figure:
-    """Heatmaps, one panel per controller x (start, scale): status (with the prediction) or least improvement %."""
-    names = list(cells[0]["controllers"])
-    combos = sorted({(c["offset"], c["scale"]) for c in cells})
-    fig = Figure(figsize=(3.6 * len(combos), 2.9 * len(names)), dpi=90, layout="constrained")
+def markdown(map_cells: Sequence[dict]) -> list[str]:
+    """The map's table in Markdown lines."""
+    s = summary(map_cells)
+    lines = [f"{s['cells']} cells (sweep points).", "",
+             "| controller | cells ok | oscillating | diverged | error | ok where the baseline is ok "
+             "| least improvement where both are ok (%) | predictor agrees with simulation |",
+             "|---|---:|---:|---:|---:|---|---:|---|"]
+    for name, c in s["controllers"].items():
+        least = "-" if c["least_improvement_pct"] is None else f"{c['least_improvement_pct']:.1f}"
+        lines.append(f"| {name} | {c['ok']} | {c['oscillating']} | {c['diverged']} | {c['error']} "
+                     f"| {c['ok_where_baseline_ok']} | {least} | {c['predictor_agrees'] or '-'} |")
+    return lines
+
+
+def _label(value: Any) -> str:
+    return f"{value:.6g}" if isinstance(value, float) else str(value)
+
+
+def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
+    """Heatmaps of ``field`` ("status" or "improvement"), one panel per controller x combination of the
+    keys past the first two; None if nothing is swept."""
+    keys = list(map_cells[0]["point"]) if map_cells else []
+    if not keys:
+        return None
+    values = {k: list(dict.fromkeys(c["point"][k] for c in map_cells)) for k in keys}
+    keys.sort(key=lambda k: -len(values[k]))     # stable: ties keep the sweep's order
+    xk, yk, rest = keys[0], (keys[1] if len(keys) > 1 else None), keys[2:]
+    combos = list(itertools.product(*(values[k] for k in rest)))
+    names = list(map_cells[0]["controllers"])
+    nx, ny = len(values[xk]), len(values[yk]) if yk else 1
+    fig = Figure(figsize=(max(3.6, 0.75 * nx + 1.4) * len(combos), (0.5 * ny + 1.4) * len(names) + 0.6), dpi=90,
+                 layout="constrained")
     FigureCanvasAgg(fig)
-    axes = np.atleast_2d(fig.subplots(len(names), len(combos), squeeze=False))
+    axes = fig.subplots(len(names), len(combos), squeeze=False)
     for r, name in enumerate(names):
-        for k, (offset, scale) in enumerate(combos):
+        for k, combo in enumerate(combos):
             ax = axes[r, k]
-            periods, masses, grid, text = _grid(cells, offset, scale, name, field)
+            grid, text = np.full((ny, nx), np.nan), [["" for _ in range(nx)] for _ in range(ny)]
+            for c in map_cells:
+                if any(c["point"][key] != v for key, v in zip(rest, combo)):
+                    continue
+                i = values[yk].index(c["point"][yk]) if yk else 0
+                j = values[xk].index(c["point"][xk])
+                ctrl = c["controllers"][name]
+                pred = {True: "pred S", False: "pred U", None: "pred ?"}[ctrl["predicted"]]
+                if field == "status":
+                    grid[i, j] = STATUSES.index(ctrl["status"])
+                    text[i][j] = f"{ctrl['status'][:3]}\n{pred}"
+                else:
+                    v = ctrl["improvement"]
+                    grid[i, j] = np.nan if v is None else max(v, FLOOR_PCT)
+                    text[i][j] = (f"{v:.1f}" if v is not None else ctrl["status"][:3]) + f"\n{pred}"
             if field == "status":
                 ax.imshow(grid, cmap=STATUS_COLOURS, vmin=-0.5, vmax=3.5, origin="lower", aspect="auto")
             else:
-                shown = np.ma.masked_invalid(grid)
                 ax.imshow(np.zeros_like(grid), cmap=ListedColormap(["#bdbdbd"]), origin="lower", aspect="auto")
-                ax.imshow(shown, cmap="RdYlGn", vmin=0.0, vmax=100.0, origin="lower", aspect="auto")
-            for i in range(len(masses)):
-                for j in range(len(periods)):
+                ax.imshow(np.ma.masked_invalid(grid), cmap="RdYlGn", vmin=0.0, vmax=100.0, origin="lower",
+                          aspect="auto")
+            for i in range(ny):
+                for j in range(nx):
                     ax.text(j, i, text[i][j], ha="center", va="center", fontsize=6.5)
-            ax.set_xticks(range(len(periods)), [f"{p:g}" for p in periods])
-            ax.set_yticks(range(len(masses)), [f"{m:g}" for m in masses])
-            ax.set_xlabel("control period (ms)", fontsize=8)
-            ax.set_ylabel("mass factor", fontsize=8)
-            ax.set_title(f"{name}: {'offset' if offset else 'on path'}, dist x{scale:g}", fontsize=8)
-    what = ("status (green ok, orange oscillating, red diverged, grey error); pred S/U = predicted stable/unstable"
-            if field == "status" else "least improvement over the baseline, % (window for offset starts; "
-                                      "grey: a run not ok)")
-    fig.suptitle(what, fontsize=9)
+            ax.set_xticks(range(nx), [_label(v) for v in values[xk]], fontsize=7)
+            ax.set_xlabel(xk, fontsize=7)
+            ax.set_yticks(range(ny), [_label(v) for v in values[yk]] if yk else [""], fontsize=7)
+            if yk:
+                ax.set_ylabel(yk, fontsize=7)
+            where = ", ".join(f"{key} = {_label(v)}" for key, v in zip(rest, combo))
+            ax.set_title(name + (f"\n{where}" if where else ""), fontsize=7)
+    what = ("status: green ok, orange oscillating, red diverged, grey error; pred S/U/? = predicted stable/"
+            "unstable/no prediction" if field == "status" else
+            "least improvement over the baseline, % (over the metrics window for runs that start off the path; "
+            "grey: the controller or the baseline not ok, its status named)")
+    fig.suptitle(f"{title}: {what}", fontsize=8)
     return fig
 
 
-def markdown(cells: list[dict]) -> str:
-    """The map's summary table in Markdown."""
-    s = summary(cells)
-    lines = [f"{s['cells']} cells", "", "| controller | cells ok | ok where the baseline is ok | least improvement (%) "
-             "| predictor agrees with simulation |", "|---|---|---|---|---|"]
-    for name, c in s["controllers"].items():
-        li = "-" if c["least_improvement_pct"] is None else f"{c['least_improvement_pct']:.1f}"
-        lines.append(f"| {name} | {c['ok']} | {c['ok_where_baseline_ok']} | {li} | {c['predictor_agrees']} |")
-    return "\n".join(lines)
-
-
 def main(argv: list[str] | None = None) -> int:
-    """``python -m dualarm.batch.cell_map OUT [--json]``."""
+    """``python -m dualarm.batch.cell_map OUT [--json]``: the map's table from ``OUT/summary.csv``."""
+    from dualarm.batch.summary import controllers_of
+
     parser = argparse.ArgumentParser(prog="python -m dualarm.batch.cell_map")
-    parser.add_argument("out", type=Path)
-    parser.add_argument("--json", action="store_true")
+    parser.add_argument("out", type=Path, help="a batch directory (written by dualarm batch)")
+    parser.add_argument("--json", action="store_true", help="print one JSON line per experiment file")
     args = parser.parse_args(argv)
-    cells = load_cells(args.out)
-    if not cells:
-        print(f"no finished runs under {args.out}/runs", file=sys.stderr)
+    path = args.out / "summary.csv"
+    if not path.is_file():
+        print(f"{path}: not found (run dualarm batch first)", file=sys.stderr)
         return 2
-    (args.out / "plots").mkdir(parents=True, exist_ok=True)
-    for field in ("status", "improvement"):
-        save_png(plot(cells, field), args.out / "plots" / f"map_{field}.png")
-    print(json.dumps(summary(cells)) if args.json else markdown(cells))
+    frame = pd.read_csv(path)
+    for file, group in frame.groupby("file", sort=False):
+        group = group.dropna(axis=1, how="all")
+        map_cells = cells(group, controllers_of(group))
+        if args.json:
+            print(json.dumps({"file": file, **summary(map_cells)}))
+        else:
+            print("\n".join([f"{file}:", *markdown(map_cells), ""]))
     return 0
 
 

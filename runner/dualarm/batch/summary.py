@@ -1,7 +1,10 @@
 """A batch's summary: ``summary.csv`` (one row per run), ``summary.md`` (statistics) and plots.
 
-Statistics are over the runs in which the controller finished (status ``ok``); a diverged
-controller is counted, not averaged. For n samples with mean m and standard deviation s
+Statistics are over the runs in which the controller finished (status ``ok``); a diverged or
+oscillating controller is counted, not averaged, and marked in the plots. RMSE and improvement are
+given over the whole run and over the metrics window (``metrics.window``). A swept file also gets its
+status map (:mod:`dualarm.batch.cell_map`: per sweep point and controller the simulated status beside
+the predicted one, and the improvement, as a table and heatmaps). For n samples with mean m and standard deviation s
 (ddof = 1), the 95 % confidence interval of the mean is ``m -/+ t_{0.975, n-1} s / sqrt(n)``
 (Student's t, ``scipy.stats.t``); with n < 2 there is none.
 """
@@ -21,6 +24,7 @@ from matplotlib.backends.backend_agg import FigureCanvasAgg
 from matplotlib.figure import Figure
 from scipy import stats
 
+from dualarm.batch import cell_map
 from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
 from dualarm.results import RunDirError, write_text_atomic
@@ -32,6 +36,10 @@ UNITS = {"x": "m", "y": "m", "theta": "rad"}
 BASE_COLUMNS = ["run_id", "file", "experiment", "index", "seed", "status", "error"]
 CONTROLLER_METRICS = ("rmse", "max_abs_error")
 CONTROLLER_SCALARS = ("rms_torque", "rms_internal_force")
+#: The status map's heatmaps (``<experiment>_map_<field>.png``).
+MAP_FIELDS = ("status", "improvement")
+#: How runs that are not ok are marked in the sweep plots: marker, colour.
+NOT_OK_MARKS = {"oscillating": ("^", "#ff9800"), "diverged": ("X", "#e53935")}
 
 
 @dataclass(frozen=True)
@@ -77,6 +85,7 @@ def summary_rows(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore
                                "index": run.index, "seed": run.seed, "status": record["status"],
                                "error": _first_lines(record.get("errors", []))}
         row.update({param_column(k): _cell(v) for k, v in run.params.items()})
+        row["start_off_path"] = cell_map.starts_off_path(run.config)
         if record["status"] not in (ERROR, "not run"):
             try:
                 row.update(_metric_cells(read_metrics(store.run_dir(rid) / "metrics.json")))
@@ -99,9 +108,25 @@ def _metric_cells(metrics: dict) -> dict[str, Any]:
                 cells[f"{name}.{metric}.{axis}"] = (m.get(metric) or {}).get(axis)
         for scalar in CONTROLLER_SCALARS:
             cells[f"{name}.{scalar}"] = m.get(scalar)
-    for name, pct in (metrics.get("improvement_pct") or {}).items():
+    for key in ("improvement_pct", "improvement_pct_window"):
+        for name, pct in (metrics.get(key) or {}).items():
+            for axis in AXES:
+                cells[f"{name}.{key}.{axis}"] = (pct or {}).get(axis)
+    cells.update(_window_and_prediction_cells(metrics))
+    return cells
+
+
+def _window_and_prediction_cells(metrics: dict) -> dict[str, Any]:
+    """``baseline``, ``<controller>.window_rmse.<axis>`` and ``<controller>.predicted`` ("stable",
+    "unstable", or None without a verdict) of one run's metrics."""
+    cells: dict[str, Any] = {"baseline": metrics.get("baseline")}
+    predicted = metrics.get("stability") or {}
+    for name, m in metrics["controllers"].items():
+        window = (m.get("window") or {}).get("rmse") or {}
         for axis in AXES:
-            cells[f"{name}.improvement_pct.{axis}"] = (pct or {}).get(axis)
+            cells[f"{name}.window_rmse.{axis}"] = window.get(axis)
+        verdict = predicted.get(name) or {}
+        cells[f"{name}.predicted"] = None if "stable" not in verdict else ("stable" if verdict["stable"] else "unstable")
     return cells
 
 
@@ -145,19 +170,48 @@ def _stats_table(frame: pd.DataFrame, metric: str, controllers: Sequence[str], u
     return lines
 
 
-def _improvement_lines(frame: pd.DataFrame, controllers: Sequence[str]) -> list[str]:
-    improved = [n for n in controllers if f"{n}.improvement_pct.x" in frame]
+def _improvement_lines(frame: pd.DataFrame, controllers: Sequence[str], metric: str = "improvement_pct",
+                       over: str = "") -> list[str]:
+    improved = [n for n in controllers if f"{n}.{metric}.x" in frame]
     if not improved:
         return []
-    lines = ["", "Improvement over the baseline, % (positive: lower RMSE than the baseline):", ""]
-    lines += _stats_table(frame, "improvement_pct", improved, lambda axis: "%")
-    lines += ["", "| controller | axis | runs better than the baseline | runs it diverged in |", "|---|---|---|---|"]
+    lines = ["", f"Improvement over the baseline{over}, % (positive: lower RMSE than the baseline):", ""]
+    lines += _stats_table(frame, metric, improved, lambda axis: "%")
+    lines += ["", "| controller | axis | runs better than the baseline | runs it diverged in | runs it oscillated in |",
+              "|---|---|---|---|---|"]
     for name in improved:
         diverged = int((frame[f"{name}.status"] == "diverged").sum())
+        oscillating = int((frame[f"{name}.status"] == "oscillating").sum())
         for axis in AXES:
-            v = np.asarray(_samples(frame, name, f"{name}.improvement_pct.{axis}"))
-            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} finished | {diverged} |")
+            v = np.asarray(_samples(frame, name, f"{name}.{metric}.{axis}"))
+            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} finished | {diverged} | {oscillating} |")
     return lines
+
+
+def _window_lines(frame: pd.DataFrame, controllers: Sequence[str]) -> list[str]:
+    """RMSE and improvement statistics over the metrics window (none if the runs recorded no window)."""
+    if not any(f"{n}.window_rmse.x" in frame for n in controllers):
+        return []
+    lines = ["", "### RMSE over the metrics window (`metrics.window`, default t >= 1 s)", ""]
+    lines += _stats_table(frame, "window_rmse", controllers, UNITS.get)
+    return lines + _improvement_lines(frame, controllers, "improvement_pct_window", " over the window")
+
+
+def _map_lines(group: pd.DataFrame, controllers: Sequence[str], plots: Sequence[Path], out: Path) -> list[str]:
+    """The status map section of one swept file: its table and heatmaps (``cell_map``)."""
+    if not cell_map.independent_keys(group):
+        return []
+    lines = ["", "### Status map: simulated and predicted, per sweep point", ""]
+    lines += cell_map.markdown(cell_map.cells(group, controllers))
+    lines += ["", "Improvement: the least over x, y, theta; over the metrics window for runs that start off the "
+              "path. A cell agrees when predicted stable (`dualarm stability`) equals simulated ok."]
+    for path in (p for p in plots if _is_map(p)):
+        lines += ["", f"![{path.stem}]({path.relative_to(out).as_posix()})"]
+    return lines
+
+
+def _is_map(path: Path) -> bool:
+    return path.stem.endswith(tuple(f"_map_{field}" for field in MAP_FIELDS))
 
 
 def swept_keys(frame: pd.DataFrame) -> list[str]:
@@ -187,6 +241,8 @@ def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Pat
         if controllers:
             lines += ["### RMSE over all runs", ""] + _stats_table(group, "rmse", controllers, UNITS.get)
             lines += _improvement_lines(group, controllers)
+            lines += _window_lines(group, controllers)
+            lines += _map_lines(group, controllers, plots.get(str(file), []), out)
         if keys and controllers:
             for point, sub in group.groupby([param_column(k) for k in keys], sort=False):
                 point = point if isinstance(point, tuple) else (point,)
@@ -194,7 +250,8 @@ def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Pat
                 lines += ["", f"### {label}", ""] + _stats_table(sub, "rmse", controllers, UNITS.get)
                 lines += _improvement_lines(sub, controllers)
         for path in plots.get(str(file), []):
-            lines += ["", f"![{path.stem}]({path.relative_to(out).as_posix()})"]
+            if not _is_map(path):
+                lines += ["", f"![{path.stem}]({path.relative_to(out).as_posix()})"]
         lines.append("")
     return "\n".join(lines)
 
@@ -224,7 +281,7 @@ def plot_distributions(frame: pd.DataFrame, controllers: Sequence[str], title: s
     for ax, axis in zip(axes, AXES):
         data = [_samples(frame, name, f"{name}.rmse.{axis}") for name in controllers]
         ax.boxplot(data, showfliers=False)
-        ax.set_xticks(range(1, len(controllers) + 1), controllers)
+        ax.set_xticks(range(1, len(controllers) + 1), [_with_not_ok(frame, name) for name in controllers])
         for i, values in enumerate(data, start=1):
             ax.plot(np.full(len(values), float(i)), values, "o", alpha=0.5, markersize=3)
         ax.set_ylabel(f"RMSE {axis} ({UNITS[axis]})")
@@ -232,6 +289,30 @@ def plot_distributions(frame: pd.DataFrame, controllers: Sequence[str], title: s
         ax.grid(True, alpha=0.3)
     fig.suptitle(f"{title}: RMSE per controller ({len(frame)} runs)")
     return fig
+
+
+def _with_not_ok(frame: pd.DataFrame, name: str) -> str:
+    """A controller's name with how many of its runs oscillated or diverged (not in the boxes)."""
+    counts = [f"{int((frame[f'{name}.status'] == s).sum())} {s[:3]}" for s in NOT_OK_MARKS
+              if (frame[f"{name}.status"] == s).any()]
+    return name + (f"\n({', '.join(counts)})" if counts else "")
+
+
+def _mark_not_ok(ax, frame: pd.DataFrame, x_all: np.ndarray, names: Sequence[str]) -> None:
+    """Oscillating and diverged runs at each swept value: a marker near the bottom of the axes, one row per
+    controller and status (edge in the controller's colour), labelled with the number of runs."""
+    for c, name in enumerate(names):
+        for k, (status, (marker, colour)) in enumerate(NOT_OK_MARKS.items()):
+            y = 0.04 + 0.06 * (len(NOT_OK_MARKS) * c + k)
+            hit = (frame[f"{name}.status"] == status).to_numpy()
+            for x in sorted(set(x_all[hit])):
+                ax.plot([x], [y], marker=marker, color=colour, markeredgecolor=f"C{c}", markersize=7,
+                        linestyle="none", transform=ax.get_xaxis_transform(), clip_on=False)
+                ax.annotate(str(int((hit & (x_all == x)).sum())), (x, y), xycoords=ax.get_xaxis_transform(),
+                            fontsize=6, xytext=(5, -2), textcoords="offset points")
+    for status, (marker, colour) in NOT_OK_MARKS.items():
+        if any((frame[f"{n}.status"] == status).any() for n in names):
+            ax.plot([], [], marker=marker, color=colour, linestyle="none", label=f"{status}: runs (edge: controller)")
 
 
 def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: str, title: str) -> Figure:
@@ -248,7 +329,8 @@ def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: st
                     xs.append(x)
                     means.append(s.mean)
                     errs.append(0.0 if not np.isfinite(s.hi) else s.hi - s.mean)
-            ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3, label=name)
+            ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3, label=name, color=f"C{names.index(name)}")
+        _mark_not_ok(ax, frame, x_all, names)
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
         ax.set_xlabel(key)
@@ -284,6 +366,11 @@ def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
             if improved:
                 figures.append((f"{prefix}_improvement_vs_{_slug(key)}",
                                 plot_against(group, key, improved, "improvement_pct", title)))
+        map_cells = cell_map.cells(group, controllers)
+        for field in MAP_FIELDS:
+            fig = cell_map.plot(map_cells, field, title)
+            if fig is not None:
+                figures.append((f"{prefix}_map_{field}", fig))
         written[str(file)] = [save_png(fig, plot_dir / f"{name}.png") for name, fig in figures]
     return written
 

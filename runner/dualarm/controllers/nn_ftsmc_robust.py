@@ -22,7 +22,10 @@ weights integrate it) push it over. Three changes, each backed by the stability 
 3. **Gated reaching.** No adaptation while any ``|s_0,i|`` exceeds ``gate`` x ``boundary_layer_0``:
    in the reaching phase from an initial error the weights would integrate a sliding variable that
    the switching terms are driving to the layer anyway (without the gate, 2 ms, mass 2, the paper's
-   offset start: a limit cycle).
+   offset start: a limit cycle). ``gate = 0.5``: with 1.0 the adaptation starting at the layer's edge
+   left the whole-run RMSE of 9 of the map's 32 offset cells where FTSMC holds up to 0.55 % above
+   FTSMC's (theta, 2 ms, mass 2); with 0.5 (and with 0.2) it is at or below FTSMC's on every axis of
+   every such cell (least whole-run improvement +0.002 %), the windows' improvements unchanged.
 
 Leakage (sigma-modification) and weight projection were not needed on the map: gated, normalised
 integral action with a bounded gain does not drift over the 3 s runs.
@@ -49,12 +52,12 @@ class NNFTSMCRobustSettings(NetworksSettings):
     ----------
     integral_gain : k_I of the arm network, N m per (rad/s) per s: ``Dhat`` moves by ``-k_I h s`` per step (2e4)
     integral_gain_0 : k_I of the object network, N (N m) per (m/s) per s, on ``s_0`` (2e4)
-    gate : adaptation only while every ``|s_0,i| <= gate * boundary_layer_0`` (1)
+    gate : adaptation only while every ``|s_0,i| <= gate * boundary_layer_0`` (0.5)
     """
 
     integral_gain: NonNegative = 2e4
     integral_gain_0: NonNegative = 2e4
-    gate: Positive = 1.0
+    gate: Positive = 0.5
 
 
 @register("nn_ftsmc_robust")

@@ -1,0 +1,102 @@
+"""The status map of a swept batch (dualarm.batch.cell_map) on a hand-made summary frame."""
+
+import pandas as pd
+
+from dualarm.batch import cell_map
+
+AXES = ("x", "y", "theta")
+
+
+def _row(period, mass, seed, off, statuses, predicted, whole, window):
+    row = {"sweep:timing.control_period": period, "sweep:timing.plant_step": period,
+           "sweep:uncertainty.mass_factor": mass, "seed": seed, "start_off_path": off, "baseline": "base"}
+    for name, status in statuses.items():
+        row[f"{name}.status"] = status
+        row[f"{name}.predicted"] = predicted[name]
+    for a, w, v in zip(AXES, whole, window):
+        row[f"nn.improvement_pct.{a}"] = w
+        row[f"nn.improvement_pct_window.{a}"] = v
+    return row
+
+
+def _frame():
+    ok = {"base": "ok", "nn": "ok"}
+    rows = [
+        # on the path: the whole-run improvement counts; two seeds pooled (least improvement 91)
+        _row(1e-3, 1.0, 0, False, ok, {"base": "stable", "nn": "stable"}, (95, 92, 93), (1, 1, 1)),
+        _row(1e-3, 1.0, 1, False, ok, {"base": "stable", "nn": "stable"}, (94, 91, 99), (1, 1, 1)),
+        # off the path: the window's improvement counts
+        _row(2e-3, 1.0, 0, True, ok, {"base": "stable", "nn": "stable"}, (0.1, 0.2, 0.3), (97, 96, 98)),
+        # nn oscillates in one seed: the cell is oscillating, no improvement; predicted unstable: agrees
+        _row(1e-3, 2.0, 0, False, ok, {"base": "stable", "nn": "unstable"}, (90, 90, 90), (1, 1, 1)),
+        _row(1e-3, 2.0, 1, False, {"base": "ok", "nn": "oscillating"}, {"base": "stable", "nn": "unstable"},
+             (None,) * 3, (None,) * 3),
+        # baseline diverged, predicted stable: disagrees; nn without a status (its run errored) is "error"
+        _row(2e-3, 2.0, 0, False, {"base": "diverged", "nn": None}, {"base": "stable", "nn": None},
+             (None,) * 3, (None,) * 3),
+    ]
+    return pd.DataFrame(rows)
+
+
+def test_zip_partner_is_not_an_axis_and_seeds_are_pooled():
+    frame = _frame()
+    assert cell_map.independent_keys(frame) == ["timing.control_period", "uncertainty.mass_factor"]
+    cells = {(c["point"]["timing.control_period"], c["point"]["uncertainty.mass_factor"]): c
+             for c in cell_map.cells(frame, ["base", "nn"])}
+    assert len(cells) == 4
+    assert cells[(1e-3, 1.0)]["controllers"]["nn"] == {"status": "ok", "predicted": True, "improvement": 91.0}
+    assert cells[(2e-3, 1.0)]["controllers"]["nn"]["improvement"] == 96.0          # window, off the path
+    assert cells[(1e-3, 2.0)]["controllers"]["nn"] == {"status": "oscillating", "predicted": False,
+                                                       "improvement": None}
+    assert cells[(2e-3, 2.0)]["controllers"]["nn"]["status"] == "error"
+    assert cells[(2e-3, 2.0)]["controllers"]["base"]["status"] == "diverged"
+
+
+def test_summary_counts_and_agreement():
+    s = cell_map.summary(cell_map.cells(_frame(), ["base", "nn"]))
+    base, nn = s["controllers"]["base"], s["controllers"]["nn"]
+    assert (base["ok"], base["diverged"], base["predictor_agrees"]) == (3, 1, "3 of 4")
+    assert (nn["ok"], nn["oscillating"], nn["error"]) == (2, 1, 1)
+    assert nn["ok_where_baseline_ok"] == "2 of 3"
+    assert nn["least_improvement_pct"] == 91.0
+    assert nn["predictor_agrees"] == "3 of 3"                                       # the errored cell has none
+    table = "\n".join(cell_map.markdown(cell_map.cells(_frame(), ["base", "nn"])))
+    assert "| nn | 2 | 1 | 0 | 1 | 2 of 3 | 91.0 | 3 of 3 |" in table
+
+
+def test_heatmaps_label_every_cell():
+    cells = cell_map.cells(_frame(), ["base", "nn"])
+    for field in ("status", "improvement"):
+        fig = cell_map.plot(cells, field, "t")
+        texts = [t.get_text() for ax in fig.axes for t in ax.texts]
+        assert len(texts) == 2 * 4 and all(texts)                                   # 2 controllers x 4 cells
+    status_texts = [t.get_text() for t in cell_map.plot(cells, "status", "t").axes[1].texts]
+    assert "osc\npred U" in status_texts and "err\npred ?" in status_texts
+
+
+def test_batch_summary_has_the_map_and_marks_runs_not_ok(tmp_path):
+    """A swept fake batch (nn_ftsmc diverges at disturbance scale 5): summary.md has the map's table and
+    heatmaps; the sweep plot against the scale marks the diverged runs."""
+    from batch_fakes import FakeSession
+
+    from dualarm.batch.driver import run_batch
+    from dualarm.batch.executors import ProcessExecutor
+    from dualarm.batch.summary import controllers_of, plot_against
+    from dualarm.batch.sweep import expand_raw
+
+    fmu = tmp_path / "fake.fmu"
+    fmu.write_bytes(b"not an fmu " * 100)
+    raw = {"name": "fake", "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+           "timing": {"duration": 0.05}, "outputs": {"animation": False},
+           "sweep": {"grid": {"uncertainty.mass_factor": [1.0, 1.5], "disturbance.scale": [0.0, 5.0]}}}
+    result = run_batch(expand_raw(raw, tmp_path / "fake.yaml"), tmp_path / "b",
+                       ProcessExecutor(FakeSession, fmu, jobs=1), "0" * 64)
+    text = (tmp_path / "b" / "summary.md").read_text()
+    assert "### Status map" in text
+    assert "| nn_ftsmc | 2 | 0 | 2 | 0 | 2 of 4 |" in text          # ok at scale 0 only; no predictions recorded
+    for field in ("status", "improvement"):
+        assert (tmp_path / "b" / "plots" / f"fake_map_{field}.png").stat().st_size > 1000
+        assert f"plots/fake_map_{field}.png" in text
+    frame = pd.read_csv(result.summary).dropna(axis=1, how="all")
+    fig = plot_against(frame, "disturbance.scale", controllers_of(frame), "rmse", "fake")
+    assert "diverged: runs (edge: controller)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
