@@ -79,7 +79,8 @@ def magnitude_lines(record) -> list[str]:
     if record.runs:
         frame = next(iter(record.runs.values()))
         cols = [c for c in frame.columns if c.startswith("tau_d[")]
-        peak = float(np.nanmax(np.abs(frame[cols].to_numpy()))) if cols else None
+        values = np.abs(frame[cols].to_numpy(dtype=float))
+        peak = float(np.nanmax(values)) if np.isfinite(values).any() else None   # none: failed before its first row
     s = []
     if np.any(np.abs(offset) > 1e-9):
         s.append(f"This run starts off the path by ({', '.join(_num(v) for v in offset)}) (m, m, rad), as the "
