@@ -169,7 +169,8 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
                 else:
                     v = ctrl["improvement"]
                     grid[i, j] = np.nan if v is None else max(v, FLOOR_PCT)
-                    text[i][j] = (f"{v:.1f}" if v is not None else ctrl["status"][:3]) + f"\n{pred}"
+                    shown = "baseline" if name == c["baseline"] else ctrl["status"][:3]
+                    text[i][j] = (f"{v:.1f}" if v is not None else shown) + f"\n{pred}"
             if field == "status":
                 ax.imshow(grid, cmap=STATUS_COLOURS, vmin=-0.5, vmax=3.5, origin="lower", aspect="auto")
             else:
@@ -189,7 +190,7 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
     what = ("status: green ok, orange oscillating, red diverged, grey error; pred S/U/? = predicted stable/"
             "unstable/no prediction" if field == "status" else
             "least improvement over the baseline, % (over the metrics window for runs that start off the path; "
-            "grey: the controller or the baseline not ok, its status named)")
+            "grey: the baseline itself, or it or the controller not ok, the status named)")
     fig.suptitle(f"{title}: {what}", fontsize=8)
     return fig
 
