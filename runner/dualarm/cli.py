@@ -1,17 +1,44 @@
 """The ``dualarm`` command line: one subcommand per job, each handled by the module that owns it.
 
-Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage).
+Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage), 130 after
+Ctrl-C, 143 after SIGTERM (which stops a command the way Ctrl-C does: temporary files removed, a
+batch's summary of what finished written).
 """
 
 from __future__ import annotations
 
 import argparse
 import importlib
+import signal
 import sys
 from pathlib import Path
 from typing import Sequence
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
+EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143   # 128 + SIGINT, 128 + SIGTERM
+
+
+class Terminated(KeyboardInterrupt):
+    """Raised in the main thread on SIGTERM, so that it unwinds like Ctrl-C's KeyboardInterrupt."""
+
+
+_stops: list[int] = []   # the signals received by this command
+
+
+def _stop(signum: int, frame: object) -> None:
+    _stops.append(signum)
+    raise Terminated() if signum == signal.SIGTERM else KeyboardInterrupt()
+
+
+def raise_if_stopped() -> None:
+    """Raise the Ctrl-C or SIGTERM this command received again.
+
+    For the code that turns exceptions into recorded failures: the interrupt may have been raised
+    inside code that reports it as an error of its own (the FMU's slave runs Python inside the FMU
+    call, and an interrupt there comes back as an FMU error).
+    """
+    if _stops:
+        raise Terminated() if _stops[-1] == signal.SIGTERM else KeyboardInterrupt()
 
 # subcommand -> (module that handles it, one-line help)
 _COMMANDS = {
@@ -22,6 +49,7 @@ _COMMANDS = {
     "schema": ("dualarm.config", "print the JSON Schema of experiment files"),
     "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
+    "stability": ("dualarm.stability", "predict each controller's stability: spectral radius, largest period and gain"),
 }
 
 
@@ -46,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="native (C, the default when a C compiler exists) or python (pythonfmu)")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch", "loop"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability"])
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")
@@ -76,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=["process", "dask"], default="process")
     p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+
+    p = add("stability")
+    p.add_argument("file", type=Path)
+    _add_set_option(p)
+    p.add_argument("--json", action="store_true", help="print one JSON line {controllers: {NAME: {...}}}")
     return parser
 
 
@@ -84,8 +117,16 @@ def main(argv: Sequence[str] | None = None) -> int:
     args = build_parser().parse_args(argv)
     module = importlib.import_module(_COMMANDS[args.command][0])
     handler = getattr(module, "cli_" + args.command.replace("-", "_"))
+    _stops.clear()
+    previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return handler(args)
+    except Terminated:
+        print("terminated", file=sys.stderr)
+        return EXIT_TERMINATED
     except KeyboardInterrupt:
         print("interrupted", file=sys.stderr)
-        return 130
+        return EXIT_INTERRUPTED
+    finally:
+        for sig, handler in previous.items():
+            signal.signal(sig, handler)
