@@ -43,7 +43,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
     try:
-        planned = expand_files(args.files, args.overrides)
+        planned = expand_files(args.files, args.overrides, confirmed=args.yes)
     except ConfigError as exc:
         for error in exc.errors:
             print(error, file=sys.stderr)
