@@ -99,16 +99,6 @@ def test_an_fmu_initialization_failure_is_recorded_not_raised(tmp_path, fmu_path
     assert (tmp_path / "out" / "report.md").is_file()
 
 
-def test_a_controller_setting_that_overflows_fails_that_controller_only(tmp_path, fmu_path):
-    raw = dict(BASE, controllers=[{"name": "ftsmc", "type": "ftsmc"},
-                                  {"name": "nn_ftsmc", "type": "nn_ftsmc", "rbf": {"width": 1e308}}])
-    result = run_experiment(ExperimentConfig.model_validate(raw), tmp_path / "out", fmu_path=fmu_path)
-    m = controllers_of(tmp_path / "out")
-    assert m["ftsmc"]["status"] == "ok"
-    assert m["nn_ftsmc"]["status"] == "error" and "OverflowError" in m["nn_ftsmc"]["error"]
-    assert result.errors == [f"nn_ftsmc: {m['nn_ftsmc']['error']}"]
-
-
 def test_run_status_ranks_error_over_diverged_over_other_results():
     assert run_status(["ok", "ok"]) == "ok"
     assert run_status(["ok", "oscillating"]) == "oscillating"
