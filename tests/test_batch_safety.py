@@ -125,6 +125,22 @@ def test_batch_out_a_file_exits_2(tmp_path, fake_cli, capsys):
     assert target.read_text() == "mine"
 
 
+def test_batch_out_a_users_folder_is_refused_and_an_earlier_batch_folder_reused(tmp_path, fake_cli, capsys):
+    mine = tmp_path / "mine"
+    (mine / "plots").mkdir(parents=True)
+    (mine / "notes.md").write_text("my notes")
+    (mine / "summary.md").write_text("my summary")
+    before = sorted(p.relative_to(mine).as_posix() for p in mine.rglob("*"))
+    assert main(["batch", str(fake_cli([0.0])), "--out", str(mine)]) == 2
+    err = capsys.readouterr().err
+    assert "not a batch folder written by dualarm (it holds notes.md)" in err and "nothing touched" in err, err
+    assert sorted(p.relative_to(mine).as_posix() for p in mine.rglob("*")) == before
+    assert (mine / "summary.md").read_text() == "my summary"
+    ours = tmp_path / "ours"
+    assert main(["batch", str(fake_cli([0.0])), "--out", str(ours)]) == 0
+    assert main(["batch", str(fake_cli([0.0])), "--out", str(ours)]) == 0, "an earlier batch's folder is ours"
+
+
 def test_a_second_batch_on_the_same_out_is_refused(tmp_path, fake_cli, capsys):
     out = tmp_path / "out"
     with run_dir_lock(out):

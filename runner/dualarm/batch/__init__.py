@@ -27,7 +27,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     """``dualarm batch FILE...``: exit 0 when no run errored (a diverged run is a result), 1 when one did,
     2 bad input (nothing written), 130 / 143 after Ctrl-C / SIGTERM (the summary of what finished written)."""
     from dualarm.batch.executors import FMUSession, ProcessExecutor, start_fork_server
-    from dualarm.batch.store import RunStore, plan_ids
+    from dualarm.batch.store import RunStore, foreign_entries, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
     from dualarm.fmu_build import build_fmu, built_source_sha256
@@ -42,6 +42,11 @@ def cli_batch(args: argparse.Namespace) -> int:
     out = Path(args.out or DEFAULT_OUT)
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
+    foreign = foreign_entries(out) if out.is_dir() else []
+    if foreign:
+        shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+        return _usage_error(f"--out {out}: not a batch folder written by dualarm (it holds {shown}); "
+                            "nothing touched. Give a new or empty folder, or an earlier batch's")
     try:
         planned = expand_files(args.files, args.overrides, confirmed=args.yes)
     except ConfigError as exc:

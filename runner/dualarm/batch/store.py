@@ -27,6 +27,7 @@ import hashlib
 import io
 import json
 import os
+import re
 import shutil
 import tarfile
 from pathlib import Path
@@ -67,6 +68,24 @@ def pack_dir(path: Path) -> bytes:
         for item in sorted(path.rglob("*")):
             tar.add(item, arcname=str(item.relative_to(path)), recursive=False)
     return buffer.getvalue()
+
+
+#: What a batch writes at the top of its folder (summary.write_summary, RunStore).
+BATCH_ENTRIES = frozenset({"runs", "summary.csv", "summary.md", "plots"})
+_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|summary\.md)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
+
+
+def foreign_entries(root: Path) -> list[str]:
+    """Names at the top of ``root`` that a batch did not write (empty if ``root`` is absent or ours).
+
+    A batch folder holds ``runs/``, ``summary.csv``, ``summary.md`` and ``plots/`` only (and, after a
+    killed batch, its temporary files): anything else is the user's, and a batch refuses to write there.
+    """
+    try:
+        names = sorted(p.name for p in Path(root).iterdir())
+    except FileNotFoundError:
+        return []
+    return [n for n in names if n not in BATCH_ENTRIES and not _OUR_TEMPORARY.fullmatch(n)]
 
 
 class RunStore:
