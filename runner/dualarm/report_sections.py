@@ -37,8 +37,8 @@ def window_lines(record) -> list[str]:
         lines.append(f"| {name} | {m['status']} | " + " | ".join(_num(w["rmse"][a]) for a in AXES) + " | "
                      + " | ".join(_num(w["max_abs_error"][a]) for a in AXES) + " | "
                      + (", ".join(_num(i[a]) for a in AXES) if i else "-") + " |")
-    return lines + ["", "The whole-run figures above include the reaching phase of a run that starts off the path; "
-                    "the window starts after it (config `metrics.window`).", ""]
+    return lines + ["", "For a run that starts off the path the whole-run figures include its reaching phase; "
+                    "the window (config `metrics.window`) leaves the first second out.", ""]
 
 
 def stability_lines(record) -> list[str]:
