@@ -13,7 +13,8 @@ import re
 
 import numpy as np
 import pytest
-from dualarm_plant import ClosedChain, Plant, PlantConfig, PlantParams, SingularPoseError, UnreachablePoseError, flat
+from dualarm_plant import (ClosedChain, Plant, PlantConfig, PlantParams, PlantState, SingularPoseError,
+                           UnreachablePoseError, flat)
 
 from dualarm.native_build import NATIVE_DIR, find_compiler
 
@@ -85,10 +86,12 @@ def test_plant_outputs_match_numpy_at_random_states(native):
     checked = 0
     for z, dz, tau in _random_states(rng, STATES):
         try:
-            plant.set_state(plant.get_state().__class__(t=0.5, x=np.r_[z, dz], tau=tau, tau_d=np.zeros(6)))
+            plant.set_state(PlantState(t=0.5, x=np.r_[z, dz], tau=tau, tau_d=np.zeros(6)))
         except (UnreachablePoseError, SingularPoseError):
             continue
-        c_plant.set_state(0.5, z, dz, tau, np.zeros(6))
+        c_plant.set_state(PlantState(t=0.5, x=np.r_[z, dz], tau=tau, tau_d=np.zeros(6)))
+        restored = c_plant.get_state()
+        assert restored.t == 0.5 and np.array_equal(restored.x, np.r_[z, dz]) and np.array_equal(restored.tau, tau)
         expected, got = np.array(plant.output_floats()), c_plant.outputs()
         for name, part in (("ddz", slice(6, 9)), ("q", slice(9, 15)), ("dq", slice(15, 21)), ("F", slice(21, 27))):
             assert _rel(expected[part], got[part]) <= 1e-12, (name, z, dz)
@@ -121,7 +124,7 @@ def test_errors_are_the_plant_packages(native, holding_torque):
     with pytest.raises(NonFiniteError, match="non-finite input"):
         c_plant.step(np.r_[np.nan, holding_torque[1:]], np.zeros(6), 1e-3)
     with pytest.raises(UnreachablePoseError, match="out of reach"):
-        c_plant.set_state(0.0, [3.0, 3.0, 0.0], [0, 0, 0], np.zeros(6), np.zeros(6))
+        c_plant.set_state(PlantState(t=0.0, x=np.array([3.0, 3.0, 0.0, 0, 0, 0]), tau=np.zeros(6), tau_d=np.zeros(6)))
     np.testing.assert_array_equal(c_plant.outputs(), before, err_msg="a refused step or set keeps the state")
     with pytest.raises(ValueError, match="expected a positive number"):
         native.NativePlant(flat.unflatten({}).__class__(params=PlantParams(object_mass=-1.0)))

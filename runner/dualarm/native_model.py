@@ -17,10 +17,10 @@ import ctypes
 from functools import lru_cache
 
 import numpy as np
-from dualarm_plant import (NonFiniteError, PlantConfig, PlantParams, RigidObject, SingularPoseError,
-                           UnreachablePoseError, flat)
+from dualarm_plant import (NonFiniteError, Plant, PlantConfig, PlantParams, PlantState, RigidObject,
+                           SingularPoseError, UnreachablePoseError, flat)
 
-from dualarm.native_build import model_library
+from dualarm.native_build import NativeBuildError, model_library
 
 _MESSAGE_SIZE = 512
 _ERRORS = {1: UnreachablePoseError, 2: SingularPoseError, 3: NonFiniteError, 4: ValueError}
@@ -58,6 +58,7 @@ def library() -> ctypes.CDLL:
         fn = getattr(lib, name)
         fn.argtypes, fn.restype = args, None
     lib.da_chain_condition.argtypes, lib.da_chain_condition.restype = [_P, _P], ctypes.c_double
+    lib.da_plant_state.argtypes, lib.da_plant_state.restype = [_P, ctypes.POINTER(ctypes.c_double), _D, _D, _D], None
     for name in ("da_chain_size", "da_chain_state_size", "da_plant_size"):
         getattr(lib, name).restype = ctypes.c_size_t
     return lib
@@ -186,7 +187,8 @@ class NativeChain:
 
 
 class NativePlant:
-    """``dualarm_plant.Plant`` in C: ``step(tau, tau_d, h)`` and ``outputs()`` (31,) in ``flat.OUTPUTS`` order."""
+    """``dualarm_plant.Plant`` in C: ``step(tau, tau_d, h)``, ``get_state``/``set_state`` (``PlantState``, as
+    ``Plant``'s) and ``outputs()`` (31,) in ``flat.OUTPUTS`` order."""
 
     def __init__(self, config: PlantConfig | None = None) -> None:
         self._lib = lib = library()
@@ -200,13 +202,30 @@ class NativePlant:
         raise_for_status(self._lib.da_plant_step(self._plant, _vector(tau, 6), _vector(tau_d, 6), float(h), self._message,
                                        _MESSAGE_SIZE), self._message)
 
-    def set_state(self, t: float, z, dz, tau, tau_d) -> None:
-        """Make ``(t, z, dz)`` with held ``tau``, ``tau_d`` the current state (checked as after a step)."""
-        raise_for_status(self._lib.da_plant_set(self._plant, float(t), _vector(z, 3), _vector(dz, 3), _vector(tau, 6),
-                                      _vector(tau_d, 6), self._message, _MESSAGE_SIZE), self._message)
+    def set_state(self, state: PlantState) -> None:
+        """Restore a snapshot (``PlantState``, as ``Plant.set_state``): checked as after a step; raises as ``step``."""
+        x = np.asarray(state.x, dtype=float).reshape(6)
+        raise_for_status(self._lib.da_plant_set(self._plant, float(state.t), _vector(x[:3], 3), _vector(x[3:], 3),
+                                                _vector(state.tau, 6), _vector(state.tau_d, 6), self._message,
+                                                _MESSAGE_SIZE), self._message)
+
+    def get_state(self) -> PlantState:
+        """A snapshot (``PlantState``: t, x = [z, dz], the held tau and tau_d), as ``Plant.get_state``."""
+        t, x, tau, tau_d = ctypes.c_double(), (ctypes.c_double * 6)(), (ctypes.c_double * 6)(), (ctypes.c_double * 6)()
+        self._lib.da_plant_state(self._plant, ctypes.byref(t), x, tau, tau_d)
+        return PlantState(t=t.value, x=np.array(x), tau=np.array(tau), tau_d=np.array(tau_d))
 
     def outputs(self) -> np.ndarray:
         """The 31 outputs at the current time."""
         out = (ctypes.c_double * flat.OUTPUT_SIZE)()
         raise_for_status(self._lib.da_plant_outputs(self._plant, out, self._message, _MESSAGE_SIZE), self._message)
         return np.array(out)
+
+
+def stepping_plant(config: PlantConfig) -> "NativePlant | Plant":
+    """The plant of ``config`` to step in this process: the C one (same numbers, 20x faster), or the numpy
+    ``Plant`` where no C compiler is available. Both take ``set_state``/``step``/``get_state``."""
+    try:
+        return NativePlant(config)
+    except NativeBuildError:
+        return Plant(config)

@@ -45,6 +45,7 @@ from dualarm_plant import ClosedChain, Plant, PlantState
 
 from .config import ControllerSpec, ExperimentConfig
 from .controllers import Controller, Measurement, Reference
+from .native_model import NativePlant, stepping_plant
 from .trajectory import QuinticPath
 
 #: Poses along the path the loop is linearised at (fractions of the path's duration).
@@ -101,7 +102,7 @@ class _Loop:
         self._radius_cache: dict[tuple[float, float], tuple[float, float]] = {}
 
     # ---------------------------------------------------------------- plant
-    def _plant_jacobians(self, plant: Plant, t: float, x: np.ndarray, tau: np.ndarray,
+    def _plant_jacobians(self, plant: Plant | NativePlant, t: float, x: np.ndarray, tau: np.ndarray,
                          h: float) -> tuple[np.ndarray, np.ndarray]:
         """``A_d = df/dx`` (6, 6) and ``B_d = df/dtau`` (6, 6) of the one-period map at (x, tau)."""
         zero = np.zeros(6)
@@ -164,7 +165,7 @@ class _Loop:
     def _plant_maps(self, h: float) -> list[tuple[np.ndarray, np.ndarray]]:
         """``(A_d, B_d)`` at every pose for period h (cached: the gain search reuses them)."""
         if h not in self._plant_cache:
-            plant = Plant(self.plant_config)
+            plant = stepping_plant(self.plant_config)
             self._plant_cache[h] = [
                 self._plant_jacobians(plant, t, np.concatenate([z, dz]), self._operating_torque(z, dz, ddz), h)
                 for t, (z, dz, ddz) in zip(self.times, self.references)]

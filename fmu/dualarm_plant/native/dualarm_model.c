@@ -435,6 +435,12 @@ DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6
     return status;
 }
 
+void da_plant_state(const DaPlant *plant, double *t, double x[6], double tau[6], double tau_d[6]) {
+    *t = plant->t;
+    for (int i = 0; i < 3; i++) { x[i] = plant->z[i]; x[3 + i] = plant->dz[i]; }
+    for (int i = 0; i < 6; i++) { tau[i] = plant->tau[i]; tau_d[i] = plant->tau_d[i]; }
+}
+
 /* plant.Plant.output_floats */
 DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS], char *message, size_t size) {
     const DaChainState *state = &plant->state;

@@ -148,6 +148,9 @@ DA_API DaStatus da_plant_set(DaPlant *plant, double t, const double z[3], const 
 DA_API DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6], double h, char *message,
                        size_t size);
 
+/* The current state: time (s), x = [z, dz], and the held tau and tau_d (what da_plant_set takes). */
+DA_API void da_plant_state(const DaPlant *plant, double *t, double x[6], double tau[6], double tau_d[6]);
+
 /* Outputs at the current time in flat.OUTPUTS order: z, dz, ddz, q, dq, F, Fz, condition. */
 DA_API DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS], char *message, size_t size);
 
