@@ -23,6 +23,12 @@ from dualarm.results import atomic_run_dir
 
 NN_RATIO = 0.4     # the fake NN-FTSMC's RMSE / FTSMC's: improvement 60 %
 
+#: A stand-in FMU source hash and a two-controller experiment that the fakes run in no time.
+FMU_SHA = "0" * 64
+BASE = {"name": "fake",
+        "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+        "timing": {"duration": 0.05}, "outputs": {"animation": False}}
+
 
 @dataclass
 class FakeResult:

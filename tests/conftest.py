@@ -43,3 +43,11 @@ def holding_torque() -> np.ndarray:
     terms = chain.terms(np.array(config.initial.z), np.zeros(3))
     A = terms.A.reshape(6, 3)
     return terms.G.reshape(6) + A @ np.linalg.solve(A.T @ A, chain.body.g_z)
+
+
+@pytest.fixture
+def fake_fmu(tmp_path: Path) -> Path:
+    """A file that stands for an FMU where the batch's fake sessions never open it (carried as bytes)."""
+    path = tmp_path / "fake.fmu"
+    path.write_bytes(b"not an fmu, carried as bytes " * 100)
+    return path

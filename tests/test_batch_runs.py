@@ -15,26 +15,13 @@ from pathlib import Path
 import batch_fakes
 import pandas as pd
 import pytest
-from batch_fakes import BrokenSession, FakeSession, fake_rmse
+from batch_fakes import BASE, FMU_SHA, BrokenSession, FakeSession, fake_rmse
 
 from dualarm.batch.driver import run_batch
 from dualarm.batch.executors import ProcessExecutor
 from dualarm.batch.store import MARKER, RunStore
 from dualarm.batch.summary import mean_ci
 from dualarm.batch.sweep import expand_raw
-
-FMU_SHA = "0" * 64
-BASE = {"name": "fake",
-        "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
-        "timing": {"duration": 0.05}, "outputs": {"animation": False}}
-
-
-@pytest.fixture
-def fake_fmu(tmp_path) -> Path:
-    path = tmp_path / "fake.fmu"
-    path.write_bytes(b"not an fmu, carried as bytes " * 100)
-    return path
-
 
 def planned(scales, seeds=None, factors=(1.0,)):
     sweep = {"grid": {"uncertainty.mass_factor": list(factors), "disturbance.scale": list(scales)}}

@@ -8,7 +8,7 @@ from pathlib import Path
 import pandas as pd
 import pytest
 import yaml
-from batch_fakes import FakeSession
+from batch_fakes import BASE, FMU_SHA, FakeSession
 
 import dualarm.batch.executors
 import dualarm.fmu_build
@@ -20,18 +20,6 @@ from dualarm.batch.sweep import expand_raw
 from dualarm.cli import main
 from dualarm.fmu_build import build_fmu, built_source_sha256, source_sha256
 from dualarm.results import run_dir_lock
-
-FMU_SHA = "0" * 64
-BASE = {"name": "fake",
-        "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
-        "timing": {"duration": 0.05}, "outputs": {"animation": False}}
-
-
-@pytest.fixture
-def fake_fmu(tmp_path) -> Path:
-    path = tmp_path / "fake.fmu"
-    path.write_bytes(b"not an fmu " * 100)
-    return path
 
 
 @pytest.fixture
