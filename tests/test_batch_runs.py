@@ -23,6 +23,7 @@ from dualarm.batch.store import MARKER, RunStore
 from dualarm.batch.summary import mean_ci
 from dualarm.batch.sweep import expand_raw
 
+
 def planned(scales, seeds=None, factors=(1.0,)):
     sweep = {"grid": {"uncertainty.mass_factor": list(factors), "disturbance.scale": list(scales)}}
     if seeds:
