@@ -70,7 +70,9 @@ def test_sigterm_writes_the_summary_of_what_finished_and_exits_143(tmp_path, fak
     table = pd.read_csv(out / "summary.csv")
     assert len(table) == 8 and "not run" in set(table["status"]) and (table["status"] == "ok").sum() == line["ok"]
     store = RunStore(out)
-    leftovers = [p.name for p in store.runs.iterdir() if p.name.startswith(".")]
+    # A worker stopped between creating a run's lock file and locking it may leave that (empty, unlocked) file:
+    # the next writer reuses it. No temporary run folder may stay.
+    leftovers = [p.name for p in store.runs.iterdir() if p.name.startswith(".") and not p.name.endswith(".lock")]
     assert leftovers == [], "no temporary folders"
 
 

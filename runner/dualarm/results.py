@@ -164,20 +164,31 @@ def run_dir_lock(out_dir: Path) -> Iterator[None]:
         raise OutDirError(f"cannot create the folder {out_dir.parent}: {exc.strerror}") from None
     while True:
         fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
+        held = False
         try:
-            fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-        except OSError as exc:
+            try:
+                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
+            except OSError as exc:
+                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
+                    raise
+                raise OutDirError(f"another dualarm process is writing {out_dir} (it holds {lock}); "
+                                  "wait for it to finish or choose another --out") from None
+            held = True
+            try:
+                same = os.stat(lock).st_ino == os.fstat(fd).st_ino
+            except FileNotFoundError:
+                same = False
+            if same:
+                break
+            held = False   # the holder before us removed that file: start again on a new one
+        except BaseException:
+            # Interrupted (Ctrl-C, SIGTERM) or refused before the lock was ours to use: a lock we hold
+            # is released with its file, as on a normal exit; one we do not hold is left to its holder.
+            if held:
+                with contextlib.suppress(FileNotFoundError):
+                    os.unlink(lock)
             os.close(fd)
-            if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                raise
-            raise OutDirError(f"another dualarm process is writing {out_dir} (it holds {lock}); "
-                              "wait for it to finish or choose another --out") from None
-        try:
-            same = os.stat(lock).st_ino == os.fstat(fd).st_ino
-        except FileNotFoundError:
-            same = False
-        if same:
-            break
+            raise
         os.close(fd)
     try:
         yield
