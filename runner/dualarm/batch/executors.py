@@ -19,7 +19,6 @@ from __future__ import annotations
 import multiprocessing as mp
 from multiprocessing import forkserver
 import os
-import queue
 import signal
 import socket
 import time
@@ -144,11 +143,12 @@ def execute(session: Session, task: Task, out_dir: Path | None = None) -> Outcom
     return Outcome(task.run_id, status, errors, time.perf_counter() - start, worker_name())
 
 
-def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: mp.Queue, results: Connection, slot: int) -> None:
+def _worker_main(factory: SessionFactory, fmu_path: Path, tasks: Connection, results: Connection, slot: int) -> None:
     """A pool worker: open the session once, then run tasks until a None arrives (or the parent dies).
 
-    Messages go through a pipe (``send`` returns once the message is in it), so a worker that dies
-    in a run has delivered the outcome of every run before it.
+    Tasks and messages go through pipes (``send`` returns once the message is in the pipe; no feeder
+    thread, so neither side can be left waiting on one at exit after a signal), so a worker that dies in a
+    run has delivered the outcome of every run before it.
     """
     signal.signal(signal.SIGINT, signal.SIG_IGN)  # the parent decides what an interrupt stops
     signal.signal(signal.SIGTERM, _stop_worker)   # the parent stopping a busy worker: unwind, temporaries removed
@@ -170,20 +170,22 @@ def _stop_worker(signum: int, frame: object) -> None:
     raise SystemExit(128 + signum)
 
 
-def _next_task(tasks: mp.Queue) -> Task | None:
+def _next_task(tasks: Connection) -> Task | None:
     """The next task, or None when told to stop or when the process that started this one is gone (killed)."""
     while True:
         try:
-            return tasks.get(timeout=PARENT_CHECK_SECONDS)
-        except queue.Empty:
-            if not mp.parent_process().is_alive():   # the batch's process, not the fork server
-                return None
+            if tasks.poll(PARENT_CHECK_SECONDS):
+                return tasks.recv()
+        except EOFError:                                 # the parent closed its end
+            return None
+        if not mp.parent_process().is_alive():           # the batch's process, not the fork server
+            return None
 
 
 @dataclass
 class _Worker:
     process: mp.Process
-    tasks: mp.Queue
+    tasks: Connection       # the parent's write end of the worker's task pipe
     results: Connection
     inflight: deque[Task] = field(default_factory=deque)   # sent, not yet reported; the first is running
     ready: bool = False
@@ -237,14 +239,15 @@ class ProcessExecutor:
             self._spawn()
 
     def _spawn(self) -> None:
-        tasks_q: mp.Queue = _CONTEXT.Queue()
+        task_reader, task_writer = _CONTEXT.Pipe(duplex=False)
         reader, writer = _CONTEXT.Pipe(duplex=False)
         slot = self._next_slot
         proc = _CONTEXT.Process(target=_worker_main, name=f"dualarm-batch-{slot}", daemon=True,
-                                args=(self.factory, self.fmu_path, tasks_q, writer, slot))
+                                args=(self.factory, self.fmu_path, task_reader, writer, slot))
         proc.start()
         writer.close()   # the worker holds the only write end: its death reads as end of file
-        self._workers[slot] = _Worker(proc, tasks_q, reader, spawned_at=time.perf_counter())
+        task_reader.close()
+        self._workers[slot] = _Worker(proc, task_writer, reader, spawned_at=time.perf_counter())
         self._next_slot += 1
 
     def run(self, tasks: Iterable[Task], on_outcome: Callable[[Outcome], None]) -> None:
@@ -264,7 +267,7 @@ class ProcessExecutor:
             while pending and (not worker.inflight or (len(worker.inflight) < PREFETCH
                                                        and len(pending) >= len(workers))):
                 worker.inflight.append(pending.pop())
-                worker.tasks.put(worker.inflight[-1])
+                worker.tasks.send(worker.inflight[-1])
 
         def handle(message: tuple) -> None:
             nonlocal init_error
@@ -281,6 +284,7 @@ class ProcessExecutor:
                 init_error = payload
                 worker.process.join()
                 worker.results.close()
+                worker.tasks.close()
                 del workers[slot]
             else:
                 worker.inflight.popleft()
@@ -301,6 +305,7 @@ class ProcessExecutor:
             worker.process.join()
             dead = workers.pop(slot)
             worker.results.close()
+            worker.tasks.close()
             if dead.inflight:
                 task = dead.inflight.popleft()
                 on_outcome(Outcome(task.run_id, "error",
@@ -342,7 +347,10 @@ class ProcessExecutor:
         workers, self._workers = self._workers, None
         for worker in workers.values():
             if worker.ready and not worker.inflight:
-                worker.tasks.put(None)
+                try:
+                    worker.tasks.send(None)
+                except OSError:          # it died meanwhile: the join below finds it gone
+                    pass
             else:
                 worker.process.terminate()
         for worker in workers.values():
@@ -351,3 +359,4 @@ class ProcessExecutor:
                 worker.process.kill()
                 worker.process.join()
             worker.results.close()
+            worker.tasks.close()
