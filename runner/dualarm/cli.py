@@ -49,6 +49,7 @@ _COMMANDS = {
     "schema": ("dualarm.config", "print the JSON Schema of experiment files"),
     "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
+    "stability": ("dualarm.stability", "predict each controller's stability: spectral radius, largest period and gain"),
 }
 
 
@@ -73,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="native (C, the default when a C compiler exists) or python (pythonfmu)")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "stability"])
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")
@@ -103,6 +104,11 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=["process", "dask"], default="process")
     p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+
+    p = add("stability")
+    p.add_argument("file", type=Path)
+    _add_set_option(p)
+    p.add_argument("--json", action="store_true", help="print one JSON line {controllers: {NAME: {...}}}")
     return parser
 
 

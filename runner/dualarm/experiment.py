@@ -20,6 +20,13 @@ pose), an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``diverge
 stops that controller at t_k; its status becomes "diverged" with the cause and ``t_end``, its
 partial timeseries is kept, and the other controllers still run.
 
+Oscillation: a run that reaches the end inside the bound but whose torques chatter over its last
+``divergence.oscillation_window`` seconds (``dualarm.oscillation``) gets status "oscillating", with
+the cause and the onset ``t_oscillation``; like "diverged" it is not ok (exit 1 for a main run).
+
+Metrics are computed over the whole run and over ``metrics.window`` (``window`` in each controller's
+metrics, ``improvement_pct_window`` beside ``improvement_pct``).
+
 Errors: anything else that goes wrong for one controller (the FMU refusing to initialise, e.g. an
 unreachable ``plant.initial.z``; a controller that cannot be constructed, raises any other
 exception, or returns torques of another shape than (6,)) stops that controller with status
@@ -50,7 +57,9 @@ from dualarm.fmi import FMUError, PlantFMU
 from dualarm.fmu_build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
-from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches
+from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
+from dualarm.oscillation import detect
+from dualarm.stability import predictions, unstable_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
 from dualarm.timeseries_columns import BASE_COLUMNS
@@ -244,7 +253,13 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     with warnings.catch_warnings():   # no torque sample (failed at its first step): NaN, written as null
         warnings.simplefilter("ignore", RuntimeWarning)
         scored = controller_metrics(e[finite], tau[has_tau], F_int[finite]) if finite.any() else NO_METRICS
-    metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]), **scored}
+    t_oscillation = None
+    if status == "ok":
+        osc = detect(t[:n], tau, config.divergence.oscillation_window, config.divergence.max_torque_second_difference)
+        if osc is not None:
+            status, error, t_oscillation = "oscillating", osc.cause, osc.onset
+    metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]), "t_oscillation": t_oscillation,
+               **scored, "window": window_metrics(t[:n][finite], e[finite], config.metrics.window)}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
 
@@ -343,8 +358,10 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         controllers = {name: r.metrics for name, r in runs.items()}
         metrics = {"baseline": config.baseline_name, "controllers": controllers,
                    "improvement_pct": improvements(controllers, config.baseline_name),
+                   "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
                    "ablations": ablations,
-                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()}}
+                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+                   "stability": predictions(config)}   # the predictor's verdict per controller (0.3-2 s each)
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
         write_json(tmp / "versions.json", versions(fmu_path))
         for name, r in runs.items():
@@ -374,7 +391,8 @@ def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fm
             vruns = _run_all(fmu, variant, cache, bar)
             vmetrics = {name: r.metrics for name, r in vruns.items()}
             ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
-                              "improvement_pct": improvements(vmetrics, variant.baseline_name)})
+                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
+                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
     finally:
         if bar is not None:
             bar.close()
@@ -393,9 +411,13 @@ def _summary(result: RunResult) -> str:
         if imp is not None:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
                          + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
+    for name, imp in result.metrics["improvement_pct_window"].items():
+        if imp is not None:
+            lines.append(f"improvement of {name} over {result.metrics['baseline']} in the window: "
+                         + ", ".join(f"{a} {imp[a]:.2f} %" for a in AXES))
     lines += [f"{name} {m['status']}: {m['error']}" for name, m in result.metrics["controllers"].items()
               if m["status"] != "ok"]
-    lines += [f"ablation {a['name']}: {name} diverged (recorded in metrics.json): {m['error']}"
+    lines += [f"ablation {a['name']}: {name} {m['status']} (recorded in metrics.json): {m['error']}"
               for a in result.metrics["ablations"] for name, m in a["controllers"].items() if m["status"] != "ok"]
     lines.append(f"results in {result.out_dir}/")
     return "\n".join(lines)
@@ -418,6 +440,8 @@ def cli_run(args: Any) -> int:
     except OutDirError as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
+    for line in unstable_warnings(result.metrics["stability"]):
+        print(f"warning: {line}", file=sys.stderr)
     if args.json:
         files = sorted(str(p) for p in result.out_dir.rglob("*") if p.is_file())
         print(json.dumps({"out_dir": str(result.out_dir), "files": files, "failed": result.failed,
