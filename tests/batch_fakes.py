@@ -6,7 +6,7 @@ of its session factory, imports only this light module and not the test file's p
 The fake writes a run directory like ``run_experiment`` does (temp dir + rename) with metrics that
 are a known function of the config. Behaviour by ``disturbance.scale``: 5 -> a controller diverges
 (status diverged), 7 -> the run raises, 9 -> the worker process dies (``os._exit``), 11 -> the worker
-sends SIGTERM to its parent (the batch) and finishes its run.
+sends SIGTERM to its parent (the batch) and finishes its run, 13 -> a controller oscillates.
 """
 
 from __future__ import annotations
@@ -19,6 +19,7 @@ import signal
 from dataclasses import dataclass, field
 from pathlib import Path
 
+from dualarm.experiment import run_status
 from dualarm.results import atomic_run_dir
 
 NN_RATIO = 0.4     # the fake NN-FTSMC's RMSE / FTSMC's: improvement 60 %
@@ -33,7 +34,7 @@ class FakeResult:
 
     @property
     def status(self) -> str:
-        return "diverged" if self.failed else "ok"
+        return run_status(m["status"] for m in self.metrics["controllers"].values())
 
 
 def fake_rmse(config) -> dict[str, float]:
@@ -60,10 +61,11 @@ class FakeSession:
         self.runs += 1
         ref = fake_rmse(config)
         diverged = scale == 5
+        nn_status = "diverged" if diverged else "oscillating" if scale == 13 else "ok"
         controllers = {
             "ftsmc": {"status": "ok", "error": None, "t_end": config.timing.duration, "rmse": ref,
                       "max_abs_error": {k: 2 * v for k, v in ref.items()}, "rms_torque": 1.0, "rms_internal_force": 2.0},
-            "nn_ftsmc": {"status": "diverged" if diverged else "ok", "error": "fake divergence" if diverged else None,
+            "nn_ftsmc": {"status": nn_status, "error": "fake divergence" if diverged else None,
                          "t_end": config.timing.duration, "rmse": {k: NN_RATIO * v for k, v in ref.items()},
                          "max_abs_error": {k: v for k, v in ref.items()}, "rms_torque": 1.5, "rms_internal_force": 2.5},
         }
@@ -72,7 +74,7 @@ class FakeSession:
         with atomic_run_dir(out_dir) as tmp:      # as run_experiment writes: a worker stopped mid-write leaves no name taken
             (tmp / "metrics.json").write_text(json.dumps(metrics))
             (tmp / "versions.json").write_text(json.dumps({"fmu_sha256": self.fmu_sha256, "worker_runs": self.runs}))
-        return FakeResult(out_dir, metrics, diverged, ["nn_ftsmc: fake divergence"] if diverged else [])
+        return FakeResult(out_dir, metrics, nn_status != "ok", [] if nn_status == "ok" else [f"nn_ftsmc: {nn_status} in the fake"])
 
     def close(self) -> None:
         pass

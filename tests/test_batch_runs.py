@@ -53,7 +53,7 @@ def test_failed_raising_and_crashing_runs_are_recorded_and_the_rest_finish(tmp_p
     status = dict(zip(table["sweep:disturbance.scale"], table["status"]))
     assert status == {0.0: "ok", 5.0: "diverged", 7.0: "error", 9.0: "error", 1.0: "ok"}
     error = dict(zip(table["sweep:disturbance.scale"], table["error"].fillna("")))
-    assert "fake divergence" in error[5.0]
+    assert "nn_ftsmc: diverged in the fake" in error[5.0]
     assert "RuntimeError: fake run raised" in error[7.0]
     assert "worker process died (exit code 3)" in error[9.0]
     store = RunStore(tmp_path / "b")

@@ -61,6 +61,11 @@ def test_exit_0_when_runs_only_diverge_and_1_when_one_errors(tmp_path, fake_cli,
     assert main(["batch", str(fake_cli([0.0, 5.0])), "--out", str(out), "--jobs", "2", "--json"]) == 0
     line = last_json(capsys)
     assert (line["ok"], line["diverged"], line["oscillating"], line["failed"]) == (1, 1, 0, 0)
+    out1 = tmp_path / "out1"
+    assert main(["batch", str(fake_cli([0.0, 13.0])), "--out", str(out1), "--jobs", "2", "--json"]) == 0
+    line = last_json(capsys)
+    assert (line["ok"], line["diverged"], line["oscillating"], line["failed"]) == (1, 0, 1, 0)
+    assert sorted(pd.read_csv(out1 / "summary.csv")["status"]) == ["ok", "oscillating"]
     out2 = tmp_path / "out2"
     assert main(["batch", str(fake_cli([0.0, 5.0, 7.0])), "--out", str(out2), "--jobs", "2", "--json"]) == 1
     line = last_json(capsys)

@@ -76,8 +76,8 @@ def magnitude_lines(record) -> list[str]:
     ftsmc = next((n for n, m in ctrl.items() if m["status"] == "ok" and
                   any(c["name"] == n and c.get("type") == "ftsmc" for c in cfg.get("controllers", []))), None)
     peak = None
-    if record.runs:
-        frame = next(iter(record.runs.values()))
+    frame = next((f for f in record.runs.values() if len(f)), None)   # a controller that errored at once has no rows
+    if frame is not None:
         cols = [c for c in frame.columns if c.startswith("tau_d[")]
         peak = float(np.nanmax(np.abs(frame[cols].to_numpy()))) if cols else None
     s = []

@@ -111,7 +111,8 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
                 "fmu_source_sha256": fmu_source_sha256, "elapsed_s": outcome.elapsed_s, "worker": outcome.worker})
             bar.update(1)
             if outcome.status != "ok":
-                bar.write(f"run {outcome.run_id} {outcome.status}: " + (outcome.errors[-1].strip().splitlines() or [""])[-1])
+                last = outcome.errors[-1].strip().splitlines() if outcome.errors else []
+                bar.write(f"run {outcome.run_id} {outcome.status}: " + (last[-1] if last else "no cause recorded"))
 
         try:
             executor.run(tasks, record)
