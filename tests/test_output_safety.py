@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import signal
 import subprocess
@@ -208,3 +209,27 @@ def test_sigterm_during_a_run_exits_143_and_leaves_no_temporary_folder(tmp_path)
     assert "terminated" in err and "Traceback" not in err, err
     assert not out.exists()
     assert not [p.name for p in tmp_path.iterdir() if p.name.startswith(".out.")], "no temporary folder or lock"
+
+
+def test_a_manifest_naming_files_outside_its_folder_is_not_ours(tmp_path, capsys):
+    run = make_run_dir_with_manifest(tmp_path)
+    victim = tmp_path / "victim.png"
+    victim.write_bytes(b"keep me")
+    manifest = json.loads((run / MANIFEST).read_text())
+    manifest["files"]["plots/../../victim.png"] = 7
+    (run / MANIFEST).write_text(json.dumps(manifest))
+    assert read_manifest(run) is None
+    with pytest.raises(OutDirError, match="not a run folder written by dualarm"):
+        check_replaceable(run)
+    main(["report", str(run)])
+    capsys.readouterr()
+    assert victim.read_bytes() == b"keep me"
+
+
+def make_run_dir_with_manifest(base: Path) -> Path:
+    """A fabricated run folder (tests/run_dir_factory.py) redrawn once, so it carries our manifest."""
+    from run_dir_factory import make_run_dir
+
+    run = make_run_dir(base / "run", outputs={"plots": ["x"], "animation": False})
+    assert main(["report", str(run)]) == 0
+    return run

@@ -7,14 +7,15 @@ Layout (the brief's run-directory format)::
 
 ``manifest.json`` is the marker of a run folder written by dualarm: ``{"written_by": "dualarm",
 "files": {path: size}}`` lists every file we wrote (relative POSIX path, size in bytes), which
-also tells a damaged folder (a listed file missing or of another size, :func:`damage`). :func:`atomic_run_dir` only
-ever replaces a folder that is absent, empty, or carries our manifest *and holds nothing but
-the files it lists*; anything else at the target (a file, a folder with a user's files, a
-run folder to which the user added a file) is refused with :class:`OutDirError`, nothing
-touched. The new folder is built in ``.<name>.tmp-<hex>`` next to the target and renamed into
-place in one step (an old run folder of ours is renamed aside first, then removed), all under
-an exclusive ``fcntl.flock`` on the sibling lock file ``.<name>.lock``; a second writer is
-refused at once rather than made to wait (``OutDirError`` naming the lock). A reader never sees
+also tells a damaged folder (a listed file missing or of another size, :func:`damage`).
+:func:`atomic_run_dir` only ever replaces a folder that is absent, empty, or carries our
+manifest *and holds nothing but the files it lists*; anything else at the target (a file, a
+link, a folder with a user's files, a run folder to which the user added a file) is refused
+with :class:`OutDirError`, nothing touched. The new folder is built in ``.<name>.tmp-<hex>``
+next to the target and renamed into place in one step (an old run folder of ours is renamed
+aside first, then removed), all under an exclusive ``fcntl.flock`` on the sibling lock file
+``.<name>.lock`` (removed on release); a second writer is refused at once rather than made to
+wait (``OutDirError`` naming the lock). A reader never sees
 a half-written folder; after an exception (Ctrl-C, SIGTERM, a failed write) the temporary
 folder is removed, and temporaries of writers killed outright are removed by the next writer
 under the lock. Folders and files are created with the default modes, so the umask decides
@@ -34,7 +35,7 @@ import os
 import secrets
 import shutil
 from collections.abc import Iterable, Iterator, Mapping, Sequence
-from pathlib import Path
+from pathlib import Path, PurePosixPath
 
 import numpy as np
 import yaml
@@ -96,9 +97,15 @@ def read_manifest(folder: Path) -> dict[str, int] | None:
         return None
     files = data.get("files") if isinstance(data, dict) else None
     if data.get("written_by") != WRITTEN_BY or not isinstance(files, dict) \
-            or not all(isinstance(k, str) and type(v) is int for k, v in files.items()):
+            or not all(isinstance(k, str) and _inside(k) and type(v) is int for k, v in files.items()):
         return None
     return files
+
+
+def _inside(name: str) -> bool:
+    """True for a relative path that stays inside its folder (no "..", not absolute): what we list."""
+    parts = PurePosixPath(name).parts
+    return bool(parts) and not PurePosixPath(name).is_absolute() and ".." not in parts and "\0" not in name
 
 
 def write_manifest(folder: Path, files: Iterable[str]) -> Path:
@@ -214,8 +221,9 @@ def _swap_in(tmp: Path, out_dir: Path) -> None:
 def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
     """Yield a new temporary folder that becomes ``out_dir`` (with its manifest) when the block succeeds.
 
-    Checked on entry, under :func:`run_dir_lock`, and again before the swap (:func:`check_replaceable`). On an exception the temporary folder is removed and ``out_dir`` is left
-    as it was.
+    ``out_dir`` is checked (:func:`check_replaceable`) on entry, again under :func:`run_dir_lock`,
+    and again before the swap. On an exception the temporary folder is removed and ``out_dir`` is
+    left as it was.
 
     Raises
     ------
