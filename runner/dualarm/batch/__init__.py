@@ -1,7 +1,7 @@
 """``dualarm batch``: sweeps and Monte Carlo seeds over experiment files, in parallel, resumable, on Dask.
 
 Modules: ``sweep`` (expansion of ``sweep:`` blocks), ``store`` (hash-named run directories and
-their finished marker), ``executors`` (spawned process pool), ``dask_executor`` (a Dask cluster),
+their finished marker), ``executors`` (process pool forked from a preloaded fork server), ``dask_executor`` (a Dask cluster),
 ``summary`` (summary.csv, summary.md, plots), ``driver`` (one batch end to end).
 """
 

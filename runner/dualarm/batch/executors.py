@@ -198,7 +198,7 @@ class ProcessExecutor:
     reported as an ``error`` outcome; the task queued behind it goes back to the pool and a new
     worker takes its place. Each worker holds up to :data:`PREFETCH` tasks (the one it runs and the
     next), so it never waits for the parent to record an outcome; near the end of a batch tasks go
-    one at a time to whichever worker is free. :meth:`start` spawns the workers before the tasks
+    one at a time to whichever worker is free. :meth:`start` starts the workers before the tasks
     are known, so their start-up overlaps the caller's own work (``dualarm batch`` imports the summary side).
     The first worker of a process also waits for the fork server's imports unless :func:`start_fork_server`
     ran earlier.
