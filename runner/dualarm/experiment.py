@@ -165,7 +165,9 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     outputs = fmu.OUTPUTS
     sz, sdz, sq, sdq = outputs["z"], outputs["dz"], outputs["q"], outputs["dq"]
     bound = np.asarray(config.divergence.max_abs_error)
+    bound_x, bound_y, bound_theta = bound.tolist()
     t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d
+    times = t.tolist()                            # Python floats for the controller and the FMU
     Y = np.full((K + 1, max(part.stop for part in outputs.values())), np.nan)
     tau = np.full((K + 1, 6), np.nan)
     status, error, k_end, reported = "ok", None, K, 0
@@ -189,16 +191,17 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
         Y[k] = y
         z = y[sz]
         e = z_d[k] - z
+        e_x, e_y, e_theta = e.tolist()            # three float comparisons: cheaper than numpy's on 3 values
         if not math.isfinite(y.sum()):            # NaN or inf anywhere (cheaper than np.isfinite on 31 values)
             status, error = "diverged", f"non-finite plant output at t = {t[k]:.6g} s"
-        elif (abs(e) > bound).any():
+        elif abs(e_x) > bound_x or abs(e_y) > bound_y or abs(e_theta) > bound_theta:
             i = int(np.argmax(np.abs(e) / bound))
             status, error = "diverged", (f"tracking error |e_{AXES[i]}| = {abs(e[i]):.4g} past the bound "
                                          f"{bound[i]:g} at t = {t[k]:.6g} s")
         else:
             try:
-                u = controller.step(float(t[k]), Measurement(z=z, dz=y[sdz], q=y[sq], dq=y[sdq]),
-                                    Reference(z_d=z_d[k], dz_d=dz_d[k], ddz_d=ddz_d[k]))
+                u = controller.step(times[k], Measurement(z, y[sdz], y[sq], y[sdq]),
+                                    Reference(z_d[k], dz_d[k], ddz_d[k]))
                 if np.shape(u) != (6,):
                     raise _WrongShape(f"returned torques of shape {np.shape(u)}, expected (6,)")
                 tau[k] = u
@@ -220,7 +223,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
         if k == K:
             break
         try:
-            fmu.step(float(t[k]), h, u, tau_d[k])
+            fmu.step(times[k], h, u, tau_d[k])
             y = fmu.read()
         except FMUError as exc:
             raise_if_stopped()
