@@ -185,3 +185,16 @@ def test_a_step_from_the_wrong_time_is_an_error(fmu_path, holding_torque):
             fmu.step(0.5, H, holding_torque, np.zeros(6))
         assert info.value.status == 3 and "but the FMU is at t = 0.001" in info.value.messages[-1]
         np.testing.assert_array_equal(fmu.read(), before)
+
+
+def test_unsupported_calls_are_errors_with_a_reason(fmu_path):
+    """What the model description says the FMU cannot do is refused with fmi2Error and the flag named."""
+    from fmpy.fmi2 import fmi2LastSuccessfulTime
+
+    with PlantFMU(fmu_path) as fmu:
+        fmu.initialize()
+        assert _call(fmu, "getDirectionalDerivative", [12], [0], [1.0]) == 3
+        assert "providesDirectionalDerivative is false" in fmu.messages[-1]
+        assert _call(fmu, "getIntegerStatus", fmi2LastSuccessfulTime) == 3
+        assert "there is no Integer status" in fmu.messages[-1]
+        fmu.step(0.0, H, np.zeros(6), np.zeros(6))   # the instance goes on

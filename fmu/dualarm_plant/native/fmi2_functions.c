@@ -449,19 +449,20 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
     return fmi2OK;
 }
 
-fmi2Status fmi2CancelStep(fmi2Component component) {
-    Instance *c = component;
-    CHECK(c, "fmi2CancelStep", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2CancelStep: doStep never runs asynchronously here");
+/* A call this FMU does not support (its capability flag says so): fmi2Error with the reason. */
+static fmi2Status unsupported(Instance *c, const char *function, const char *why) {
+    CHECK(c, function, ANY_STATE);
+    log_message(c, fmi2Error, "%s: %s", function, why);
     return fmi2Error;
 }
 
+fmi2Status fmi2CancelStep(fmi2Component component) {
+    return unsupported(component, "fmi2CancelStep", "doStep never runs asynchronously here");
+}
+
 fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2Status *value) {
-    Instance *c = component;
     (void)s; (void)value;
-    CHECK(c, "fmi2GetStatus", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2GetStatus: doStep never runs asynchronously here (no pending status)");
-    return fmi2Error;
+    return unsupported(component, "fmi2GetStatus", "doStep never runs asynchronously here (no pending status)");
 }
 
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
@@ -476,11 +477,8 @@ fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fm
 }
 
 fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s, fmi2Integer *value) {
-    Instance *c = component;
     (void)s; (void)value;
-    CHECK(c, "fmi2GetIntegerStatus", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2GetIntegerStatus: there is no Integer status");
-    return fmi2Error;
+    return unsupported(component, "fmi2GetIntegerStatus", "there is no Integer status");
 }
 
 /* fmi2Terminated: the simulation cannot go on (the stop time is reached, or initialization failed). A
@@ -499,39 +497,27 @@ fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s,
 }
 
 fmi2Status fmi2GetStringStatus(fmi2Component component, const fmi2StatusKind s, fmi2String *value) {
-    Instance *c = component;
     (void)s; (void)value;
-    CHECK(c, "fmi2GetStringStatus", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2GetStringStatus: doStep never runs asynchronously here (no pending status)");
-    return fmi2Error;
+    return unsupported(component, "fmi2GetStringStatus", "doStep never runs asynchronously here (no pending status)");
 }
 
 fmi2Status fmi2SetRealInputDerivatives(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                                        const fmi2Integer order[], const fmi2Real value[]) {
-    Instance *c = component;
     (void)vr; (void)nvr; (void)order; (void)value;
-    CHECK(c, "fmi2SetRealInputDerivatives", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2SetRealInputDerivatives: canInterpolateInputs is false (inputs are held)");
-    return fmi2Error;
+    return unsupported(component, "fmi2SetRealInputDerivatives", "canInterpolateInputs is false (inputs are held)");
 }
 
 fmi2Status fmi2GetRealOutputDerivatives(fmi2Component component, const fmi2ValueReference vr[], size_t nvr,
                                         const fmi2Integer order[], fmi2Real value[]) {
-    Instance *c = component;
     (void)vr; (void)nvr; (void)order; (void)value;
-    CHECK(c, "fmi2GetRealOutputDerivatives", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2GetRealOutputDerivatives: maxOutputDerivativeOrder is 0");
-    return fmi2Error;
+    return unsupported(component, "fmi2GetRealOutputDerivatives", "maxOutputDerivativeOrder is 0");
 }
 
 fmi2Status fmi2GetDirectionalDerivative(fmi2Component component, const fmi2ValueReference vUnknown_ref[],
                                         size_t nUnknown, const fmi2ValueReference vKnown_ref[], size_t nKnown,
                                         const fmi2Real dvKnown[], fmi2Real dvUnknown[]) {
-    Instance *c = component;
     (void)vUnknown_ref; (void)nUnknown; (void)vKnown_ref; (void)nKnown; (void)dvKnown; (void)dvUnknown;
-    CHECK(c, "fmi2GetDirectionalDerivative", ANY_STATE);
-    log_message(c, fmi2Error, "fmi2GetDirectionalDerivative: providesDirectionalDerivative is false");
-    return fmi2Error;
+    return unsupported(component, "fmi2GetDirectionalDerivative", "providesDirectionalDerivative is false");
 }
 
 /* ------------------------------------------------------------------------------------------- FMU state */
