@@ -189,10 +189,12 @@ def test_a_step_from_the_wrong_time_is_an_error(fmu_path, holding_torque):
 
 def test_unsupported_calls_are_errors_with_a_reason(fmu_path):
     """What the model description says the FMU cannot do is refused with fmi2Error and the flag named."""
-    from fmpy.fmi2 import fmi2LastSuccessfulTime
+    from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
     with PlantFMU(fmu_path) as fmu:
         fmu.initialize()
+        assert _call(fmu, "getRealStatus", fmi2Terminated) == 3
+        assert "only fmi2LastSuccessfulTime is a Real status" in fmu.messages[-1]
         assert _call(fmu, "getDirectionalDerivative", [12], [0], [1.0]) == 3
         assert "providesDirectionalDerivative is false" in fmu.messages[-1]
         assert _call(fmu, "getIntegerStatus", fmi2LastSuccessfulTime) == 3

@@ -465,13 +465,19 @@ fmi2Status fmi2GetStatus(fmi2Component component, const fmi2StatusKind s, fmi2St
     return unsupported(component, "fmi2GetStatus", "doStep never runs asynchronously here (no pending status)");
 }
 
+/* 1 if a status getter may answer kind s into value: it answers only `expected` (named in `only`). */
+static int answerable(const Instance *c, const char *function, fmi2StatusKind s, fmi2StatusKind expected,
+                      const void *value, const char *only) {
+    if (!c || !allowed(c, function, ANY_STATE)) return 0;
+    if (s == expected && value) return 1;
+    log_message(c, fmi2Error, "%s: only %s", function, only);
+    return 0;
+}
+
 fmi2Status fmi2GetRealStatus(fmi2Component component, const fmi2StatusKind s, fmi2Real *value) {
     Instance *c = component;
-    CHECK(c, "fmi2GetRealStatus", ANY_STATE);
-    if (s != fmi2LastSuccessfulTime || !value) {
-        log_message(c, fmi2Error, "fmi2GetRealStatus: only fmi2LastSuccessfulTime is a Real status");
-        return fmi2Error;
-    }
+    if (!answerable(c, "fmi2GetRealStatus", s, fmi2LastSuccessfulTime, value,
+                    "fmi2LastSuccessfulTime is a Real status")) return fmi2Error;
     *value = c->last_successful_time;
     return fmi2OK;
 }
@@ -485,11 +491,8 @@ fmi2Status fmi2GetIntegerStatus(fmi2Component component, const fmi2StatusKind s,
  * discarded step does not end it: the state is kept and the host may retry. */
 fmi2Status fmi2GetBooleanStatus(fmi2Component component, const fmi2StatusKind s, fmi2Boolean *value) {
     Instance *c = component;
-    CHECK(c, "fmi2GetBooleanStatus", ANY_STATE);
-    if (s != fmi2Terminated || !value) {
-        log_message(c, fmi2Error, "fmi2GetBooleanStatus: only fmi2Terminated is a Boolean status");
+    if (!answerable(c, "fmi2GetBooleanStatus", s, fmi2Terminated, value, "fmi2Terminated is a Boolean status"))
         return fmi2Error;
-    }
     int at_stop = c->stop_time_defined && c->plant.t >= c->stop_time * (1.0 - 1e-12) - 1e-12 &&
                   (c->state & (STEP_COMPLETE | STEP_FAILED | TERMINATED));
     *value = (at_stop || c->state == FAILED) ? fmi2True : fmi2False;
