@@ -13,7 +13,7 @@ from dualarm_plant import ClosedChain, PlantConfig
 # Every build and compiled library of this session goes to a fresh cache, never the user's.
 os.environ["DUALARM_CACHE_DIR"] = tempfile.mkdtemp(prefix="dualarm_test_cache_")
 
-from dualarm.fmu_build import build_fmu  # noqa: E402  (after the cache is set)
+from dualarm_fmu.build import build_fmu  # noqa: E402  (after the cache is set)
 
 
 @pytest.fixture(scope="session")

@@ -10,13 +10,13 @@ import pytest
 import yaml
 from numpy.testing import assert_allclose
 
-import dualarm.fmu_build
+import dualarm_fmu.build
 from dualarm.batch.driver import run_batch
 from dualarm.batch.executors import FMUSession, ProcessExecutor
 from dualarm.batch.store import RunStore
 from dualarm.batch.sweep import derive_seeds, expand_raw
 from dualarm.cli import main
-from dualarm.fmu_build import built_source_sha256, fmu_sha256
+from dualarm_fmu.build import built_source_sha256, fmu_sha256
 
 EXPERIMENT = {
     "name": "real_batch", "seed": 4,
@@ -97,7 +97,7 @@ def test_cli_config_errors_exit_2_and_write_nothing(tmp_path, capsys):
 
 
 def test_cli_json_counts_a_divergence_as_a_result_and_resume_skips_it(tmp_path, fmu_path, monkeypatch, capsys):
-    monkeypatch.setattr(dualarm.fmu_build, "build_fmu", lambda *args, **kwargs: fmu_path)
+    monkeypatch.setattr(dualarm_fmu.build, "build_fmu", lambda *args, **kwargs: fmu_path)
     experiment = dict(EXPERIMENT, sweep={"zip": [{"divergence.max_abs_error": [[0.1, 0.1, 0.5], [1e-9, 1e-9, 1e-9]]}]})
     path = tmp_path / "e.yaml"
     path.write_text(yaml.safe_dump(experiment))

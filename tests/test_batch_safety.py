@@ -11,14 +11,14 @@ import yaml
 from batch_fakes import BASE, FMU_SHA, FakeSession
 
 import dualarm.batch.executors
-import dualarm.fmu_build
+import dualarm_fmu.build
 from dualarm.batch.driver import run_batch
 from dualarm.batch.executors import ProcessExecutor
 from dualarm.batch.store import RunStore, plan_ids
 from dualarm.batch.summary import write_summary
 from dualarm.batch.sweep import expand_raw
 from dualarm.cli import main
-from dualarm.fmu_build import build_fmu, built_source_sha256, source_sha256
+from dualarm_fmu.build import build_fmu, built_source_sha256, source_sha256
 from dualarm.results import run_dir_lock
 
 
@@ -26,8 +26,8 @@ from dualarm.results import run_dir_lock
 def fake_cli(monkeypatch, fake_fmu, tmp_path):
     """``dualarm batch`` with the fake session (no simulation); returns a function writing a sweep file."""
     monkeypatch.setattr(dualarm.batch.executors, "FMUSession", FakeSession)
-    monkeypatch.setattr(dualarm.fmu_build, "build_fmu", lambda *args, **kwargs: fake_fmu)
-    monkeypatch.setattr(dualarm.fmu_build, "built_source_sha256", lambda path: FMU_SHA)
+    monkeypatch.setattr(dualarm_fmu.build, "build_fmu", lambda *args, **kwargs: fake_fmu)
+    monkeypatch.setattr(dualarm_fmu.build, "built_source_sha256", lambda path: FMU_SHA)
 
     def sweep_file(scales) -> Path:
         path = tmp_path / "sweep.yaml"

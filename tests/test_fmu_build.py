@@ -16,9 +16,9 @@ from dualarm_plant import Plant, PlantConfig, flat
 from fmpy import read_model_description
 from fmpy.validation import validate_fmu
 
-from dualarm import model_description
+from dualarm_fmu import model_description
 from dualarm.cli import main
-from dualarm.fmu_build import (build_fmu, built_source_sha256, fmu_problem, fmu_sha256, source_sha256,
+from dualarm_fmu.build import (build_fmu, built_source_sha256, fmu_problem, fmu_sha256, source_sha256,
                                variables_markdown)
 
 README = Path(__file__).parents[1] / "fmu" / "README.md"
@@ -60,7 +60,7 @@ def test_readme_variables_table_is_current():
     found = re.search(r"<!-- variables:begin -->\n(.*?)<!-- variables:end -->", text, re.S)
     assert found, "fmu/README.md lost its variables markers"
     assert found.group(1) == variables_markdown(), (
-        "fmu/README.md's variables table is stale; replace it with dualarm.fmu_build.variables_markdown()")
+        "fmu/README.md's variables table is stale; replace it with dualarm_fmu.build.variables_markdown()")
 
 
 def test_build_is_skipped_when_unchanged_and_reproducible_when_forced(any_fmu, tmp_path):

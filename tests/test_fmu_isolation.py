@@ -11,12 +11,14 @@ import sys
 from pathlib import Path
 
 import dualarm
+import dualarm_fmu
+import dualarm_plant
 import numpy as np
 import pytest
 from dualarm_plant import InitialState, Plant, PlantConfig, flat
 
 from dualarm.fmi import PlantFMU
-from dualarm.fmu_build import PLANT_DIR, build_fmu, built_source_sha256, source_sha256
+from dualarm_fmu.build import PLANT_DIR, build_fmu, built_source_sha256, source_sha256
 
 H = 1e-3
 STEPS = 30
@@ -29,7 +31,7 @@ import numpy as np
 from fmpy import extract, read_model_description
 from fmpy.fmi2 import FMU2Slave
 
-found = {name: importlib.util.find_spec(name) is not None for name in ("dualarm_plant", "dualarm")}
+found = {name: importlib.util.find_spec(name) is not None for name in ("dualarm_plant", "dualarm_fmu", "dualarm")}
 path, tau, steps, h = sys.argv[1], json.loads(sys.argv[2]), int(sys.argv[3]), float(sys.argv[4])
 md = read_model_description(path)
 refs = {v.name: v.valueReference for v in md.modelVariables}
@@ -66,7 +68,7 @@ def test_fmu_runs_where_this_project_is_not_importable(python_fmu_path, holding_
                            repr(H)], cwd=tmp_path, env=env, capture_output=True, text=True, timeout=120)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.splitlines()[-1])
-    assert result["found"] == {"dualarm_plant": False, "dualarm": False}, "the project leaked into the child"
+    assert result["found"] == {"dualarm_plant": False, "dualarm_fmu": False, "dualarm": False}, "the project leaked into the child"
     tag = built_source_sha256(fmu_path)[:16]
     assert result["modules"][0] == f"dualarm_plant_{tag}" and f"dualarm_plant_slave_{tag}" in result["modules"]
     names = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
@@ -109,15 +111,16 @@ def test_two_builds_in_one_process_each_run_their_own_source(python_fmu_path, ho
 _INSTALLED_CHILD = r"""
 import importlib.util, json, sys
 from pathlib import Path
-import dualarm, dualarm_plant
+import dualarm, dualarm_fmu, dualarm_plant
 from dualarm.fmi import PlantFMU
-from dualarm.fmu_build import build_fmu
+from dualarm_fmu.build import build_fmu
 out = build_fmu(Path(sys.argv[1]), backend=sys.argv[3])
 with PlantFMU(out) as fmu:
     fmu.initialize()
     fmu.step(0.0, 1e-3, json.loads(sys.argv[2]), [0.0] * 6)
     z = fmu.read()[PlantFMU.OUTPUTS["z"]].tolist()
-print(json.dumps({"dualarm": dualarm.__file__, "dualarm_plant": dualarm_plant.__file__, "z": z}))
+print(json.dumps({"dualarm": dualarm.__file__, "dualarm_fmu": dualarm_fmu.__file__,
+                  "dualarm_plant": dualarm_plant.__file__, "z": z}))
 """
 
 
@@ -127,8 +130,8 @@ def test_build_and_run_from_a_plain_install(holding_torque, tmp_path, backend):
     the package data (the C sources) travel with it."""
     site_dir = tmp_path / "site"
     ignore = shutil.ignore_patterns("__pycache__")
-    shutil.copytree(PLANT_DIR, site_dir / "dualarm_plant", ignore=ignore)
-    shutil.copytree(Path(dualarm.__file__).parent, site_dir / "dualarm", ignore=ignore)
+    for package in (dualarm_plant, dualarm_fmu, dualarm):
+        shutil.copytree(Path(package.__file__).parent, site_dir / package.__name__, ignore=ignore)
     env = {"PYTHONPATH": ":".join([str(site_dir), *site.getsitepackages()]), "PATH": "/usr/bin:/bin",
            "HOME": str(tmp_path)}
     proc = subprocess.run([sys.executable, "-S", "-c", _INSTALLED_CHILD, str(tmp_path / "out" / "P.fmu"),
@@ -136,7 +139,7 @@ def test_build_and_run_from_a_plain_install(holding_torque, tmp_path, backend):
                           text=True, timeout=180)
     assert proc.returncode == 0, proc.stderr
     result = json.loads(proc.stdout.splitlines()[-1])
-    assert result["dualarm"].startswith(str(site_dir)) and result["dualarm_plant"].startswith(str(site_dir))
+    assert all(result[name].startswith(str(site_dir)) for name in ("dualarm", "dualarm_fmu", "dualarm_plant"))
     plant = Plant(PlantConfig())
     plant.step(holding_torque, np.zeros(6), H)
     np.testing.assert_array_equal(result["z"], plant.outputs().z,

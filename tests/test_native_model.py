@@ -1,4 +1,4 @@
-"""The C plant (``dualarm_plant/native``) against the numpy plant it mirrors, at round-off.
+"""The C plant (``dualarm_fmu/native``) against the numpy plant it mirrors, at round-off.
 
 The C keeps the Python's order of operations and is compiled without fused multiply-adds, so the
 two agree far below the bounds asserted here (1e-12 relative at a state, 1e-10 over a 1 s
@@ -16,7 +16,7 @@ import pytest
 from dualarm_plant import (ClosedChain, Plant, PlantConfig, PlantParams, PlantState, SingularPoseError,
                            UnreachablePoseError, flat)
 
-from dualarm.native_build import NATIVE_DIR, find_compiler
+from dualarm_fmu.native_build import NATIVE_DIR, find_compiler
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler")
 

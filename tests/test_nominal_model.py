@@ -18,7 +18,7 @@ from dualarm.benchmarks.controllers import closed_loop
 from dualarm.controllers import CONTROLLERS, nominal_model
 from dualarm.controllers.nominal_model import nominal_chain
 from dualarm.native_model import NativeChain
-from dualarm.native_build import NativeBuildError, find_compiler
+from dualarm_fmu.native_build import NativeBuildError, find_compiler
 from dualarm_plant import ClosedChain, PlantParams, UnreachablePoseError
 
 pytestmark = pytest.mark.skipif(find_compiler() is None, reason="no C compiler for the kernel")

@@ -42,7 +42,7 @@ def raise_if_stopped() -> None:
 
 # subcommand -> (module that handles it, one-line help)
 _COMMANDS = {
-    "build-fmu": ("dualarm.fmu_build", "build the DualArmPlant FMU (only if its sources changed)"),
+    "build-fmu": ("dualarm_fmu.build", "build the DualArmPlant FMU (only if its sources changed)"),
     "bench": ("dualarm.benchmarks", "print benchmark figures"),
     "run": ("dualarm.experiment", "run one experiment file and write its report"),
     "validate": ("dualarm.config", "check an experiment file without running it"),

@@ -54,7 +54,7 @@ from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_e
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm.fmu_build import build_fmu, build_info, fmu_sha256
+from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics

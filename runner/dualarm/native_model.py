@@ -1,6 +1,6 @@
-"""The plant's C equations (``dualarm_plant/native/dualarm_model.c``) in this process, through ctypes.
+"""The plant's C equations (``dualarm_fmu/native/dualarm_model.c``) in this process, through ctypes.
 
-The same C that the native FMU runs, compiled alone as a library (:func:`dualarm.native_build.model_library`).
+The same C that the native FMU runs, compiled alone as a library (:func:`dualarm_fmu.native_build.model_library`).
 :class:`NativeChain` is the closed chain with ``ClosedChain``'s methods (the controllers' nominal model,
 :func:`dualarm.controllers.nominal_model.nominal_chain`); :class:`NativePlant` steps it like
 ``dualarm_plant.Plant``. The C structs are opaque buffers here (their sizes come from the library).
@@ -20,7 +20,7 @@ import numpy as np
 from dualarm_plant import (NonFiniteError, Plant, PlantConfig, PlantParams, PlantState, RigidObject,
                            SingularPoseError, UnreachablePoseError, flat)
 
-from dualarm.native_build import NativeBuildError, model_library
+from dualarm_fmu.native_build import NativeBuildError, model_library
 
 _MESSAGE_SIZE = 512
 _ERRORS = {1: UnreachablePoseError, 2: SingularPoseError, 3: NonFiniteError, 4: ValueError}

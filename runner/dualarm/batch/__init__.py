@@ -30,7 +30,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     from dualarm.batch.store import RunStore, foreign_entries, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
-    from dualarm.fmu_build import build_fmu, built_source_sha256
+    from dualarm_fmu.build import build_fmu, built_source_sha256
     from dualarm.results import OutDirError, run_dir_lock
 
     if args.jobs is not None and args.jobs < 1:

@@ -8,7 +8,7 @@ Layout of a batch directory ``DIR``::
 The run id is the first 16 hex digits of ``sha256(canonical JSON of the resolved config + "\\n" +
 FMU source sha256)``; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
 separators=(",", ":"))``, and the FMU source sha256 is the hash of the sources the FMU was built
-from, stored inside it (``dualarm.fmu_build.built_source_sha256``). It depends neither on the FMU
+from, stored inside it (``dualarm_fmu.build.built_source_sha256``). It depends neither on the FMU
 file's bytes (a rebuild of the same sources keeps every id) nor on the working directory: the
 same config on the same plant sources always lands in the same directory, and a changed plant
 never reuses an old result.

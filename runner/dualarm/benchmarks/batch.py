@@ -31,7 +31,7 @@ from dualarm.batch.executors import FMUSession, Outcome, ProcessExecutor, Task, 
 from dualarm.batch.store import RunStore
 from dualarm.batch.sweep import expand_raw
 from dualarm.fmi import PlantFMU
-from dualarm.fmu_build import build_fmu, built_source_sha256
+from dualarm_fmu.build import build_fmu, built_source_sha256
 
 RUNS = 16
 WORKERS = (1, 2)

@@ -33,7 +33,7 @@ from ..config import ControllerSpec, ExperimentConfig, load_experiment
 from ..controllers import Measurement, Reference
 from ..experiment import ControllerRun, _Grid, simulate
 from ..fmi import PlantFMU
-from ..fmu_build import build_fmu, build_info
+from dualarm_fmu.build import build_fmu, build_info
 
 PAPER_TABLE1 = Path(__file__).resolve().parents[3] / "experiments" / "paper_table1.yaml"
 

@@ -31,8 +31,8 @@ from dualarm_plant import Plant, flat
 from fmpy import extract, read_model_description
 
 from ..fmi import PlantFMU
-from ..fmu_build import build_fmu
-from ..native_build import cache_dir, compile_shared, sources_sha256
+from dualarm_fmu.build import build_fmu
+from dualarm_fmu.native_build import cache_dir, compile_shared, sources_sha256
 
 H = 1e-3
 PARAMETERS = {"gravity": 0.0}

@@ -1,7 +1,7 @@
 """The controllers' nominal model: the closed chain's terms and products, from the plant's C kernel.
 
 :func:`nominal_chain` gives a :class:`dualarm.native_model.NativeChain` (the C of
-``dualarm_plant/native/dualarm_model.c`` that the native FMU runs), or, when no C compiler is available,
+``dualarm_fmu/native/dualarm_model.c`` that the native FMU runs), or, when no C compiler is available,
 the Python :class:`dualarm_plant.ClosedChain` with a one-line warning. Both offer what the controllers
 call, with the same shapes and units: ``terms(z, dz)``, ``joint_rates(terms, y)``,
 ``reference_torques(terms, dz_r, ddz_r)``, ``contact_torques(terms, F_z)`` (each (2, 3), N m or rad/s)
@@ -17,7 +17,7 @@ from functools import lru_cache
 
 from dualarm_plant import ClosedChain, PlantParams
 
-from ..native_build import NativeBuildError
+from dualarm_fmu.native_build import NativeBuildError
 from ..native_model import NativeChain, library
 
 

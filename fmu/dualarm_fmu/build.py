@@ -2,25 +2,25 @@
 
 Backends
 --------
-``native`` (default): the plant's equations in C (``dualarm_plant/native/dualarm_model.c``) and the FMI
-layer (``fmi2_functions.c``) compiled by the system C compiler (:mod:`dualarm.native_build`) into
+``native`` (default): the plant's equations in C (``dualarm_fmu/native/dualarm_model.c``) and the FMI
+layer (``fmi2_functions.c``) compiled by the system C compiler (:mod:`dualarm_fmu.native_build`) into
 ``binaries/<platform>/DualArmPlant.<so|dylib|dll>``, needing libc and libm only. ``sources/`` carries
 every C file (with the generated ``config.h`` and the FMI 2.0 headers) and the model description
 lists them in ``SourceFiles``, so a tool on another platform can compile the FMU itself.
 
-``python``: a pythonfmu FMU that runs :mod:`dualarm.fmu_slave` on the copy of the plant package shipped
+``python``: a pythonfmu FMU that runs :mod:`dualarm_fmu.slave` on the copy of the plant package shipped
 in ``resources/`` (names unique to the sources' hash: two builds never share a module). It borrows
 Python and numpy from its host (fmu/README.md). pythonfmu's builder imports the slave and leaves it in
-``sys.modules``, so that step runs in a child process (``python -m dualarm.fmu_build``).
+``sys.modules``, so that step runs in a child process (``python -m dualarm_fmu.build``).
 
-Both: the model description comes from :mod:`dualarm.model_description`; the GUID is a hash of the
+Both: the model description comes from :mod:`dualarm_fmu.model_description`; the GUID is a hash of the
 sources, stored in full in ``resources/dualarm_build.json`` with the backend; the zip has fixed
 timestamps and sorted members, so identical sources give identical FMU bytes (with the same compiler).
 A build takes a lock beside its output, writes a sibling temporary file and renames it into place.
 An existing FMU is rebuilt when its source hash differs or when it is damaged (bad CRC, missing
 member: :func:`fmu_problem`).
 
-Default location: ``<cache>/fmu/DualArmPlant-<backend>.fmu`` (:func:`dualarm.native_build.cache_dir`:
+Default location: ``<cache>/fmu/DualArmPlant-<backend>.fmu`` (:func:`dualarm_fmu.native_build.cache_dir`:
 ``$DUALARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/dualarm``, else ``~/.cache/dualarm``), the same
 whatever the working directory.
 """
@@ -45,10 +45,11 @@ from typing import Iterator
 
 import dualarm_plant
 
-from dualarm import fmu_slave, model_description, native_build
+from dualarm_fmu import model_description, native_build, slave
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
-SLAVE_FILE = Path(fmu_slave.__file__)
+SLAVE_FILE = Path(slave.__file__)
+FMU_DIR = Path(__file__).parent
 BUILD_INFO = "resources/dualarm_build.json"
 BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
@@ -94,13 +95,14 @@ def default_backend() -> str:
 def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native") -> str:
     """SHA-256 of everything that determines the FMU of ``backend`` (its GUID is derived from it)."""
     h = hashlib.sha256(f"backend={backend}\0".encode())
-    files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*"))
-             if p.is_file() and p.suffix in (".py", ".c", ".h") and "__pycache__" not in p.parts]
-    files += [("model_description.py", Path(model_description.__file__)), ("fmu_build.py", Path(__file__))]
+    files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*.py"))
+             if "__pycache__" not in p.parts]
+    files += [("model_description.py", Path(model_description.__file__)), ("build.py", Path(__file__))]
     if backend == "python":
-        files.append(("fmu_slave.py", SLAVE_FILE))
+        files.append(("slave.py", SLAVE_FILE))
         h.update(metadata.version("pythonfmu").encode())
     else:
+        files += [(f"native/{p.name}", p) for p in sorted(native_build.NATIVE_DIR.glob("*.[ch]"))]
         files += [(f"fmi/{name}", _fmi_headers_dir() / name) for name in FMI_HEADERS]
         h.update(" ".join(native_build.CFLAGS).encode())
     for name, path in files:
@@ -257,14 +259,14 @@ def _stage_python(stage: Path, tmp: Path, digest: str, plant_dir: Path) -> None:
     """pythonfmu's FMU (built in a child process), unpacked, with this project's model description."""
     tag = digest[:_TAG_LENGTH]
     src = tmp / "python_src"
-    package = src / (fmu_slave.PACKAGE_PREFIX + tag)
-    shutil.copytree(plant_dir, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc", "native"))
-    script = src / f"{fmu_slave.MODULE_PREFIX}{tag}.py"
+    package = src / (slave.PACKAGE_PREFIX + tag)
+    shutil.copytree(plant_dir, package, ignore=shutil.ignore_patterns("__pycache__", "*.pyc"))
+    script = src / f"{slave.MODULE_PREFIX}{tag}.py"
     shutil.copy2(SLAVE_FILE, script)
     raw = tmp / "raw.fmu"
     # The child imports what this process imports: same interpreter, same -S (no site) flag.
     flags = ["-S"] if sys.flags.no_site else []
-    proc = subprocess.run([sys.executable, *flags, "-m", "dualarm.fmu_build", str(script), str(package), str(raw)],
+    proc = subprocess.run([sys.executable, *flags, "-m", "dualarm_fmu.build", str(script), str(package), str(raw)],
                           cwd=tmp, capture_output=True, text=True)
     if proc.returncode != 0:
         raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")

@@ -2,7 +2,7 @@
 
 No physics here. Inside an FMU this file is the module ``dualarm_plant_slave_<tag>`` and drives
 the copy of the plant package shipped next to it, ``dualarm_plant_<tag>`` (tag: a hash of the
-sources, see :mod:`dualarm.fmu_build`), so two builds, or an FMU and the installed project,
+sources, see :mod:`dualarm_fmu.build`), so two builds, or an FMU and the installed project,
 never share a module. Imported under any other name it drives the installed ``dualarm_plant``.
 
 Nothing here raises into pythonfmu (an exception becomes ``fmi2Fatal`` and destroys the Python
@@ -61,7 +61,7 @@ def _start_values() -> np.ndarray:
     return values
 
 
-START_VALUES = _start_values()  # by value reference; fmu_build writes them to the model description exactly
+START_VALUES = _start_values()  # by value reference; dualarm_fmu.build writes them to the model description exactly
 
 
 class DualArmPlant(Fmi2Slave):

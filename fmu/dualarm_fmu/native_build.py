@@ -20,10 +20,8 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
-import dualarm_plant
-
 #: The plant's C sources: the equations (dualarm_model.c/.h) and the FMI layer (fmi2_functions.c).
-NATIVE_DIR = Path(dualarm_plant.__file__).parent / "native"
+NATIVE_DIR = Path(__file__).parent / "native"
 MODEL_SOURCES = (NATIVE_DIR / "dualarm_model.c",)
 MODEL_HEADERS = (NATIVE_DIR / "dualarm_model.h",)
 
