@@ -191,3 +191,14 @@ def test_an_earlier_run_of_ours_is_replaced_whole_and_a_foreign_file_in_it_refus
     assert f"{out} holds files dualarm did not write (my_notes.txt)" in err, err
     assert sorted(p.relative_to(out) for p in out.rglob("*")) == before, "nothing touched"
     assert yaml.safe_load((out / "config.yaml").read_text())["timing"]["duration"] == 0.02
+
+
+def test_a_run_without_a_baseline_controller_is_written_and_reported(tmp_path, use_fmu):
+    out = tmp_path / "no_baseline"
+    code = main(["run", str(PAPER), "--out", str(out), "--set", "timing.duration=0.05", "--set", "ablations=[]",
+                 "--set", "outputs.animation=false", "--set", "outputs.plots=[]",
+                 "--set", "controllers=[{name: robust, type: nn_ftsmc_robust}]", "--set", "baseline=null"])
+    assert code == 0
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert metrics["baseline"] is None
+    assert main(["report", str(out)]) == 0, "a metrics.json without a baseline reads back"

@@ -55,7 +55,7 @@ class AblationMetrics(_Open):
 
 
 class RunMetrics(_Open):
-    baseline: str
+    baseline: Optional[str]
     controllers: dict[str, ControllerMetrics] = Field(min_length=1)
     improvement_pct: dict[str, Optional[AxesValues]] = {}
     ablations: list[AblationMetrics] = []
