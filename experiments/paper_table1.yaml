@@ -13,6 +13,10 @@ description: >-
   removes the improvement). Control period 0.8 ms instead of the authors' 1 ms: at 1 ms with
   Gamma = 200 NN-FTSMC oscillates (its adaptive integral gain scales with Gamma N h); the
   ablations show 1 ms, and 1 ms with Gamma = 100. The plant's RK4 step equals the period.
+  ftsmc_integral is FTSMC plus integral action on s and s_0 at the networks' own integral gain
+  (Gamma ||phi||^2 at the first step, the rule of dualarm.network_analysis) and timing: it tells what the
+  networks add over integral action; the constant_features ablation holds the networks' features at
+  their first value (the networks then are that integral term).
 seed: 1
 uncertainty:
   mass_factor: 1.3
@@ -50,6 +54,22 @@ controllers:
     object_inputs: z_dz
     object_wrench: nominal+network
     adaptation_sign: derived
+  - name: ftsmc_integral
+    type: ftsmc_integral
+    K1: [100, 100, 100, 100, 100, 100]
+    gamma: [300, 600, 600]
+    beta: [100, 100, 150]
+    exponent: 1.6666666666666667
+    K2: [5, 5, 5, 5, 5, 5]
+    K3: [50, 50, 50]
+    boundary_layer: 0.1
+    boundary_layer_0: 0.1
+    # the networks' integral gain Gamma ||phi||^2 at the first step, printed by
+    # `python -m dualarm.network_analysis gains experiments/paper_table1.yaml`; their timing (forward Euler)
+    integral_gain: 1.92e+5
+    integral_gain_0: 1.98e+5
+    discretisation: forward_euler
+    gate: null
 baseline: ftsmc
 timing:
   duration: 3.0
@@ -65,12 +85,16 @@ ablations:
     set: {timing.control_period: 1.0e-3, timing.plant_step: 1.0e-3}
   - name: period_1ms_Gamma_100
     set: {timing.control_period: 1.0e-3, timing.plant_step: 1.0e-3,
-          controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0}
+          controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0,
+          controllers.ftsmc_integral.integral_gain: 9.61e+4, controllers.ftsmc_integral.integral_gain_0: 9.89e+4}
   - name: normalised_features
     set: {controllers.nn_ftsmc.rbf.normalised: true}
   - name: exponent_7_5
     set: {controllers.ftsmc.exponent: 1.4, controllers.nn_ftsmc.exponent: 1.4}
   - name: Gamma_100
-    set: {controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0}
+    set: {controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0,
+          controllers.ftsmc_integral.integral_gain: 9.61e+4, controllers.ftsmc_integral.integral_gain_0: 9.89e+4}
   - name: network_only_object_wrench
     set: {controllers.nn_ftsmc.object_wrench: network}
+  - name: constant_features
+    set: {controllers.nn_ftsmc.constant_features: true}

@@ -217,10 +217,11 @@ def test_baseline_must_name_a_controller():
 
 def test_experiment_files_in_the_repository_validate():
     root = Path(__file__).resolve().parents[1] / "experiments"
-    for name in ("paper_table1.yaml", "authors_code.yaml"):
+    for name, controllers in (("paper_table1.yaml", ["ftsmc", "nn_ftsmc", "ftsmc_integral"]),
+                              ("authors_code.yaml", ["ftsmc", "nn_ftsmc"])):
         config = load_experiment(root / name)
         assert isinstance(config, ExperimentConfig) and config.sweep is None
-        assert [c.name for c in config.controllers] == ["ftsmc", "nn_ftsmc"]
+        assert [c.name for c in config.controllers] == controllers
 
 
 def test_schema_command_prints_json_schema(capsys):

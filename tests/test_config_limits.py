@@ -41,16 +41,16 @@ def test_time_grids_past_the_limits_are_refused(setting, limit):
 
 
 def test_the_run_memory_estimate_counts_controllers_and_ablations():
-    # 300 s of paper_table1 with its six ablations: about 4.4 GiB estimated, past the limit;
-    # 250 s fits, and so does 300 s without the ablations (less than half the tables)
+    # 300 s of paper_table1 (three controllers) with its seven ablations: about 6.5 GiB estimated, past the
+    # limit; 150 s fits, and so does 300 s without the ablations (an eighth of the tables)
     errors = errors_of(PAPER, "timing.duration=300")
-    assert any(f"{PAPER}: timing: expected a run whose timeseries fit in 4 GiB" in e and "and 6 ablations" in e
+    assert any(f"{PAPER}: timing: expected a run whose timeseries fit in 4 GiB" in e and "and 7 ablations" in e
                for e in errors), errors
-    load_experiment(PAPER, ["timing.duration=250"])
+    load_experiment(PAPER, ["timing.duration=150"])
     config = load_experiment(PAPER, ["timing.duration=300", "ablations=[]"])
     rows = 300 / config.timing.control_period + 1
     widths = [signal_width(c.cls) for c in config.controllers]
-    assert widths == [59 + 12, 59 + 20], "base columns + each controller's signals"
+    assert widths == [59 + 12, 59 + 20, 59 + 18], "base columns + each controller's signals"
     assert run_memory_bytes([config]) == pytest.approx(8 * rows * sum(widths) + 60 * rows * max(widths))
     assert run_memory_bytes([config]) < MAX_RUN_BYTES
 

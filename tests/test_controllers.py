@@ -11,7 +11,7 @@ from dualarm.benchmarks.controllers import closed_loop
 from dualarm.controllers import (CONTROLLERS, FTSMC, NNFTSMC, ComputedTorque, Controller, Measurement, RBFNetwork,
                                  RBFSettings, Reference, controller_class)
 from dualarm.controllers.ftsmc import reference_velocity, sat, sig
-from dualarm.controllers.rbf import MIN_EXPONENT
+from dualarm.controllers.rbf import MIN_EXPONENT, centre_matrix
 from dualarm.disturbance import DisturbanceSettings
 from dualarm.trajectory import QuinticPath, TrajectorySettings
 from dualarm_plant import ClosedChain, PlantParams, grasp_matrix, grasp_pseudoinverse
@@ -73,6 +73,61 @@ def test_rbf_features_match_a_direct_evaluation():
     assert_allclose(net.weights, 2 * np.outer(phi, [1.0, -2.0, 0.5]), rtol=1e-15, err_msg="two rank-1 updates")
     assert_allclose(net.output(phi), 2 * (phi @ phi) * np.array([1.0, -2.0, 0.5]), rtol=1e-14, err_msg="W^T phi")
     assert_allclose(net.weight_norm(), np.linalg.norm(net.weights), rtol=1e-14, err_msg="weight norm")
+
+
+@pytest.mark.parametrize("layout", ["diagonal", "random"])
+def test_per_coordinate_rbf_features_match_a_direct_evaluation(layout):
+    ranges = ((1.7, 2.6), (-1.9, -1.2), (-0.8, 0.0), (0.0, 0.7))
+    widths = (0.3, 0.2, 0.25, 0.15)
+    settings = RBFSettings(nodes=300, centre_ranges=ranges, widths=widths, layout=layout, seed=3)
+    c = centre_matrix(settings, 4)
+    low, high = np.array(ranges).T
+    if layout == "diagonal":
+        assert_allclose(c, low + (high - low) * np.linspace(0, 1, 300)[:, None], rtol=1e-15)
+    else:   # Latin hypercube: in each coordinate one centre per stratum, at its midpoint
+        strata = (c - low) / (high - low) * 300 - 0.5
+        assert_allclose(np.sort(strata, axis=0), np.arange(300.0)[:, None] * np.ones(4), atol=1e-9)
+        assert abs(np.corrcoef(c[:, 0], c[:, 1])[0, 1]) < 0.2, "coordinates shuffled independently"
+    rng = np.random.default_rng(2)
+    for normalised in (False, True):
+        net = RBFNetwork(settings.model_copy(update={"normalised": normalised}), n_inputs=4, n_outputs=1)
+        x = low + (high - low) * rng.uniform(size=4)
+        direct = np.exp(-0.5 * np.sum(((x - c) / np.array(widths)) ** 2, axis=1))
+        if normalised:
+            direct /= direct.sum()
+        # exponents up to ~60 from terms of ~1e3 (x c / b^2): ~1e-13 absolute
+        assert_allclose(net.features(x), direct, rtol=1e-11, err_msg=f"{layout}, normalised={normalised}")
+
+
+def test_per_coordinate_rbf_settings_are_checked():
+    with pytest.raises(ValidationError, match="one entry per input coordinate, got 2 and 3"):
+        RBFSettings(centre_ranges=((0, 1), (0, 1)), widths=(1.0, 1.0, 1.0))
+    with pytest.raises(ValidationError, match="low <= high"):
+        RBFSettings(centre_ranges=((0, 1), (2, 1)))
+    with pytest.raises(ValidationError, match=r"the arm network \(q_dq\) has 12 inputs but its RBF settings list 6"):
+        NNFTSMC.Settings(rbf={"widths": [1.0] * 6})
+    with pytest.raises(ValidationError, match="object network .* has 6 inputs .* list 12 .* give it its own rbf_0"):
+        NNFTSMC.Settings(rbf={"widths": [1.0] * 12})
+    settings = NNFTSMC.Settings(rbf={"widths": [1.0] * 12}, rbf_0={"widths": [0.1] * 3}, object_inputs="s")
+    ctrl = NNFTSMC(settings, PlantParams(), 1e-3)
+    assert [len(layer.n_inputs) for layer in ctrl.layers] == [1, 1], "two layers for two hidden-layer settings"
+    assert len(NNFTSMC(NNFTSMC.Settings(), PlantParams(), 1e-3).layers) == 1, "one shared evaluation otherwise"
+
+
+@pytest.mark.parametrize("arm, obj", [("q_dq", "z_dz"), ("e_de", "zd_dzd"), ("s", "s"), ("zd_dzd", "e_de")])
+def test_network_inputs_are_the_named_signals(arm, obj):
+    settings = NNFTSMC.Settings(arm_inputs=arm, object_inputs=obj, rbf={"nodes": 40, "width": 0.7})
+    ctrl = NNFTSMC(settings, PlantParams(), 1e-3)
+    meas, ref, _ = _state_on_sliding_surface(0.5, np.array([1e-3, -2e-3, 5e-4]))
+    off = Measurement(meas.z, meas.dz + np.array([1e-2, 0.0, -1e-2]), meas.q, meas.dq)
+    ctrl.step(0.5, off, ref)
+    s, s_0 = ctrl.diagnostics()[:6], ctrl.diagnostics()[6:9]
+    signals = {"q_dq": np.concatenate([off.q, off.dq]), "z_dz": np.concatenate([off.z, off.dz]),
+               "e_de": np.concatenate([ref.z_d - off.z, ref.dz_d - off.dz]),
+               "zd_dzd": np.concatenate([ref.z_d, ref.dz_d])}
+    phi, phi_0 = ctrl.network_features(off, ref)
+    assert_allclose(phi, ctrl.arm_net.features(s if arm == "s" else signals[arm]), rtol=1e-12)
+    assert_allclose(phi_0, ctrl.object_net.features(s_0 if obj == "s" else signals[obj]), rtol=1e-12)
 
 
 def test_rbf_features_far_from_every_centre_stay_normal_floats():

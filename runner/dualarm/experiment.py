@@ -58,6 +58,7 @@ from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
+from dualarm.network_analysis import analyse_runs
 from dualarm.oscillation import detect
 from dualarm.stability import predictions, unstable_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
@@ -364,7 +365,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
                    "ablations": ablations,
                    "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                   "stability": predictions(config)}   # the predictor's verdict per controller (0.3-2 s each)
+                   "stability": predictions(config),   # the predictor's verdict per controller (0.3-2 s each)
+                   "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
         write_json(tmp / "versions.json", versions(fmu_path))
         for name, r in runs.items():

@@ -26,6 +26,7 @@ from dualarm.config import OutputsSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
 from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
+from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
 from dualarm.results import (OutDirError, RunDirError, damage, files_under, read_manifest, run_dir_lock,
                              write_manifest, write_text_atomic)
@@ -455,6 +456,7 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
     lines += _what_ran(record)
     results = _results(record)
     lines += results + window_lines(record) + stability_lines(record) + _closeness(record) + magnitude_lines(record)
+    lines += network_lines(record)
     lines += _ablations(record)
     lines += _assumptions(record, params)
     lines += _figures(record, plots, animation)

@@ -9,7 +9,14 @@ Syntax (all parts optional; the runs are the product of the grid axes, the zip g
         disturbance.scale: {start: 0, stop: 10, step: 2.5}   # start + k*step up to stop
       zip:                                    # each group: keys that change together
         - {controllers[1].gains.gamma: [...], controllers[1].gains.beta: [...]}
+      cases:                                  # named conditions, each a set of overrides (as ablations)
+        - {name: heavy_object, set: {uncertainty.factors: {object_mass: 3.0}}}
+        - {name: noise, set: {disturbance.kind: noise, disturbance.seed: 1}}
       seeds: 10                               # Monte Carlo: 10 seeds per point
+
+A case's overrides are applied before the grid and zip values of its run; its name is the run's
+swept value ``case`` (the ``sweep:case`` column of the batch summary). A case that sets ``seed`` (or a
+swept ``seed``) fixes its runs' seed, e.g. one noise realisation or uncertainty draw per case.
 
 Seeds are derived with ``numpy.random.SeedSequence(entropy).spawn(seeds)``, where ``entropy`` is
 the file's top-level ``seed`` (0 if it has none); seed k is the same at every grid point (common
@@ -31,9 +38,12 @@ from typing import Any, Mapping, Sequence
 import numpy as np
 
 from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, load_raw, set_key, validate
+from dualarm.config.checks import apply_set
 from dualarm.config.limits import CONFIRM_BATCH_RUNS, MAX_BATCH_RUNS, axis_count, sweep_run_count
 
 SEED_ENTROPY_DEFAULT = 0
+#: The swept value that names a run's case (``sweep.cases``).
+CASE = "case"
 
 
 @dataclass(frozen=True)
@@ -93,13 +103,16 @@ def sweep_points(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
 
     Returns
     -------
-    list of {dotted key: value}; one empty dict when the block has neither grid nor zip
+    list of {dotted key: value} (a case as ``{"case": name}``, first); one empty dict when the block has
+    neither grid, zip nor cases
     """
     axes: list[list[dict[str, Any]]] = [[{key: v} for v in range_values(spec)]
                                         for key, spec in (sweep.get("grid") or {}).items()]
     for group in sweep.get("zip") or ():
         columns = {key: list(values) for key, values in group.items()}
         axes.append([dict(zip(columns, row)) for row in zip(*columns.values())])
+    if sweep.get("cases"):
+        axes.insert(0, [{CASE: case["name"]} for case in sweep["cases"]])
     points = []
     for combination in itertools.product(*axes):
         point: dict[str, Any] = {}
@@ -128,20 +141,27 @@ def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig) -> lis
     sweep = base.sweep.model_dump(mode="python")
     seeds: list[int | None] = derive_seeds(base.seed, sweep["seeds"]) if sweep.get("seeds") else [base.seed]
     stripped = {k: v for k, v in raw.items() if k != "sweep"}
+    cases = {case["name"]: case["set"] for case in sweep.get("cases") or ()}
     errors: list[str] = []
     runs: list[PlannedRun] = []
     for index, (seed, point) in enumerate(itertools.product(seeds, sweep_points(sweep))):
         label = f"{source} [run {index}: {_describe(point, seed)}]"
         run = copy.deepcopy(stripped)
+        run["seed"] = seed                    # a case or a swept key that sets the seed fixes it
+        problems = apply_set(run, cases[point[CASE]]) if CASE in point else []
+        if problems:
+            errors.extend(f"{label}: sweep.cases ({point[CASE]}): {p}" for p in problems)
+            continue
         try:
             for key, value in point.items():
-                set_key(run, key, copy.deepcopy(value))
+                if key != CASE:
+                    set_key(run, key, copy.deepcopy(value))
         except ValueError as exc:
             errors.append(f"{label}: sweep: {exc}")
             continue
-        run["seed"] = seed
         try:
-            runs.append(PlannedRun(source, index, point, seed, validate(run, label)))
+            config = validate(run, label)
+            runs.append(PlannedRun(source, index, point, config.seed, config))
         except ConfigError as exc:
             errors.extend(exc.errors)
     if errors:

@@ -142,16 +142,22 @@ def _check_memory(configs: Sequence[ExperimentConfig], source: str) -> list[str]
 
 def _apply_ablation(raw: Mapping, ablation: Ablation) -> tuple[dict, list[str]]:
     base = {k: v for k, v in copy.deepcopy(dict(raw)).items() if k not in ("ablations", "sweep")}
+    return base, apply_set(base, ablation.set)
+
+
+def apply_set(raw: dict, overrides: Mapping[str, Any]) -> list[str]:
+    """Apply a ``set`` block (an ablation's or a sweep case's: dotted key -> value) to ``raw`` in place; the
+    problems, one line each (a key that addresses nothing; ``name``, ``ablations`` and ``sweep`` are not set)."""
     problems = []
-    for key, value in ablation.set.items():
+    for key, value in overrides.items():
         if key.split(".")[0].split("[")[0] in ("ablations", "sweep", "name"):
             problems.append(f"set.{key}: expected a key other than name, ablations and sweep, got {_show(key)}")
             continue
         try:
-            set_key(base, key, copy.deepcopy(value))
+            set_key(raw, key, copy.deepcopy(value))
         except ValueError as exc:
             problems.append(f"set: {exc}")
-    return base, problems
+    return problems
 
 
 def variant_raw(raw: Mapping, ablation: Ablation, source: str = "config") -> dict:

@@ -110,7 +110,8 @@ def axis_count(spec: Mapping[str, Any] | Sequence[Any]) -> float:
 
 
 def sweep_run_count(sweep: Mapping[str, Any] | None) -> float:
-    """Runs of one file: product of the grid axes' and zip groups' lengths, times ``seeds`` (1 without a sweep)."""
+    """Runs of one file: product of the grid axes' and zip groups' lengths and the number of cases, times
+    ``seeds`` (1 without a sweep)."""
     if not sweep:
         return 1.0
     count = 1.0
@@ -118,6 +119,8 @@ def sweep_run_count(sweep: Mapping[str, Any] | None) -> float:
         count *= axis_count(spec)
     for group in sweep.get("zip") or ():
         count *= float(min((len(v) for v in group.values()), default=0))
+    if sweep.get("cases"):
+        count *= float(len(sweep["cases"]))
     return count * float(sweep.get("seeds") or 1)
 
 

@@ -215,11 +215,17 @@ class SweepSection(_Model):
 
     grid: dict[str, SweepValues] = Field(default_factory=dict, description="dotted key -> values; full product")
     zip: tuple[dict[str, tuple[Any, ...]], ...] = Field((), description="groups of keys varied together")
+    cases: tuple[Ablation, ...] = Field((), description="named conditions, each a set of overrides "
+                                                        "({name, set}, as an ablation); one run per case")
     seeds: int | None = Field(None, ge=1, strict=True,
                               description="Monte Carlo: repeat every variant with this many seeds")
 
     @model_validator(mode="after")
     def _zip_lengths(self) -> "SweepSection":
+        names = [case.name for case in self.cases]
+        repeated = sorted({n for n in names if names.count(n) > 1})
+        if repeated:
+            raise _expected(f"cases with distinct names, got {', '.join(repeated)} more than once")
         for group in self.zip:
             lengths = {len(v) for v in group.values()}
             if len(lengths) > 1:

@@ -117,27 +117,34 @@ class FTSMC(Controller):
         """Joint torques tau (6,), N m, by eq. 21."""
         st = self.settings
         chain = self.chain
-        terms = chain.terms(meas.z, meas.dz)
-        e, de, dz_r, ddz_r = [], [], [], []               # object-space signals, coordinate by coordinate
-        for z_i, dz_i, z_d, dz_d, ddz_d, gamma, beta in zip(meas.z.tolist(), meas.dz.tolist(), ref.z_d.tolist(),
-                                                             ref.dz_d.tolist(), ref.ddz_d.tolist(), self._gamma,
-                                                             self._beta):
-            e_i, de_i = z_d - z_i, dz_d - dz_i
-            v, w = reference_velocity(e_i, de_i, dz_d, ddz_d, gamma, beta, st.exponent)
-            e.append(e_i)
-            de.append(de_i)
-            dz_r.append(v)
-            ddz_r.append(w)
-        s_0 = meas.dz - np.array(dz_r)
-        s = chain.joint_rates(terms, s_0)                  # A s_0 = qdot - qdot_r, (2, 3)
-        Dhat, Fz_d = self._estimates(meas, e, de, dz_r, ddz_r, s, s_0)
+        terms, e, de, dz_r, ddz_r, s_0, s = self._sliding(meas, ref)
+        Dhat, Fz_d = self._estimates(meas, ref, e, de, dz_r, ddz_r, s, s_0)
         tau = chain.contact_torques(terms, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # J_B^T E^+ (...)
         tau += chain.reference_torques(terms, dz_r, ddz_r) + Dhat - self._K1 * s - self._K2 * sat(s, st.boundary_layer)
         self._record(s, s_0, Dhat, Fz_d)
         return tau.reshape(6)
 
-    def _estimates(self, meas: Measurement, e: list[float], de: list[float], dz_r: list[float], ddz_r: list[float],
-                   s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray | float, np.ndarray]:
+    def _sliding(self, meas: Measurement, ref: Reference) -> tuple:
+        """The model terms at the measurement and the signals of eqs. 6, 9 and 16: ``(terms, e, de, dz_r, ddz_r,
+        s_0, s)``, with ``e, de, dz_r, ddz_r`` 3 Python floats each (cheaper than numpy calls on 3-vectors),
+        ``s_0`` (3,) and ``s = A s_0`` (2, 3) arrays."""
+        terms = self.chain.terms(meas.z, meas.dz)
+        e, de, dz_r, ddz_r = [], [], [], []               # object-space signals, coordinate by coordinate
+        for z_i, dz_i, z_d, dz_d, ddz_d, gamma, beta in zip(meas.z.tolist(), meas.dz.tolist(), ref.z_d.tolist(),
+                                                             ref.dz_d.tolist(), ref.ddz_d.tolist(), self._gamma,
+                                                             self._beta):
+            e_i, de_i = z_d - z_i, dz_d - dz_i
+            v, w = reference_velocity(e_i, de_i, dz_d, ddz_d, gamma, beta, self.settings.exponent)
+            e.append(e_i)
+            de.append(de_i)
+            dz_r.append(v)
+            ddz_r.append(w)
+        s_0 = meas.dz - np.array(dz_r)
+        s = self.chain.joint_rates(terms, s_0)             # A s_0 = qdot - qdot_r, (2, 3)
+        return terms, e, de, dz_r, ddz_r, s_0, s
+
+    def _estimates(self, meas: Measurement, ref: Reference, e: list[float], de: list[float], dz_r: list[float],
+                   ddz_r: list[float], s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray | float, np.ndarray]:
         """``Dhat`` (2, 3) N m, zero for FTSMC, and ``F_z^d`` (3,): the nominal object model
         ``H_z0 zddot_r + g_z0`` (eq. 7, ``C_z = 0``). ``e, de, dz_r, ddz_r``: 3 floats each; ``s`` (2, 3)
         and ``s_0`` (3,) arrays."""

@@ -7,8 +7,14 @@
   ``adaptation_sign = "printed"`` flips both (the paper's eq. 26 read with ``W~ = W* - What``),
   kept for the ablation.
 
-The laws are integrated by forward Euler over the control period: the torque of step k uses
-the weights of step k, then ``W <- W + period * What_dot(phi_k, s_k)``.
+The laws are integrated by forward Euler over the control period (:mod:`.integral_action`): the torque
+of step k uses the weights of step k, then ``W <- W + period * What_dot(phi_k, s_k)``.
+
+The paper does not name the networks' inputs: ``arm_inputs`` and ``object_inputs`` choose them
+(``q_dq`` the measured joints, ``z_dz`` the measured object state, ``e_de`` the tracking errors,
+``zd_dzd`` the reference, ``s`` the network's own sliding variable). ``constant_features`` holds
+each network's features at their value at the first step (an ablation: the networks become integral
+terms of gain ``Gamma ||phi_0||^2``, ``ftsmc_integral``'s law).
 """
 
 from __future__ import annotations
@@ -16,15 +22,24 @@ from __future__ import annotations
 from typing import Annotated, Literal
 
 import numpy as np
-from pydantic import Field
+from pydantic import Field, model_validator
 
 from dualarm_plant import PlantParams
 
 from .base import Measurement, Reference, register
 from .ftsmc import FTSMC, FTSMCSettings
+from .integral_action import SlidingIntegrand
 from .rbf import RBFLayer, RBFNetwork, RBFSettings
 
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
+Inputs = Literal["q_dq", "z_dz", "e_de", "zd_dzd", "s"]
+
+
+def input_size(inputs: str, network: Literal["arm", "object"]) -> int:
+    """Dimension of a network's input (``s`` is the arm network's s (6) or the object network's s_0 (3))."""
+    if inputs == "s":
+        return 6 if network == "arm" else 3
+    return 12 if inputs == "q_dq" else 6
 
 
 class NetworksSettings(FTSMCSettings):
@@ -32,17 +47,31 @@ class NetworksSettings(FTSMCSettings):
 
     Attributes
     ----------
-    rbf : RBFSettings  hidden layer of both networks (N = 1000, centres in [-2, 2], width 30)
-    arm_inputs : "q_dq"  xbar = [q, qdot] (12), measured joint angles and rates
-    object_inputs : "z_dz" x = [z, zdot] (6) | "e_de" x = [e_p, edot_p] (6)
+    rbf : RBFSettings  hidden layer of the arm network, and of the object network unless ``rbf_0``
+        (N = 1000, centres in [-2, 2], width 30)
+    rbf_0 : RBFSettings or None  hidden layer of the object network (None: ``rbf``)
+    arm_inputs, object_inputs : each network's input: "q_dq" ``[q, qdot]`` (12) | "z_dz" ``[z, zdot]`` (6) |
+        "e_de" ``[e_p, edot_p]`` (6) | "zd_dzd" ``[z_d, zdot_d]`` (6) | "s" the network's sliding variable
+        (arm: s (6), object: s_0 (3)); default "q_dq" and "z_dz"
     object_wrench : "nominal+network" (``H_z0 zddot_r + g_z0 + W_0hat^T phi_0``, default) |
                     "network" (eq. 8 as printed, ``F_z^d = W_0hat^T phi_0``)
+    constant_features : hold each network's features at their first step's value (ablation; False)
     """
 
     rbf: RBFSettings = Field(default_factory=RBFSettings)
-    arm_inputs: Literal["q_dq"] = "q_dq"
-    object_inputs: Literal["z_dz", "e_de"] = "z_dz"
+    rbf_0: RBFSettings | None = None
+    arm_inputs: Inputs = "q_dq"
+    object_inputs: Inputs = "z_dz"
     object_wrench: Literal["network", "nominal+network"] = "nominal+network"
+    constant_features: bool = False
+
+    @model_validator(mode="after")
+    def _dimensions(self) -> "NetworksSettings":
+        self.rbf.check_inputs(input_size(self.arm_inputs, "arm"), f"the arm network ({self.arm_inputs})")
+        (self.rbf_0 or self.rbf).check_inputs(input_size(self.object_inputs, "object"),
+                                              f"the object network ({self.object_inputs})",
+                                              "" if self.rbf_0 else "; give it its own rbf_0")
+        return self
 
 
 class NNFTSMCSettings(NetworksSettings):
@@ -67,72 +96,130 @@ class NNFTSMC(FTSMC):
     signals = {"s": 6, "s_0": 3, "Dhat": 6, "Fz_d": 3, "W_norm": 1, "W0_norm": 1}
     #: Settings scaled together by the stability predictor's gain search (``dualarm.stability``).
     adaptation_gains: tuple[str, ...] = ("Gamma", "Gamma_0")
-    #: The torque of step k uses the weights updated with s_k (True) or those before the update (False).
-    update_first = False
 
     def __init__(self, settings: NetworksSettings, nominal: PlantParams, period: float) -> None:
         super().__init__(settings, nominal, period)
-        self.arm_net = RBFNetwork(settings.rbf, 12, 6)
-        self.object_net = RBFNetwork(settings.rbf, 6, 3)
-        self.layer = RBFLayer(settings.rbf, (12, 6))     # both networks' features in one evaluation
+        n, n_0 = input_size(settings.arm_inputs, "arm"), input_size(settings.object_inputs, "object")
+        rbf_0 = settings.rbf_0 or settings.rbf
+        self.arm_net = RBFNetwork(settings.rbf, n, 6)
+        self.object_net = RBFNetwork(rbf_0, n_0, 3)
         self.networks = (self.arm_net, self.object_net)
+        # both networks' features in one evaluation when they share a hidden layer's settings
+        self.layers = ((RBFLayer(settings.rbf, (n, n_0)),) if rbf_0 == settings.rbf else
+                       (RBFLayer(settings.rbf, (n,)), RBFLayer(rbf_0, (n_0,))))
+        self.integrand = self._integrand(settings)
+        self._update_first = self.integrand.update_first
+        self._held: tuple[np.ndarray, np.ndarray] | None = None     # features held by constant_features
         if isinstance(settings, NNFTSMCSettings):
             sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
             self._arm_rate = sign * settings.Gamma * self.period       # What += rate * phi s^T
             self._object_rate = sign * settings.Gamma_0 * self.period
 
+    def _integrand(self, settings: NetworksSettings) -> SlidingIntegrand:
+        """The paper's: forward Euler, never gated."""
+        return SlidingIntegrand("forward_euler", None)
+
     def reset(self) -> None:
-        """Zero both networks' weights."""
+        """Zero both networks' weights, forget held features and the integrand's memory."""
         super().reset()
         self.arm_net.reset()
         self.object_net.reset()
+        self.integrand.reset()
+        self._held = None
 
-    def _estimates(self, meas: Measurement, e: list[float], de: list[float], dz_r: list[float], ddz_r: list[float],
-                   s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+    def _estimates(self, meas: Measurement, ref: Reference, e: list[float], de: list[float], dz_r: list[float],
+                   ddz_r: list[float], s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Dhat = What^T phi(xbar)`` (2, 3) and ``F_z^d`` (3,), and one adaptation step of both networks
-        (after the outputs, or before them if ``update_first``)."""
-        phi, phi_0 = self._features(meas, e, de)
-        if self.update_first:
+        (after the outputs, or before them if the integrand is trapezoidal)."""
+        phi, phi_0 = self._features(meas, ref, e, de, s, s_0)
+        first = self._update_first
+        if first:
             self._adapt(phi, phi_0, s, s_0)
         Dhat = self.arm_net.output(phi).reshape(2, 3)
         Fz_d = self.object_net.output(phi_0)
-        if not self.update_first:
+        if not first:
             self._adapt(phi, phi_0, s, s_0)
         if self.settings.object_wrench == "nominal+network":
-            Fz_d = Fz_d + super()._estimates(meas, e, de, dz_r, ddz_r, s, s_0)[1]
+            Fz_d = Fz_d + super()._estimates(meas, ref, e, de, dz_r, ddz_r, s, s_0)[1]
         return Dhat, Fz_d
 
     def _adapt(self, phi: np.ndarray, phi_0: np.ndarray, s: np.ndarray, s_0: np.ndarray) -> None:
-        """One forward-Euler step of the paper's laws: ``W += -Gamma h phi s^T`` (derived sign)."""
-        self.arm_net.adapt(phi, s.reshape(6), self._arm_rate)
-        self.object_net.adapt(phi_0, s_0, self._object_rate)
+        """One step of both laws on this step's integrands (none while the integrand is gated)."""
+        u = self.integrand(s.reshape(6), s_0)
+        if u is not None:
+            self._update(phi, phi_0, *u)
 
-    def _features(self, meas: Measurement, e: list[float], de: list[float]) -> tuple[np.ndarray, np.ndarray]:
-        """Features ``phi(xbar)`` (N,) and ``phi_0(x)`` (N,) of the arm and object networks (arrays reused by
-        the next call); ``e``, ``de``: 3 floats each."""
-        x = meas.q.tolist() + meas.dq.tolist()
-        x0 = meas.z.tolist() + meas.dz.tolist() if self.settings.object_inputs == "z_dz" else e + de
-        return tuple(self.layer.features(x, x0))
+    def _update(self, phi: np.ndarray, phi_0: np.ndarray, u: np.ndarray, u_0: np.ndarray) -> None:
+        """The paper's laws, forward Euler: ``W += -Gamma h phi u^T`` (derived sign)."""
+        self.arm_net.adapt(phi, u, self._arm_rate)
+        self.object_net.adapt(phi_0, u_0, self._object_rate)
+
+    def _inputs(self, which: str, meas: Measurement, ref: Reference, e: list[float], de: list[float],
+                s: np.ndarray) -> list[float]:
+        """One network's input as Python floats (``s``: that network's sliding variable)."""
+        if which == "q_dq":
+            return meas.q.tolist() + meas.dq.tolist()
+        if which == "z_dz":
+            return meas.z.tolist() + meas.dz.tolist()
+        if which == "e_de":
+            return e + de
+        if which == "zd_dzd":
+            return ref.z_d.tolist() + ref.dz_d.tolist()
+        return s.reshape(-1).tolist()
+
+    def _features(self, meas: Measurement, ref: Reference, e: list[float], de: list[float], s: np.ndarray,
+                  s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
+        """Features ``phi(xbar)`` (N,) and ``phi_0(x)`` (N_0,) of the arm and object networks (arrays reused by
+        the next call; with ``constant_features`` those of the first step after a reset); ``e``, ``de``: 3 floats
+        each, ``s`` (2, 3) and ``s_0`` (3,) arrays."""
+        if self._held is not None:
+            return self._held
+        st = self.settings
+        x = self._inputs(st.arm_inputs, meas, ref, e, de, s)
+        x0 = self._inputs(st.object_inputs, meas, ref, e, de, s_0)
+        if len(self.layers) == 1:
+            phi, phi_0 = self.layers[0].features(x, x0)
+        else:
+            phi, phi_0 = self.layers[0].features(x)[0], self.layers[1].features(x0)[0]
+        if st.constant_features:
+            self._held = (phi.copy(), phi_0.copy())
+            return self._held
+        return phi, phi_0
 
     def network_features(self, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
-        """Copies of the features of :attr:`networks`, in order, at one measurement and reference."""
-        e = (ref.z_d - meas.z).tolist()
-        de = (ref.dz_d - meas.dz).tolist()
-        return tuple(p.copy() for p in self._features(meas, e, de))
+        """Copies of the features of :attr:`networks`, in order, at one measurement and reference (the held ones
+        if ``constant_features`` and the controller has stepped since its reset)."""
+        if self._held is not None:
+            return tuple(p.copy() for p in self._held)
+        _, e, de, _, _, s_0, s = self._sliding(meas, ref)
+        features = tuple(p.copy() for p in self._features(meas, ref, e, de, s, s_0))
+        self._held = None                               # computing them is not a step
+        return features
+
+    def integral_gains(self, features: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
+        """The gains with which each network's output at ``features`` integrates its sliding variable: the
+        paper's law ``W += -Gamma h phi u^T`` moves ``phi^T W`` by ``-Gamma ||phi||^2 h u``."""
+        phi, phi_0 = features
+        st = self.settings
+        return st.Gamma * float(phi @ phi), st.Gamma_0 * float(phi_0 @ phi_0)
 
     # The state of the stability predictor's linear model (``dualarm.stability``): the networks' outputs
-    # at fixed features, for features that hardly change along the motion.
+    # at fixed features, for features that hardly change along the motion, and the integrand's memory.
     def linear_state(self, features: tuple[np.ndarray, ...]) -> np.ndarray:
-        """``[W^T phi, W_0^T phi_0]`` (9,) at the given features (those of :meth:`network_features`)."""
-        return np.concatenate([phi @ net.weights for net, phi in zip(self.networks, features)])
+        """``[W^T phi, W_0^T phi_0]`` (9,) at the given features (those of :meth:`network_features`), then the
+        integrand's memory (:meth:`.SlidingIntegrand.linear_state`)."""
+        return np.concatenate([phi @ net.weights for net, phi in zip(self.networks, features)]
+                              + [self.integrand.linear_state()])
 
     def set_linear_state(self, state: np.ndarray, features: tuple[np.ndarray, ...]) -> None:
-        """Weights ``W = phi d^T / ||phi||^2`` whose outputs at ``features`` are ``state`` (9,)."""
+        """Weights ``W = phi d^T / ||phi||^2`` whose outputs at ``features`` are ``state[:9]``; the rest is the
+        integrand's memory."""
         offset = 0
         for net, phi in zip(self.networks, features):
             m = net.weights.shape[1]
             net.weights = np.asfortranarray(np.outer(phi, state[offset:offset + m]) / float(phi @ phi))
             offset += m
+        self.integrand.set_linear_state(state[offset:])
 
     def _record(self, s: np.ndarray, s_0: np.ndarray, Dhat: np.ndarray, Fz_d: np.ndarray) -> None:
         d = self._diagnostics

@@ -1,19 +1,35 @@
 """Gaussian radial-basis-function network with one linear output layer, adapted online.
 
-Features ``phi_j(x) = exp(-||x - c_j 1||^2 / (2 b^2))``, j = 1..N, where every centre has
-the same value ``c_j`` in every input coordinate (the paper's ``linspace(-2, 2, N)``).
-That structure makes the exponents of one input the product of its moments ``[sum(x), x^T x, n]``
-with a fixed (3, N) basis, ``||x - c_j 1||^2 = sum(x^2) - 2 c_j sum(x) + n c_j^2``, so
-:class:`RBFLayer` evaluates the features of several inputs (networks sharing centres and width)
-in one matrix product and one ``exp``.
-Optionally the features are normalised, ``phi / sum(phi)`` (the authors' code).
-Output ``y = W^T phi`` with weights W (N, m).
+Features ``phi_j(x) = exp(-sum_i (x_i - c_ji)^2 / (2 b_i^2))``, j = 1..N, for an input x (n,).
+Centres and widths:
+
+- the paper's layout: every centre has the same value ``c_j`` (``linspace(low, high, N)``) in every
+  coordinate and one width b for all (``centres: [low, high]``, ``width``);
+- per coordinate: ``centre_ranges`` gives each coordinate its own ``(low, high)`` and ``widths`` its
+  own ``b_i`` (e.g. the range of a joint angle along the path and of a joint rate, which differ by
+  orders of magnitude); the N centres are placed in that box on its diagonal
+  (``layout: diagonal``, ``c_ji = low_i + (high_i - low_i) j / (N - 1)``) or as a seeded Latin hypercube
+  (``layout: random``: in each coordinate the N values are the midpoints of N equal strata of
+  ``[low_i, high_i]``, shuffled independently per coordinate, so every coordinate's centres cover its
+  range evenly while the centres fill the box rather than one line).
+
+Both evaluate as one matrix product and one ``exp``: the exponent of centre j is linear in a few
+"moments" of the input, ``exponent_j = m(x) . B[:, j]``:
+
+- shared centres and width: ``m = [sum(x), x^T x, n]``, ``B = [c / b^2, -1 / (2 b^2), -c^2 / (2 b^2)]``
+  (3 rows; from ``||x - c_j 1||^2 = x^T x - 2 c_j sum(x) + n c_j^2``);
+- per coordinate: ``m = [x_1 .. x_n, sum_i x_i^2 / b_i^2, 1]``,
+  ``B = [c_ji / b_i^2 (n rows), -1/2, -sum_i c_ji^2 / (2 b_i^2)]`` (n + 2 rows).
+
+:class:`RBFLayer` evaluates the features of several inputs (networks with the same hidden-layer
+settings) in one product: each input's moments fill its own block of rows. Optionally the features
+are normalised, ``phi / sum(phi)`` (the authors' code). Output ``y = W^T phi`` with weights W (N, m).
 """
 
 from __future__ import annotations
 
 import math
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
@@ -27,6 +43,9 @@ from scipy.linalg.blas import dger
 MIN_WIDTH, MAX_WIDTH = 1e-6, 1e6
 #: A centre value: finite, |c| <= 1e6 (with MAX_WIDTH the exponents stay finite).
 Centre = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
+Width = Annotated[float, Field(ge=MIN_WIDTH, le=MAX_WIDTH, allow_inf_nan=False)]
+#: Most input coordinates a per-coordinate layout may list (the networks' inputs have at most 12).
+MAX_COORDINATES = 64
 
 
 class RBFSettings(BaseModel):
@@ -35,8 +54,14 @@ class RBFSettings(BaseModel):
     Attributes
     ----------
     nodes : N, number of neurons (1000)
-    centres : (low, high); centre j is ``linspace(low, high, N)[j]`` in every input coordinate
+    centres : (low, high); centre j is ``linspace(low, high, N)[j]`` in every input coordinate (the paper)
+    centre_ranges : one (low, high) per input coordinate, in the input's units, instead of ``centres``
+        (None: ``centres`` in every coordinate)
     width : b (30), in the units of the inputs, in [MIN_WIDTH, MAX_WIDTH]
+    widths : one b_i per input coordinate instead of ``width`` (None: ``width`` in every coordinate)
+    layout : "diagonal" (centre j at fraction j / (N - 1) of every coordinate's range; the paper's with
+        shared centres) | "random" (a Latin hypercube in the box of ranges, drawn from ``seed``)
+    seed : seed of the random layout
     normalised : divide the features by their sum (the authors' code), or not (the paper)
     """
 
@@ -44,14 +69,62 @@ class RBFSettings(BaseModel):
 
     nodes: Annotated[int, Field(ge=1, le=100_000, strict=True)] = 1000
     centres: tuple[Centre, Centre] = (-2.0, 2.0)
-    width: Annotated[float, Field(ge=MIN_WIDTH, le=MAX_WIDTH, allow_inf_nan=False)] = 30.0
+    centre_ranges: Annotated[tuple[tuple[Centre, Centre], ...], Field(min_length=1, max_length=MAX_COORDINATES)] \
+        | None = None
+    width: Width = 30.0
+    widths: Annotated[tuple[Width, ...], Field(min_length=1, max_length=MAX_COORDINATES)] | None = None
+    layout: Literal["diagonal", "random"] = "diagonal"
+    seed: Annotated[int, Field(ge=0, lt=2**32, strict=True)] = 0
     normalised: bool = False
 
     @model_validator(mode="after")
-    def _ordered(self) -> "RBFSettings":
-        if not self.centres[0] <= self.centres[1]:
-            raise ValueError(f"centres must be (low, high) with low <= high, got {list(self.centres)}")
+    def _consistent(self) -> "RBFSettings":
+        for low, high in (self.centres, *(self.centre_ranges or ())):
+            if not low <= high:
+                raise ValueError(f"centres must be (low, high) with low <= high, got {[low, high]}")
+        if self.centre_ranges is not None and self.widths is not None and \
+                len(self.centre_ranges) != len(self.widths):
+            raise ValueError(f"centre_ranges and widths must have one entry per input coordinate, got "
+                             f"{len(self.centre_ranges)} and {len(self.widths)}")
         return self
+
+    @property
+    def coordinates(self) -> int | None:
+        """The input dimension the per-coordinate settings are for, or None if any dimension fits."""
+        listed = self.centre_ranges if self.centre_ranges is not None else self.widths
+        return None if listed is None else len(listed)
+
+    @property
+    def shared(self) -> bool:
+        """Every centre has one value in all coordinates and one width serves all (the 3-moment evaluation)."""
+        return self.centre_ranges is None and self.widths is None and self.layout == "diagonal"
+
+    def check_inputs(self, n: int, what: str = "the network", hint: str = "") -> None:
+        """Raise ValueError if per-coordinate settings do not have ``n`` entries (``what`` names the network,
+        ``hint`` is appended to the message)."""
+        if self.coordinates is not None and self.coordinates != n:
+            raise ValueError(f"{what} has {n} inputs but its RBF settings list {self.coordinates} coordinates "
+                             f"(centre_ranges, widths){hint}")
+
+
+def centre_matrix(settings: RBFSettings, n: int) -> np.ndarray:
+    """The centres ``c_ji`` (N, n) of a layer with ``settings`` for inputs of dimension n."""
+    settings.check_inputs(n)
+    N = settings.nodes
+    ranges = np.array(settings.centre_ranges if settings.centre_ranges is not None else [settings.centres] * n)
+    low, span = ranges[:, 0], ranges[:, 1] - ranges[:, 0]
+    if settings.layout == "diagonal":
+        fraction = np.linspace(0.0, 1.0, N)[:, None] * np.ones(n)
+    else:
+        rng = np.random.default_rng(settings.seed)
+        fraction = (np.stack([rng.permutation(N) for _ in range(n)], axis=1) + 0.5) / N
+    return low + span * fraction
+
+
+def width_vector(settings: RBFSettings, n: int) -> np.ndarray:
+    """The widths ``b_i`` (n,) for inputs of dimension n."""
+    settings.check_inputs(n)
+    return np.array(settings.widths if settings.widths is not None else [settings.width] * n)
 
 
 #: Features are floored at exp(-230) ~ 1e-100. Far from every centre (narrow widths, many nodes:
@@ -75,31 +148,54 @@ class RBFLayer:
 
     def __init__(self, settings: RBFSettings, n_inputs: tuple[int, ...]) -> None:
         self.settings = settings
-        self.centres = c = np.linspace(settings.centres[0], settings.centres[1], settings.nodes)
-        inv_2b2 = 1.0 / (2.0 * settings.width**2)
-        # exponent_j = -(x^T x - 2 c_j sum(x) + n c_j^2) / (2 b^2) = [sum(x), x^T x, n] @ basis[:, j]
-        self._basis = np.stack([2.0 * inv_2b2 * c, np.full_like(c, -inv_2b2), -inv_2b2 * c**2])
-        self._moments = np.zeros((len(n_inputs), 3))
-        self._moments[:, 2] = n_inputs
-        self.phi = np.zeros((len(n_inputs), settings.nodes))
+        self.n_inputs = tuple(n_inputs)
+        self._shared, self._normalised = settings.shared, settings.normalised
+        N = settings.nodes
+        if self._shared:
+            # exponent_j = -(x^T x - 2 c_j sum(x) + n c_j^2) / (2 b^2) = [sum(x), x^T x, n] @ basis[:, j]
+            c = np.linspace(settings.centres[0], settings.centres[1], N)
+            inv_2b2 = 1.0 / (2.0 * settings.width**2)
+            self._basis = np.stack([2.0 * inv_2b2 * c, np.full_like(c, -inv_2b2), -inv_2b2 * c**2])
+            self._moments = np.zeros((len(n_inputs), 3))
+            self._moments[:, 2] = n_inputs
+            self._inverse_squares: list[np.ndarray] = []
+        else:
+            # exponent_j = x . (c_j / b^2) - sum(x^2 / b^2) / 2 - sum(c_j^2 / b^2) / 2, one block of rows per input
+            blocks, self._inverse_squares, self._offsets = [], [], []
+            for n in n_inputs:
+                c, w = centre_matrix(settings, n), 1.0 / width_vector(settings, n) ** 2
+                blocks.append(np.vstack([(c * w).T, np.full(N, -0.5), -0.5 * (c * c) @ w]))
+                self._offsets.append(sum(len(b) for b in blocks[:-1]))
+                self._inverse_squares.append(w)
+            self._basis = np.vstack(blocks)
+            self._moments = np.zeros((len(n_inputs), len(self._basis)))
+            for i, (n, o) in enumerate(zip(n_inputs, self._offsets)):
+                self._moments[i, o + n + 1] = 1.0
+        self.phi = np.zeros((len(n_inputs), N))
 
     def features(self, *x: list[float]) -> np.ndarray:
-        """``phi(x_i)`` (k, N), row i for input ``x_i`` (n_i Python floats: the two moments are cheaper on
-        floats than as numpy reductions at this size); the returned array is reused by the next call."""
+        """``phi(x_i)`` (k, N), row i for input ``x_i`` (n_i Python floats: the moments are cheaper on floats than
+        as numpy reductions at this size); the returned array is reused by the next call."""
         moments, phi = self._moments, self.phi
-        for i, x_i in enumerate(x):
-            moments[i, 0] = sum(x_i)
-            moments[i, 1] = math.hypot(*x_i) ** 2         # x^T x; hypot is one C call, accurate to ~1 ulp
+        if self._shared:
+            for i, x_i in enumerate(x):
+                moments[i, 0] = sum(x_i)
+                moments[i, 1] = math.hypot(*x_i) ** 2     # x^T x; hypot is one C call, accurate to ~1 ulp
+        else:
+            for i, (x_i, o, w) in enumerate(zip(x, self._offsets, self._inverse_squares)):
+                n = len(x_i)
+                moments[i, o:o + n] = x_i
+                moments[i, o + n] = np.dot(np.square(x_i), w)
         np.dot(moments, self._basis, out=phi)           # np.dot: less call overhead than np.matmul here
         np.maximum(phi, MIN_EXPONENT, out=phi)
         np.exp(phi, out=phi)
-        if self.settings.normalised:
+        if self._normalised:
             phi /= phi.sum(axis=1, keepdims=True)
         return phi
 
 
 class RBFNetwork:
-    """Features, output and weights of one network.
+    """Output and weights of one network (its features come from an :class:`RBFLayer`).
 
     Parameters
     ----------
@@ -114,7 +210,6 @@ class RBFNetwork:
         self.settings = settings
         self.n_inputs = n_inputs
         self.layer = RBFLayer(settings, (n_inputs,))
-        self.centres = self.layer.centres
         self.weights = np.zeros((settings.nodes, n_outputs), order="F")   # Fortran order: BLAS rank-1 update in place
 
     def reset(self) -> None:
