@@ -90,7 +90,7 @@ def test_a_batch_past_the_confirmation_threshold_needs_yes(tmp_path, capsys):
     ("plant.max_condition=0.5", "plant", "FMU accepts (after uncertainty), got bad plant parameters: "
                                          "max_condition: expected a number > 1"),
     ("controllers.nn_ftsmc.rbf.width=1.0e308", "controllers[1].rbf.width", "less than or equal to 1000000"),
-    ("controllers.nn_ftsmc.rbf.width=1.0e-308", "controllers[1].rbf.width", "greater than or equal to 0.000001"),
+    ("controllers.nn_ftsmc.rbf.width=1.0e-308", "controllers[1].rbf.width", "greater than or equal to 1e-09"),
     ("controllers.nn_ftsmc.rbf.centres=[-.inf, 2]", "controllers[1].rbf.centres[0]", "finite number"),
     ("plant.object_inertia=1.0e308", "plant.object_inertia", "of magnitude <= 1e6"),
     ("uncertainty.mass_factor=1.0e308", "uncertainty.mass_factor", "of magnitude <= 1e3"),

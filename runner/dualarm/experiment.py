@@ -365,7 +365,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
                    "ablations": ablations,
                    "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                   "stability": predictions(config),   # the predictor's verdict per controller (0.3-2 s each)
+                   # the predictor's verdict per controller (0.3-2 s each)
+                   "stability": predictions(config) if config.outputs.stability else {},
                    "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
         write_json(tmp / "versions.json", versions(fmu_path))

@@ -43,6 +43,8 @@ import sys
 from typing import Any, Mapping, Sequence
 
 import numpy as np
+from scipy.sparse.linalg import svds
+from threadpoolctl import threadpool_limits
 
 from dualarm_plant import ClosedChain
 
@@ -73,6 +75,9 @@ def _controller(config: ExperimentConfig, spec: ControllerSpec) -> Controller:
     return ctrl
 
 
+# One BLAS thread, as the time loop (dualarm.experiment.simulate): on a busy machine OpenBLAS threads spin-waiting
+# for each other made the replay and the feature products 20x slower.
+@threadpool_limits.wrap(limits=1, user_api="blas")
 def analyse(config: ExperimentConfig, spec: ControllerSpec, header: Sequence[str], data: np.ndarray) -> dict | None:
     """The network analysis of one controller's recorded run (module docstring), or None if it has no networks
     or no step that gave a torque.
@@ -127,10 +132,16 @@ def feature_motion(phi: np.ndarray) -> dict[str, float]:
     change = float(np.max((phi.max(axis=0) - phi.min(axis=0)) / np.where(mean > 0, mean, np.inf)))
     norms = np.linalg.norm(phi, axis=1)
     cosine = float(np.min(phi @ phi[0] / (norms * norms[0])))
-    sigma = np.linalg.svd(phi, compute_uv=False)
-    energy = float(np.sum(sigma**2))
+    energy = float(np.sum(phi**2))                       # sum of sigma^2
+    if energy == 0.0:
+        return {"feature_change": change, "min_cosine": min(cosine, 1.0), "off_axis_energy": 0.0}
+    if min(phi.shape) > 1:                              # the largest singular value alone (ARPACK), not a full SVD
+        sigma_1 = float(svds(phi, k=1, return_singular_vectors=False, v0=phi.mean(axis=0) if phi.shape[1] <=
+                             phi.shape[0] else phi.mean(axis=1))[0])
+    else:
+        sigma_1 = math.sqrt(energy)
     return {"feature_change": change, "min_cosine": min(cosine, 1.0),
-            "off_axis_energy": max(0.0, 1.0 - sigma[0] ** 2 / energy) if energy > 0 else 0.0}
+            "off_axis_energy": min(1.0, max(0.0, 1.0 - sigma_1**2 / energy))}
 
 
 def learned_variation(y: np.ndarray) -> float:

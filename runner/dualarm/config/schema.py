@@ -145,6 +145,9 @@ class OutputsSection(_Model):
 
     plots: PlotNames = Field(PLOT_NAMES, description='plots to draw: "all" or a list of names')
     animation: bool = Field(True, description="write animation.gif")
+    stability: bool = Field(True, description="predict each controller's stability (dualarm stability, 0.3-2 s "
+                                              "per controller) into metrics.json and the report; false for "
+                                              "large sweeps that do not need it")
 
 
 class DivergenceSection(_Model):

@@ -37,10 +37,11 @@ from scipy.linalg.blas import dger
 
 
 #: Range of the width b. ``1 / (2 b^2)`` and its products with the squared centres must stay finite
-#: (b = 1e308 overflowed b^2, b = 1e-308 divided by zero); and outside [1e-6, 1e6] the features of
-#: the inputs' range (|x| up to ~10: rad, rad/s, m, m/s) are all 1 or all at the floor, so the network
+#: (b = 1e308 overflowed b^2, b = 1e-308 divided by zero; at 1e-9 with |c| <= 1e6 they stay below 1e30);
+#: above 1e6 the features of the inputs' range (|x| up to ~10: rad, rad/s, m, m/s) are all 1, and below
+#: 1e-9 even inputs of the size of the tracking errors (~1e-6 m) are all at the floor, so the network
 #: cannot tell inputs apart.
-MIN_WIDTH, MAX_WIDTH = 1e-6, 1e6
+MIN_WIDTH, MAX_WIDTH = 1e-9, 1e6
 #: A centre value: finite, |c| <= 1e6 (with MAX_WIDTH the exponents stay finite).
 Centre = Annotated[float, Field(ge=-1e6, le=1e6, allow_inf_nan=False)]
 Width = Annotated[float, Field(ge=MIN_WIDTH, le=MAX_WIDTH, allow_inf_nan=False)]

@@ -1,0 +1,260 @@
+"""The research question of the paper's networks: is there an RBF setting under which they learn a
+state-dependent term and beat integral action (``ftsmc_integral``) on held-out conditions?
+
+Two commands:
+
+- ``python -m dualarm.benchmarks.rbf_search plan [--out FILE]`` writes the batch file
+  ``experiments/rbf_search.yaml``. The inputs' range along the path is measured on the tuning condition
+  (the held-out file's base: the paper's path, the authors' disturbance, plant 1.3 x nominal, 1 ms, the
+  map's gains; it is a cell of the stability map) by a run of ``ftsmc_integral``, and every setting's
+  centres and widths are placed relative to it, per coordinate:
+
+  - inputs (both networks): the measured state ``[q, dq]`` / ``[z, dz]``, the errors ``[e, de]``, the
+    reference ``[z_d, dz_d]``, the sliding variables ``s`` / ``s_0`` (:data:`INPUT_FAMILIES`);
+  - centres over each coordinate's range ``[min, max]`` along that run, on the box's diagonal or as a
+    Latin hypercube (``layout``);
+  - widths ``f x (max - min)`` per coordinate, f in :data:`WIDTH_FACTORS`;
+  - features normalised or not; N = 1000 nodes;
+
+  plus the paper's layer (centres in [-2, 2] in every coordinate, width 30) as a reference row. Every
+  setting runs with ``nn_ftsmc_robust``'s normalised law (the output at the current features integrates
+  ``k_I = 2e4`` times its sliding variable whatever the basis, so a setting differs from ``ftsmc_integral``
+  only by what the features add), on the tuning case and on held-out cases of ``experiments/heldout.yaml``
+  (:data:`HELDOUT_CASES`); ``ftsmc_integral`` runs on the same cases.
+- ``python -m dualarm.benchmarks.rbf_search table OUT`` prints the evidence from the batch
+  (``dualarm batch experiments/rbf_search.yaml --jobs 2 --out OUT``): per setting, its RMSE against
+  ``ftsmc_integral`` on the tuning case and on each held-out case, and whether what it learned depends
+  on the state (the features' energy off one constant vector, the learned function's variation over
+  the run's states, from :mod:`dualarm.network_analysis`).
+"""
+
+from __future__ import annotations
+
+import argparse
+import copy
+import json
+import math
+import sys
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+import pandas as pd
+import yaml
+
+from dualarm.config import load_raw, validate
+from dualarm.experiment import simulate
+from dualarm.inprocess_plant import InProcessPlant
+from dualarm.metrics import AXES
+from dualarm.results import write_text_atomic
+
+ROOT = Path(__file__).resolve().parents[3]
+HELDOUT = ROOT / "experiments" / "heldout.yaml"
+PLAN = ROOT / "experiments" / "rbf_search.yaml"
+#: The tuning case: the held-out file's base condition (a cell of the stability map).
+TUNING = "tuning"
+#: Held-out cases the search is scored on (a subset of experiments/heldout.yaml's, to keep the batch in minutes).
+HELDOUT_CASES = ("noise_s1", "heavy_object", "random_params_s1", "long_path")
+#: Network inputs: family -> (arm_inputs, object_inputs).
+INPUT_FAMILIES = {"state": ("q_dq", "z_dz"), "error": ("e_de", "e_de"), "reference": ("zd_dzd", "zd_dzd"),
+                  "sliding": ("s", "s")}
+WIDTH_FACTORS = (0.1, 0.3, 1.0)
+LAYOUTS = ("diagonal", "random")
+NODES = 1000
+BASELINE = "ftsmc_integral"
+#: The network controller's law: nn_ftsmc_robust's (normalised, trapezoidal, gated), the map's layers.
+LAW = {"type": "nn_ftsmc_robust", "boundary_layer": 1.0, "boundary_layer_0": 1.0}
+
+
+def _sig(v: float) -> float:
+    """4 significant digits (the plan's figures: far finer than the width factors' steps)."""
+    return float(f"{v:.4g}")
+
+
+def tuning_ranges() -> dict[str, list[tuple[float, float]]]:
+    """Per input (q_dq, z_dz, e_de, zd_dzd, s, s_0): each coordinate's (min, max) over a run of the held-out
+    file's ftsmc_integral on its base condition."""
+    raw = load_raw(HELDOUT)
+    base = {k: v for k, v in raw.items() if k != "sweep"}
+    base["controllers"] = [c for c in raw["controllers"] if c["name"] == BASELINE]
+    base["baseline"] = None
+    config = validate(base, str(HELDOUT))
+    run = simulate(InProcessPlant(), config.controllers[0], config)
+    col = {n: i for i, n in enumerate(run.header)}
+
+    def block(name: str, size: int) -> np.ndarray:
+        return run.data[:, col[f"{name}[1]"]:col[f"{name}[1]"] + size]
+
+    signals = {"q_dq": np.hstack([block("q", 6), block("dq", 6)]), "z_dz": np.hstack([block("z", 3), block("dz", 3)]),
+               "e_de": np.hstack([block("e", 3), block("dz_d", 3) - block("dz", 3)]),
+               "zd_dzd": np.hstack([block("z_d", 3), block("dz_d", 3)]), "s": block("s", 6), "s_0": block("s_0", 3)}
+    return {k: [(_sig(lo), _sig(hi)) for lo, hi in zip(v.min(axis=0), v.max(axis=0))] for k, v in signals.items()}
+
+
+def _layer(ranges: list[tuple[float, float]], factor: float, layout: str, normalised: bool) -> dict:
+    return {"nodes": NODES, "centre_ranges": [list(r) for r in ranges],
+            "widths": [_sig(factor * (hi - lo)) for lo, hi in ranges], "layout": layout,
+            "normalised": normalised}
+
+
+def settings_grid(ranges: dict[str, list[tuple[float, float]]]) -> list[dict]:
+    """Every network controller of the search (name, type and settings), the paper's layer first."""
+    out = [{"name": "paper_layer", **LAW}]
+    for family, (arm, obj) in INPUT_FAMILIES.items():
+        for factor in WIDTH_FACTORS:
+            for layout in LAYOUTS:
+                for normalised in (False, True):
+                    name = f"{family}_w{factor:g}_{layout}" + ("_normalised" if normalised else "")
+                    out.append({"name": name, **LAW, "arm_inputs": arm, "object_inputs": obj,
+                                "rbf": _layer(ranges[arm], factor, layout, normalised),
+                                "rbf_0": _layer(ranges["s_0" if obj == "s" else obj], factor, layout, normalised)})
+    return out
+
+
+HEADER = """\
+# Generated by `python -m dualarm.benchmarks.rbf_search plan` (do not edit; a test keeps it current).
+# The RBF settings searched for networks that learn a state-dependent term and beat ftsmc_integral:
+#   dualarm batch experiments/rbf_search.yaml --jobs 2 --out reports/rbf_search
+#   python -m dualarm.benchmarks.rbf_search table reports/rbf_search      # the README's table
+# Centres and widths per coordinate, relative to each input's range along the tuning run (module docstring).
+"""
+
+
+def plan() -> str:
+    """The text of ``experiments/rbf_search.yaml``."""
+    raw = load_raw(HELDOUT)
+    cases = {c["name"]: c for c in raw["sweep"]["cases"]}
+    controllers = [[c for c in raw["controllers"] if c["name"] == BASELINE][0]] + settings_grid(tuning_ranges())
+    doc = {"name": "rbf_search",
+           "description": "RBF settings (inputs, widths, centre layouts, normalisation) of nn_ftsmc_robust's law "
+                          "against ftsmc_integral on the tuning case and held-out cases of experiments/heldout.yaml.",
+           **{k: copy.deepcopy(v) for k, v in raw.items() if k not in ("name", "description", "controllers", "sweep")},
+           "controllers": [copy.deepcopy(controllers[0])],
+           "baseline": None,   # every setting runs alone: the table compares runs of the same case
+           "sweep": {"cases": [{"name": TUNING, "set": {}}] + [cases[n] for n in HELDOUT_CASES],
+                     "zip": [{"controllers": [[copy.deepcopy(c)] for c in controllers]}]}}
+    doc["outputs"] = {**doc.get("outputs", {}), "stability": False}
+    return HEADER + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
+
+
+# ------------------------------------------------------------------------------------------------ table
+def _runs(out: Path) -> list[dict]:
+    """Per finished run of the batch: case, controller name, status, RMSE (window for off-path starts), networks."""
+    frame = pd.read_csv(out / "summary.csv")
+    rows = []
+    for _, r in frame.iterrows():
+        path = out / "runs" / str(r["run_id"]) / "metrics.json"
+        if not path.is_file():
+            continue
+        metrics = json.loads(path.read_text(encoding="utf-8"))
+        for name, m in metrics["controllers"].items():
+            window = bool(r.get("start_off_path"))
+            rmse = (m.get("window") or {}).get("rmse") if window else m.get("rmse")
+            rows.append({"case": r.get("sweep:case"), "controller": name, "status": m["status"], "rmse": rmse,
+                         "networks": (metrics.get("networks") or {}).get(name)})
+    return rows
+
+
+def _ratio(a: dict | None, b: dict | None) -> float:
+    """The worst axis's RMSE ratio a / b (< 1: a is better on every axis), NaN if either is missing."""
+    if not a or not b or any(a.get(x) is None or not b.get(x) for x in AXES):
+        return math.nan
+    return max(a[x] / b[x] for x in AXES)
+
+
+def table_rows(out: Path) -> list[dict]:
+    """Per network setting: its worst-axis RMSE ratio to ftsmc_integral per case, statuses, and the state
+    dependence figures on the tuning case and over the held-out cases."""
+    runs = _runs(Path(out))
+    baseline = {r["case"]: r for r in runs if r["controller"] == BASELINE}
+    cases = [TUNING, *HELDOUT_CASES]
+    settings: dict[str, dict] = {}
+    for r in runs:
+        if r["controller"] == BASELINE:
+            continue
+        s = settings.setdefault(r["controller"], {"setting": r["controller"], "ratio": {}, "status": {}, "networks": {}})
+        b = baseline.get(r["case"])
+        s["status"][r["case"]] = r["status"] if b is None or b["status"] == "ok" else f"baseline {b['status']}"
+        s["ratio"][r["case"]] = _ratio(r["rmse"], b["rmse"]) if r["status"] == "ok" and b and b["status"] == "ok" \
+            else math.nan
+        s["networks"][r["case"]] = r["networks"]
+    rows = []
+    for s in settings.values():
+        held = [s["ratio"].get(c, math.nan) for c in HELDOUT_CASES]
+        nets = [n for c, n in s["networks"].items() if n]
+        s["beats_on"] = sum(1 for v in held if v < 1.0)
+        s["off_axis_energy"] = max((n[k]["off_axis_energy"] for n in nets for k in ("arm", "object")), default=math.nan)
+        s["learned_variation"] = max((n[k]["learned_variation"] for n in nets for k in ("arm", "object")),
+                                     default=math.nan)
+        s["cases"] = cases
+        rows.append(s)
+    return rows
+
+
+def _fmt(v: float) -> str:
+    return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"
+
+
+def markdown(rows: list[dict]) -> str:
+    """The search table: one row per setting, sorted by its tuning-case ratio."""
+    cases = [TUNING, *HELDOUT_CASES]
+    head = (["setting"] + [f"{c} RMSE / ftsmc_integral" for c in cases]
+            + ["held-out cases better than ftsmc_integral", "features' energy off one constant vector (max)",
+               "learned function's variation (max)"])
+    lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
+    for s in sorted(rows, key=lambda s: (math.isnan(s["ratio"].get(TUNING, math.nan)),
+                                          s["ratio"].get(TUNING, math.nan))):
+        cells = [s["setting"]]
+        for c in cases:
+            st = s["status"].get(c, "not run")
+            cells.append(_fmt(s["ratio"].get(c, math.nan)) if st == "ok" else st)
+        cells += [f"{s['beats_on']} of {len(HELDOUT_CASES)}", _fmt(s["off_axis_energy"]), _fmt(s["learned_variation"])]
+        lines.append("| " + " | ".join(cells) + " |")
+    return "\n".join(lines + ["", verdict(rows)])
+
+
+def verdict(rows: list[dict]) -> str:
+    """What the search found, in plain words, from the figures."""
+    state = [s for s in rows if s["learned_variation"] > 0.05]
+    winners = [s for s in rows if s["beats_on"] == len(HELDOUT_CASES)]
+    best = min(rows, key=lambda s: s["ratio"].get(TUNING, math.inf) if math.isfinite(s["ratio"].get(TUNING, math.nan))
+               else math.inf, default=None)
+    text = [f"{len(rows)} settings; {len(state)} learned a state-dependent term (learned function varying by more "
+            f"than 5 % of its size over a run's states); {len(winners)} beat ftsmc_integral on every axis of all "
+            f"{len(HELDOUT_CASES)} held-out cases" + (": " + ", ".join(s["setting"] for s in winners) if winners else "")
+            + "."]
+    if best is not None:
+        held = ", ".join(f"{c} {_fmt(best['ratio'].get(c, math.nan))}" for c in HELDOUT_CASES)
+        text.append(f"Best on the tuning case: {best['setting']} (RMSE ratio {_fmt(best['ratio'].get(TUNING))}); "
+                    f"held out: {held}.")
+    return " ".join(text)
+
+
+def main(argv: list[str] | None = None) -> int:
+    """``python -m dualarm.benchmarks.rbf_search plan [--out FILE] | table OUT [--json]``."""
+    parser = argparse.ArgumentParser(prog="python -m dualarm.benchmarks.rbf_search")
+    sub = parser.add_subparsers(dest="what", required=True)
+    p = sub.add_parser("plan", help="write experiments/rbf_search.yaml")
+    p.add_argument("--out", type=Path, default=PLAN)
+    t = sub.add_parser("table", help="the search table from a batch of it")
+    t.add_argument("out", type=Path)
+    t.add_argument("--json", action="store_true")
+    args = parser.parse_args(argv)
+    if args.what == "plan":
+        if args.out.exists() and not args.out.read_text(encoding="utf-8").startswith(HEADER.splitlines()[0]):
+            print(f"python -m dualarm.benchmarks.rbf_search: {args.out} exists and is not a file this command wrote; "
+                  "not overwritten", file=sys.stderr)
+            return 2
+        write_text_atomic(args.out, plan())
+        print(args.out)
+        return 0
+    if not (args.out / "summary.csv").is_file():
+        print(f"python -m dualarm.benchmarks.rbf_search: {args.out / 'summary.csv'}: no batch summary", file=sys.stderr)
+        return 2
+    rows = table_rows(args.out)
+    print(json.dumps(rows, default=str) if args.json else markdown(rows))
+    return 0
+
+
+if __name__ == "__main__":
+    raise SystemExit(main())
