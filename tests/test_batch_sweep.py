@@ -114,3 +114,30 @@ def test_path_check_is_per_geometry_across_a_sweep():
                                                     "uncertainty.factors.link_lengths=0.7, uncertainty.mass_factor=1.5"}
     assert any("trajectory.waypoints[0]: expected a pose both arms can reach (plant geometry)" in e
                for e in errors), errors
+
+
+def test_cases_are_named_conditions_one_run_each():
+    cases = [{"name": "heavy", "set": {"uncertainty.factors": {"object_mass": 3.0}}},
+             {"name": "noise", "set": {"seed": 5, "disturbance": {"kind": "noise"}}},
+             {"name": "plain", "set": {}}]
+    raw = dict(BASE, seed=11, sweep={"cases": cases, "grid": {"disturbance.scale": [1.0, 2.0]}})
+    runs = expand_raw(raw, Path("s.yaml"))
+    assert len(runs) == 3 * 2
+    assert [r.params["case"] for r in runs] == ["heavy", "heavy", "noise", "noise", "plain", "plain"]
+    by_case = {r.params["case"]: r.config for r in runs}
+    assert by_case["heavy"].uncertainty.factors == {"object_mass": 3.0}
+    assert by_case["noise"].disturbance.kind == "noise" and by_case["plain"].disturbance.kind == "authors"
+    assert by_case["noise"].disturbance.scale in (1.0, 2.0), "the grid applies on top of the case"
+    assert by_case["noise"].seed == 5 and by_case["plain"].seed == 11, "a case that sets the seed fixes it"
+    assert [r.seed for r in runs if r.params["case"] == "noise"] == [5, 5]
+
+
+def test_bad_cases_are_config_errors_naming_the_case():
+    raw = dict(BASE, sweep={"cases": [{"name": "a", "set": {}}, {"name": "a", "set": {}}]})
+    with pytest.raises(ConfigError, match="cases with distinct names, got a more than once"):
+        expand_raw(raw, Path("s.yaml"))
+    raw = dict(BASE, sweep={"cases": [{"name": "bad", "set": {"controllers.9.K1": 1, "name": "x"}}]})
+    with pytest.raises(ConfigError) as info:
+        expand_raw(raw, Path("s.yaml"))
+    text = "\n".join(info.value.errors)
+    assert "sweep.cases (bad): set: controllers: expected an index 0..1" in text and "sweep.cases (bad): set.name: expected a key" in text

@@ -74,6 +74,21 @@ def test_short_paper_run_writes_every_output_file(short_run):
     assert len(versions["fmu_sha256"]) == 64
 
 
+def test_the_networks_are_analysed_and_compared_with_integral_action(short_run):
+    _, out, _ = short_run
+    metrics = json.loads((out / "metrics.json").read_text())
+    assert set(metrics["networks"]) == {"nn_ftsmc"}, "only the network controller is analysed"
+    nn = metrics["networks"]["nn_ftsmc"]
+    assert nn["replay_deviation"] == 0.0 and nn["samples"] == 251
+    assert nn["arm"]["feature_change"] < 0.01 and nn["object"]["min_cosine"] > 0.99999
+    report = (out / "report.md").read_text()
+    section = report[report.index("### What the networks add"):]
+    assert "| nn_ftsmc | arm | q_dq | " in section and "| nn_ftsmc | object | z_dz | " in section
+    rmse = metrics["controllers"]["nn_ftsmc"]["rmse"]
+    assert f"| nn_ftsmc | ftsmc_integral | {rmse['x']:.4g}, {rmse['y']:.4g}, {rmse['theta']:.4g} vs " in section
+    assert "integral_gain 1.92e+05, integral_gain_0 1.98e+05, forward_euler, gate None" in section
+
+
 def test_timeseries_columns_grid_and_signals(short_run):
     _, out, _ = short_run
     config = validate(load_raw(out / "config.yaml"), "config.yaml")
@@ -137,10 +152,10 @@ def test_metrics_match_the_timeseries_and_ablation_reuses_identical_runs(short_r
     assert ab["controllers"]["nn_ftsmc"]["rmse"] != nn, "changed controller re-run"
     assert unstable["controllers"]["ftsmc"]["status"] == "diverged" and unstable["controllers"]["ftsmc"]["error"]
     assert unstable["controllers"]["nn_ftsmc"] == metrics["controllers"]["nn_ftsmc"]
-    assert unstable["improvement_pct"] == {"nn_ftsmc": None}
+    assert unstable["improvement_pct"] == {"nn_ftsmc": None, "ftsmc_integral": None}
     rows = pd.read_csv(out / "metrics.csv")
-    assert list(rows["controller"]) == ["ftsmc", "nn_ftsmc"]
-    assert_allclose(rows["rmse_x"], [base["x"], nn["x"]], rtol=1e-12)
+    assert list(rows["controller"]) == ["ftsmc", "nn_ftsmc", "ftsmc_integral"]
+    assert_allclose(rows["rmse_x"][:2], [base["x"], nn["x"]], rtol=1e-12)
 
 
 def test_diverging_controller_is_recorded_and_exits_1(tmp_path, use_fmu, capsys):
