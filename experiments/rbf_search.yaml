@@ -4,12 +4,11 @@
 #   python -m dualarm.benchmarks.rbf_search table reports/rbf_search      # the README's table
 # Centres and widths per coordinate, relative to each input's range along the tuning run (module docstring).
 name: rbf_search
-description: RBF settings (inputs, widths, centre layouts, normalisation) of nn_ftsmc_robust's law against ftsmc_integral
-  on the tuning case and held-out cases of experiments/heldout.yaml.
+description: One RBF setting of the network controller against ftsmc_integral (this key names it).
 seed: 1
 uncertainty: {mass_factor: 1.3}
 disturbance: {kind: authors, scale: 1.0}
-baseline: null
+baseline: ftsmc_integral
 timing: {duration: 3.0, control_period: 0.001, plant_step: 0.001}
 metrics:
   window: [1.0, null]
@@ -20,6 +19,7 @@ outputs:
 controllers:
 - {name: ftsmc_integral, type: ftsmc_integral, boundary_layer: 1.0, boundary_layer_0: 1.0, integral_gain: 20000.0, integral_gain_0: 20000.0,
   discretisation: trapezoidal, gate: 0.5}
+- {name: nn, type: nn_ftsmc_robust, boundary_layer: 1.0, boundary_layer_0: 1.0}
 sweep:
   cases:
   - name: tuning
@@ -53,1484 +53,1508 @@ sweep:
         - [1.2, 1.9, 0.349]
         - [0.54, 1.4, 0.0]
         durations: [2.0592, 2.0592, 2.0592, 2.0592]
+  - name: long_path_no_disturbance
+    set:
+      timing.duration: 10.0
+      disturbance: {kind: none}
+      trajectory:
+        waypoints:
+        - [0.54, 1.4, 0.0]
+        - [1.2, 1.9, 0.349]
+        - [0.54, 1.4, 0.0]
+        - [1.2, 1.9, 0.349]
+        - [0.54, 1.4, 0.0]
+        durations: [2.0592, 2.0592, 2.0592, 2.0592]
   zip:
-  - controllers:
-    - - {name: ftsmc_integral, type: ftsmc_integral, boundary_layer: 1.0, boundary_layer_0: 1.0, integral_gain: 20000.0, integral_gain_0: 20000.0,
-        discretisation: trapezoidal, gate: 0.5}
-    - - {name: paper_layer, type: nn_ftsmc_robust, boundary_layer: 1.0, boundary_layer_0: 1.0}
-    - - name: state_w0.1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
-          layout: diagonal
-          normalised: false
-    - - name: state_w0.1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
-          layout: diagonal
-          normalised: true
-    - - name: state_w0.1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
-          layout: random
-          normalised: false
-    - - name: state_w0.1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
-          layout: random
-          normalised: true
-    - - name: state_w0.3_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
-          layout: diagonal
-          normalised: false
-    - - name: state_w0.3_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
-          layout: diagonal
-          normalised: true
-    - - name: state_w0.3_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
-          layout: random
-          normalised: false
-    - - name: state_w0.3_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
-          layout: random
-          normalised: true
-    - - name: state_w1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
-          layout: diagonal
-          normalised: false
-    - - name: state_w1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
-          layout: diagonal
-          normalised: true
-    - - name: state_w1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
-          layout: random
-          normalised: false
-    - - name: state_w1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: q_dq
-        object_inputs: z_dz
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [1.679, 2.548]
-          - [-1.879, -1.256]
-          - [-0.05851, 0.5361]
-          - [1.052, 1.754]
-          - [1.383, 1.681]
-          - [-2.038, -0.7772]
-          - [-0.7891, 0.001578]
-          - [-0.004717, 0.6735]
-          - [-0.001527, 0.6538]
-          - [-0.7322, 0.0008168]
-          - [-0.4477, 0.182]
-          - [-0.00409, 1.222]
-          widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [-1.21e-06, 0.349]
-          - [-0.00144, 0.601]
-          - [-0.003097, 0.4553]
-          - [-0.0006275, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
-          layout: random
-          normalised: true
-    - - name: error_w0.1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: diagonal
-          normalised: false
-    - - name: error_w0.1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: diagonal
-          normalised: true
-    - - name: error_w0.1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: random
-          normalised: false
-    - - name: error_w0.1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
-          layout: random
-          normalised: true
-    - - name: error_w0.3_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: diagonal
-          normalised: false
-    - - name: error_w0.3_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: diagonal
-          normalised: true
-    - - name: error_w0.3_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: random
-          normalised: false
-    - - name: error_w0.3_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
-          layout: random
-          normalised: true
-    - - name: error_w1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: diagonal
-          normalised: false
-    - - name: error_w1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: diagonal
-          normalised: true
-    - - name: error_w1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: random
-          normalised: false
-    - - name: error_w1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: e_de
-        object_inputs: e_de
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-9.582e-06, 1.574e-05]
-          - [-1.936e-06, 1.64e-05]
-          - [-2.286e-06, 1.5e-06]
-          - [-0.00173, 0.001819]
-          - [-0.001516, 0.003112]
-          - [-0.000783, 0.0006573]
-          widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
-          layout: random
-          normalised: true
-    - - name: reference_w0.1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: diagonal
-          normalised: false
-    - - name: reference_w0.1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: diagonal
-          normalised: true
-    - - name: reference_w0.1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: random
-          normalised: false
-    - - name: reference_w0.1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
-          layout: random
-          normalised: true
-    - - name: reference_w0.3_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: diagonal
-          normalised: false
-    - - name: reference_w0.3_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: diagonal
-          normalised: true
-    - - name: reference_w0.3_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: random
-          normalised: false
-    - - name: reference_w0.3_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
-          layout: random
-          normalised: true
-    - - name: reference_w1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: diagonal
-          normalised: false
-    - - name: reference_w1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: diagonal
-          normalised: true
-    - - name: reference_w1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: random
-          normalised: false
-    - - name: reference_w1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: zd_dzd
-        object_inputs: zd_dzd
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [0.54, 1.2]
-          - [1.4, 1.9]
-          - [0.0, 0.349]
-          - [0.0, 0.601]
-          - [0.0, 0.4553]
-          - [0.0, 0.3178]
-          widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
-          layout: random
-          normalised: true
-    - - name: sliding_w0.1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.0008366, 0.001152, 0.0002498]
-          layout: diagonal
-          normalised: false
-    - - name: sliding_w0.1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.0008366, 0.001152, 0.0002498]
-          layout: diagonal
-          normalised: true
-    - - name: sliding_w0.1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.0008366, 0.001152, 0.0002498]
-          layout: random
-          normalised: false
-    - - name: sliding_w0.1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.0008366, 0.001152, 0.0002498]
-          layout: random
-          normalised: true
-    - - name: sliding_w0.3_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.00251, 0.003456, 0.0007494]
-          layout: diagonal
-          normalised: false
-    - - name: sliding_w0.3_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.00251, 0.003456, 0.0007494]
-          layout: diagonal
-          normalised: true
-    - - name: sliding_w0.3_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.00251, 0.003456, 0.0007494]
-          layout: random
-          normalised: false
-    - - name: sliding_w0.3_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.00251, 0.003456, 0.0007494]
-          layout: random
-          normalised: true
-    - - name: sliding_w1_diagonal
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
-          layout: diagonal
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.008366, 0.01152, 0.002498]
-          layout: diagonal
-          normalised: false
-    - - name: sliding_w1_diagonal_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
-          layout: diagonal
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.008366, 0.01152, 0.002498]
-          layout: diagonal
-          normalised: true
-    - - name: sliding_w1_random
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
-          layout: random
-          normalised: false
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.008366, 0.01152, 0.002498]
-          layout: random
-          normalised: false
-    - - name: sliding_w1_random_normalised
-        type: nn_ftsmc_robust
-        boundary_layer: 1.0
-        boundary_layer_0: 1.0
-        arm_inputs: s
-        object_inputs: s
-        rbf:
-          nodes: 1000
-          centre_ranges:
-          - [-0.003458, 0.007154]
-          - [-0.01325, 0.001676]
-          - [-0.002313, 0.007279]
-          - [-0.002805, 0.004901]
-          - [-0.004627, 0.01067]
-          - [-0.0138, 0.002405]
-          widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
-          layout: random
-          normalised: true
-        rbf_0:
-          nodes: 1000
-          centre_ranges:
-          - [-0.005226, 0.00314]
-          - [-0.01034, 0.001181]
-          - [-0.001063, 0.001435]
-          widths: [0.008366, 0.01152, 0.002498]
-          layout: random
-          normalised: true
+  - description: [paper_layer, 'state, width 0.1 x range, diagonal', 'state, width 0.1 x range, diagonal, normalised', 'state,
+        width 0.1 x range, random', 'state, width 0.1 x range, random, normalised', 'state, width 0.3 x range, diagonal',
+      'state, width 0.3 x range, diagonal, normalised', 'state, width 0.3 x range, random', 'state, width 0.3 x range, random,
+        normalised', 'state, width 1 x range, diagonal', 'state, width 1 x range, diagonal, normalised', 'state, width 1 x
+        range, random', 'state, width 1 x range, random, normalised', 'state, width 3 x range, diagonal', 'state, width 3
+        x range, diagonal, normalised', 'state, width 3 x range, random', 'state, width 3 x range, random, normalised', 'error,
+        width 0.1 x range, diagonal', 'error, width 0.1 x range, diagonal, normalised', 'error, width 0.1 x range, random',
+      'error, width 0.1 x range, random, normalised', 'error, width 0.3 x range, diagonal', 'error, width 0.3 x range, diagonal,
+        normalised', 'error, width 0.3 x range, random', 'error, width 0.3 x range, random, normalised', 'error, width 1 x
+        range, diagonal', 'error, width 1 x range, diagonal, normalised', 'error, width 1 x range, random', 'error, width
+        1 x range, random, normalised', 'error, width 3 x range, diagonal', 'error, width 3 x range, diagonal, normalised',
+      'error, width 3 x range, random', 'error, width 3 x range, random, normalised', 'reference, width 0.1 x range, diagonal',
+      'reference, width 0.1 x range, diagonal, normalised', 'reference, width 0.1 x range, random', 'reference, width 0.1
+        x range, random, normalised', 'reference, width 0.3 x range, diagonal', 'reference, width 0.3 x range, diagonal, normalised',
+      'reference, width 0.3 x range, random', 'reference, width 0.3 x range, random, normalised', 'reference, width 1 x range,
+        diagonal', 'reference, width 1 x range, diagonal, normalised', 'reference, width 1 x range, random', 'reference, width
+        1 x range, random, normalised', 'reference, width 3 x range, diagonal', 'reference, width 3 x range, diagonal, normalised',
+      'reference, width 3 x range, random', 'reference, width 3 x range, random, normalised', 'sliding, width 0.1 x range,
+        diagonal', 'sliding, width 0.1 x range, diagonal, normalised', 'sliding, width 0.1 x range, random', 'sliding, width
+        0.1 x range, random, normalised', 'sliding, width 0.3 x range, diagonal', 'sliding, width 0.3 x range, diagonal, normalised',
+      'sliding, width 0.3 x range, random', 'sliding, width 0.3 x range, random, normalised', 'sliding, width 1 x range, diagonal',
+      'sliding, width 1 x range, diagonal, normalised', 'sliding, width 1 x range, random', 'sliding, width 1 x range, random,
+        normalised', 'sliding, width 3 x range, diagonal', 'sliding, width 3 x range, diagonal, normalised', 'sliding, width
+        3 x range, random', 'sliding, width 3 x range, random, normalised']
+    controllers.nn.arm_inputs: [q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq, q_dq,
+      q_dq, q_dq, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, zd_dzd,
+      zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd,
+      s, s, s, s, s, s, s, s, s, s, s, s, s, s, s, s]
+    controllers.nn.object_inputs: [z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz, z_dz,
+      z_dz, z_dz, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, e_de, zd_dzd,
+      zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd, zd_dzd,
+      s, s, s, s, s, s, s, s, s, s, s, s, s, s, s, s]
+    controllers.nn.rbf:
+    - {}
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.0869, 0.0623, 0.05946, 0.0702, 0.0298, 0.1261, 0.07907, 0.06782, 0.06553, 0.0733, 0.06297, 0.1226]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.2607, 0.1869, 0.1784, 0.2106, 0.0894, 0.3782, 0.2372, 0.2035, 0.1966, 0.2199, 0.1889, 0.3678]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [0.869, 0.623, 0.5946, 0.702, 0.298, 1.261, 0.7907, 0.6782, 0.6553, 0.733, 0.6297, 1.226]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [2.607, 1.869, 1.784, 2.106, 0.894, 3.782, 2.372, 2.035, 1.966, 2.199, 1.889, 3.678]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [2.607, 1.869, 1.784, 2.106, 0.894, 3.782, 2.372, 2.035, 1.966, 2.199, 1.889, 3.678]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [2.607, 1.869, 1.784, 2.106, 0.894, 3.782, 2.372, 2.035, 1.966, 2.199, 1.889, 3.678]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [1.679, 2.548]
+      - [-1.879, -1.256]
+      - [-0.05851, 0.5361]
+      - [1.052, 1.754]
+      - [1.383, 1.681]
+      - [-2.038, -0.7772]
+      - [-0.7891, 0.001578]
+      - [-0.004717, 0.6735]
+      - [-0.001527, 0.6538]
+      - [-0.7322, 0.0008168]
+      - [-0.4477, 0.182]
+      - [-0.00409, 1.222]
+      widths: [2.607, 1.869, 1.784, 2.106, 0.894, 3.782, 2.372, 2.035, 1.966, 2.199, 1.889, 3.678]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.001061, 0.001493, 0.0009592, 0.0007706, 0.00153, 0.001621]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.003184, 0.004478, 0.002878, 0.002312, 0.004589, 0.004862]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.01061, 0.01493, 0.009592, 0.007706, 0.0153, 0.01621]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.03184, 0.04478, 0.02878, 0.02312, 0.04589, 0.04862]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.03184, 0.04478, 0.02878, 0.02312, 0.04589, 0.04862]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.03184, 0.04478, 0.02878, 0.02312, 0.04589, 0.04862]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.003458, 0.007154]
+      - [-0.01325, 0.001676]
+      - [-0.002313, 0.007279]
+      - [-0.002805, 0.004901]
+      - [-0.004627, 0.01067]
+      - [-0.0138, 0.002405]
+      widths: [0.03184, 0.04478, 0.02878, 0.02312, 0.04589, 0.04862]
+      layout: random
+      normalised: true
+    controllers.nn.rbf_0:
+    - null
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.06024, 0.04584, 0.03184]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1807, 0.1375, 0.09553]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.6024, 0.4584, 0.3184]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.807, 1.375, 0.9553]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.807, 1.375, 0.9553]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.807, 1.375, 0.9553]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [-1.21e-06, 0.349]
+      - [-0.00144, 0.601]
+      - [-0.003097, 0.4553]
+      - [-0.0006275, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.807, 1.375, 0.9553]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-06, 1.834e-06, 3.786e-07, 0.0003549, 0.0004628, 0.000144]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-06, 5.501e-06, 1.136e-06, 0.001065, 0.001388, 0.0004321]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [2.532e-05, 1.834e-05, 3.786e-06, 0.003549, 0.004628, 0.00144]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-9.582e-06, 1.574e-05]
+      - [-1.936e-06, 1.64e-05]
+      - [-2.286e-06, 1.5e-06]
+      - [-0.00173, 0.001819]
+      - [-0.001516, 0.003112]
+      - [-0.000783, 0.0006573]
+      widths: [7.597e-05, 5.501e-05, 1.136e-05, 0.01065, 0.01388, 0.004321]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.066, 0.05, 0.0349, 0.0601, 0.04553, 0.03178]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.198, 0.15, 0.1047, 0.1803, 0.1366, 0.09534]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [0.66, 0.5, 0.349, 0.601, 0.4553, 0.3178]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [0.54, 1.2]
+      - [1.4, 1.9]
+      - [0.0, 0.349]
+      - [0.0, 0.601]
+      - [0.0, 0.4553]
+      - [0.0, 0.3178]
+      widths: [1.98, 1.5, 1.047, 1.803, 1.366, 0.9534]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0008366, 0.001152, 0.0002498]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0008366, 0.001152, 0.0002498]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0008366, 0.001152, 0.0002498]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0008366, 0.001152, 0.0002498]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.00251, 0.003456, 0.0007494]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.00251, 0.003456, 0.0007494]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.00251, 0.003456, 0.0007494]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.00251, 0.003456, 0.0007494]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.008366, 0.01152, 0.002498]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.008366, 0.01152, 0.002498]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.008366, 0.01152, 0.002498]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.008366, 0.01152, 0.002498]
+      layout: random
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0251, 0.03456, 0.007494]
+      layout: diagonal
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0251, 0.03456, 0.007494]
+      layout: diagonal
+      normalised: true
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0251, 0.03456, 0.007494]
+      layout: random
+      normalised: false
+    - nodes: 1000
+      centre_ranges:
+      - [-0.005226, 0.00314]
+      - [-0.01034, 0.001181]
+      - [-0.001063, 0.001435]
+      widths: [0.0251, 0.03456, 0.007494]
+      layout: random
+      normalised: true

@@ -100,3 +100,11 @@ def test_batch_summary_has_the_map_and_marks_runs_not_ok(tmp_path):
     frame = pd.read_csv(result.summary).dropna(axis=1, how="all")
     fig = plot_against(frame, "disturbance.scale", controllers_of(frame), "rmse", "fake")
     assert "diverged: runs (edge: controller)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+
+
+def test_controller_names_with_dots_are_read_whole():
+    from dualarm.batch.summary import controllers_of
+
+    frame = pd.DataFrame(columns=["run_id", "ftsmc.rmse.x", "ftsmc.status", "state_w0.1_random.rmse.x",
+                                  "state_w0.1_random.status"])
+    assert controllers_of(frame) == ["ftsmc", "state_w0.1_random"]

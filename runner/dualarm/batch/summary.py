@@ -142,7 +142,7 @@ def _cell(value: Any) -> Any:
 
 def controllers_of(frame: pd.DataFrame) -> list[str]:
     """Controller names in the order their columns appear."""
-    return list(dict.fromkeys(c.split(".")[0] for c in frame.columns if c.endswith(".rmse.x")))
+    return list(dict.fromkeys(c.removesuffix(".rmse.x") for c in frame.columns if c.endswith(".rmse.x")))
 
 
 def _samples(frame: pd.DataFrame, controller: str, column: str) -> list[float]:

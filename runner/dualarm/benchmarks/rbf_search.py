@@ -53,17 +53,29 @@ HELDOUT = ROOT / "experiments" / "heldout.yaml"
 PLAN = ROOT / "experiments" / "rbf_search.yaml"
 #: The tuning case: the held-out file's base condition (a cell of the stability map).
 TUNING = "tuning"
-#: Held-out cases the search is scored on (a subset of experiments/heldout.yaml's, to keep the batch in minutes).
-HELDOUT_CASES = ("noise_s1", "heavy_object", "random_params_s1", "long_path")
+#: Held-out cases the search is scored on: a subset of experiments/heldout.yaml's (to keep the batch in minutes) and
+#: :data:`REPEATED`.
+HELDOUT_CASES = ("noise_s1", "heavy_object", "random_params_s1", "long_path", "long_path_no_disturbance")
+#: The condition most favourable to learning a function of the state: the 10 s out-and-back path of the held-out
+#: set without external disturbance, so the unknown term is the model error alone (a function of the state and
+#: its derivatives) and every state is visited again; defined here, not in experiments/heldout.yaml.
+REPEATED = {"name": "long_path_no_disturbance",
+            "set": {"timing.duration": 10.0, "disturbance": {"kind": "none"},
+                    "trajectory": {"waypoints": [[0.54, 1.4, 0.0], [1.2, 1.9, 0.349], [0.54, 1.4, 0.0],
+                                                 [1.2, 1.9, 0.349], [0.54, 1.4, 0.0]],
+                                   "durations": [2.0592, 2.0592, 2.0592, 2.0592]}}}
 #: Network inputs: family -> (arm_inputs, object_inputs).
 INPUT_FAMILIES = {"state": ("q_dq", "z_dz"), "error": ("e_de", "e_de"), "reference": ("zd_dzd", "zd_dzd"),
                   "sliding": ("s", "s")}
-WIDTH_FACTORS = (0.1, 0.3, 1.0)
+WIDTH_FACTORS = (0.1, 0.3, 1.0, 3.0)
 LAYOUTS = ("diagonal", "random")
 NODES = 1000
 BASELINE = "ftsmc_integral"
+NETWORK = "nn"
 #: The network controller's law: nn_ftsmc_robust's (normalised, trapezoidal, gated), the map's layers.
-LAW = {"type": "nn_ftsmc_robust", "boundary_layer": 1.0, "boundary_layer_0": 1.0}
+LAW = {"name": NETWORK, "type": "nn_ftsmc_robust", "boundary_layer": 1.0, "boundary_layer_0": 1.0}
+#: The paper's layer under that law (nn_ftsmc_robust as shipped): a reference row.
+PAPER_LAYER = "paper_layer"
 
 
 def _sig(v: float) -> float:
@@ -93,19 +105,20 @@ def tuning_ranges() -> dict[str, list[tuple[float, float]]]:
 
 def _layer(ranges: list[tuple[float, float]], factor: float, layout: str, normalised: bool) -> dict:
     return {"nodes": NODES, "centre_ranges": [list(r) for r in ranges],
-            "widths": [_sig(factor * (hi - lo)) for lo, hi in ranges], "layout": layout,
-            "normalised": normalised}
+            "widths": [_sig(factor * (hi - lo)) for lo, hi in ranges], "layout": layout, "normalised": normalised}
 
 
 def settings_grid(ranges: dict[str, list[tuple[float, float]]]) -> list[dict]:
-    """Every network controller of the search (name, type and settings), the paper's layer first."""
-    out = [{"name": "paper_layer", **LAW}]
+    """Every setting of the network controller: ``{description, arm_inputs, object_inputs, rbf, rbf_0}``, the
+    paper's layer first."""
+    out = [{"description": PAPER_LAYER, "arm_inputs": "q_dq", "object_inputs": "z_dz", "rbf": {}, "rbf_0": None}]
     for family, (arm, obj) in INPUT_FAMILIES.items():
         for factor in WIDTH_FACTORS:
             for layout in LAYOUTS:
                 for normalised in (False, True):
-                    name = f"{family}_w{factor:g}_{layout}" + ("_normalised" if normalised else "")
-                    out.append({"name": name, **LAW, "arm_inputs": arm, "object_inputs": obj,
+                    out.append({"description": f"{family}, width {factor:g} x range, {layout}"
+                                + (", normalised" if normalised else ""),
+                                "arm_inputs": arm, "object_inputs": obj,
                                 "rbf": _layer(ranges[arm], factor, layout, normalised),
                                 "rbf_0": _layer(ranges["s_0" if obj == "s" else obj], factor, layout, normalised)})
     return out
@@ -121,25 +134,29 @@ HEADER = """\
 
 
 def plan() -> str:
-    """The text of ``experiments/rbf_search.yaml``."""
+    """The text of ``experiments/rbf_search.yaml``: the held-out file's base, its controllers ftsmc_integral and the
+    network controller, the cases, and one zip group over the network's settings (``description`` names each)."""
     raw = load_raw(HELDOUT)
     cases = {c["name"]: c for c in raw["sweep"]["cases"]}
-    controllers = [[c for c in raw["controllers"] if c["name"] == BASELINE][0]] + settings_grid(tuning_ranges())
+    cases[REPEATED["name"]] = REPEATED
+    grid = settings_grid(tuning_ranges())
     doc = {"name": "rbf_search",
-           "description": "RBF settings (inputs, widths, centre layouts, normalisation) of nn_ftsmc_robust's law "
-                          "against ftsmc_integral on the tuning case and held-out cases of experiments/heldout.yaml.",
+           "description": "One RBF setting of the network controller against ftsmc_integral (this key names it).",
            **{k: copy.deepcopy(v) for k, v in raw.items() if k not in ("name", "description", "controllers", "sweep")},
-           "controllers": [copy.deepcopy(controllers[0])],
-           "baseline": None,   # every setting runs alone: the table compares runs of the same case
-           "sweep": {"cases": [{"name": TUNING, "set": {}}] + [cases[n] for n in HELDOUT_CASES],
-                     "zip": [{"controllers": [[copy.deepcopy(c)] for c in controllers]}]}}
+           "controllers": [copy.deepcopy(c) for c in raw["controllers"] if c["name"] == BASELINE] + [dict(LAW)],
+           "baseline": BASELINE,
+           "sweep": {"cases": [{"name": TUNING, "set": {}}] + [copy.deepcopy(cases[n]) for n in HELDOUT_CASES],
+                     "zip": [{"description": [g["description"] for g in grid],
+                              **{f"controllers.{NETWORK}.{key}": [g[key] for g in grid]
+                                 for key in ("arm_inputs", "object_inputs", "rbf", "rbf_0")}}]}}
     doc["outputs"] = {**doc.get("outputs", {}), "stability": False}
     return HEADER + yaml.safe_dump(doc, sort_keys=False, default_flow_style=None, width=120)
 
 
 # ------------------------------------------------------------------------------------------------ table
 def _runs(out: Path) -> list[dict]:
-    """Per finished run of the batch: case, controller name, status, RMSE (window for off-path starts), networks."""
+    """Per finished run of the batch: case, setting (its description), and per controller its status and RMSE
+    (over the metrics window for a run that starts off its path), with the network analysis of the network."""
     frame = pd.read_csv(out / "summary.csv")
     rows = []
     for _, r in frame.iterrows():
@@ -147,11 +164,14 @@ def _runs(out: Path) -> list[dict]:
         if not path.is_file():
             continue
         metrics = json.loads(path.read_text(encoding="utf-8"))
-        for name, m in metrics["controllers"].items():
-            window = bool(r.get("start_off_path"))
-            rmse = (m.get("window") or {}).get("rmse") if window else m.get("rmse")
-            rows.append({"case": r.get("sweep:case"), "controller": name, "status": m["status"], "rmse": rmse,
-                         "networks": (metrics.get("networks") or {}).get(name)})
+        window = bool(r.get("start_off_path"))
+        result = {"case": r.get("sweep:case"), "setting": r.get("sweep:description"),
+                  "networks": (metrics.get("networks") or {}).get(NETWORK)}
+        for name in (BASELINE, NETWORK):
+            m = metrics["controllers"].get(name) or {"status": "not run"}
+            result[name] = {"status": m["status"],
+                            "rmse": ((m.get("window") or {}).get("rmse") if window else m.get("rmse"))}
+        rows.append(result)
     return rows
 
 
@@ -163,30 +183,25 @@ def _ratio(a: dict | None, b: dict | None) -> float:
 
 
 def table_rows(out: Path) -> list[dict]:
-    """Per network setting: its worst-axis RMSE ratio to ftsmc_integral per case, statuses, and the state
-    dependence figures on the tuning case and over the held-out cases."""
-    runs = _runs(Path(out))
-    baseline = {r["case"]: r for r in runs if r["controller"] == BASELINE}
-    cases = [TUNING, *HELDOUT_CASES]
+    """Per network setting: its worst-axis RMSE ratio to ftsmc_integral per case (ftsmc_integral run beside it in
+    the same run), statuses, and the state-dependence figures over its runs."""
     settings: dict[str, dict] = {}
-    for r in runs:
-        if r["controller"] == BASELINE:
-            continue
-        s = settings.setdefault(r["controller"], {"setting": r["controller"], "ratio": {}, "status": {}, "networks": {}})
-        b = baseline.get(r["case"])
-        s["status"][r["case"]] = r["status"] if b is None or b["status"] == "ok" else f"baseline {b['status']}"
-        s["ratio"][r["case"]] = _ratio(r["rmse"], b["rmse"]) if r["status"] == "ok" and b and b["status"] == "ok" \
+    for r in _runs(Path(out)):
+        s = settings.setdefault(r["setting"], {"setting": r["setting"], "ratio": {}, "status": {}, "networks": {}})
+        net, base = r[NETWORK], r[BASELINE]
+        s["status"][r["case"]] = net["status"] if base["status"] == "ok" else f"{BASELINE} {base['status']}"
+        s["ratio"][r["case"]] = _ratio(net["rmse"], base["rmse"]) if net["status"] == base["status"] == "ok" \
             else math.nan
         s["networks"][r["case"]] = r["networks"]
     rows = []
     for s in settings.values():
         held = [s["ratio"].get(c, math.nan) for c in HELDOUT_CASES]
-        nets = [n for c, n in s["networks"].items() if n]
+        nets = [n for n in s["networks"].values() if n]
         s["beats_on"] = sum(1 for v in held if v < 1.0)
+        s["best_held_out"] = min((v for v in held if math.isfinite(v)), default=math.nan)
         s["off_axis_energy"] = max((n[k]["off_axis_energy"] for n in nets for k in ("arm", "object")), default=math.nan)
         s["learned_variation"] = max((n[k]["learned_variation"] for n in nets for k in ("arm", "object")),
                                      default=math.nan)
-        s["cases"] = cases
         rows.append(s)
     return rows
 
@@ -215,18 +230,30 @@ def markdown(rows: list[dict]) -> str:
 
 def verdict(rows: list[dict]) -> str:
     """What the search found, in plain words, from the figures."""
+    n_held = len(HELDOUT_CASES)
     state = [s for s in rows if s["learned_variation"] > 0.05]
-    winners = [s for s in rows if s["beats_on"] == len(HELDOUT_CASES)]
-    best = min(rows, key=lambda s: s["ratio"].get(TUNING, math.inf) if math.isfinite(s["ratio"].get(TUNING, math.nan))
-               else math.inf, default=None)
-    text = [f"{len(rows)} settings; {len(state)} learned a state-dependent term (learned function varying by more "
+    winners = [s for s in rows if s["beats_on"] == n_held]
+    text = [f"{len(rows)} settings; {len(state)} learned a state-dependent term (the learned function varies by more "
             f"than 5 % of its size over a run's states); {len(winners)} beat ftsmc_integral on every axis of all "
-            f"{len(HELDOUT_CASES)} held-out cases" + (": " + ", ".join(s["setting"] for s in winners) if winners else "")
+            f"{n_held} held-out cases"
+            + (" (" + "; ".join(f"{s['setting']}: by {100 * (1 - max(s['ratio'][c] for c in HELDOUT_CASES)):.2g} "
+                                f"to {100 * (1 - s['best_held_out']):.2g} %" for s in winners) + ")" if winners else "")
             + "."]
-    if best is not None:
-        held = ", ".join(f"{c} {_fmt(best['ratio'].get(c, math.nan))}" for c in HELDOUT_CASES)
-        text.append(f"Best on the tuning case: {best['setting']} (RMSE ratio {_fmt(best['ratio'].get(TUNING))}); "
-                    f"held out: {held}.")
+    finite = [(v, s["setting"], c) for s in rows for c, v in s["ratio"].items() if c != TUNING and math.isfinite(v)]
+    if finite:
+        v, setting, case = min(finite)
+        text.append(f"The largest gain over ftsmc_integral on any held-out case: {100 * (1 - v):.3g} % on the worst "
+                    f"axis ({setting}, {case}).")
+    failing = [s["setting"] for s in rows if any(st != "ok" for st in s["status"].values())]
+    if failing:
+        text.append(f"{len(failing)} settings are not ok (oscillating or diverged) in at least one case.")
+    ranked = [s for s in rows if math.isfinite(s["ratio"].get(TUNING, math.nan))]
+    if ranked:
+        best = min(ranked, key=lambda s: s["ratio"][TUNING])
+        held = ", ".join(f"{c} {_fmt(best['ratio'].get(c, math.nan)) if best['status'].get(c) == 'ok' else best['status'].get(c)}"
+                         for c in HELDOUT_CASES)
+        text.append(f"Chosen on the tuning case alone, the best setting is {best['setting']} (RMSE ratio "
+                    f"{_fmt(best['ratio'][TUNING])}); held out it gives {held}.")
     return " ".join(text)
 
 
