@@ -101,7 +101,7 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     assert not md.coSimulation.needsExecutionTool
     listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
-    assert listed == ["dualarm_model.c", "fmi2_functions.c"] and all(f"sources/{f}" in names for f in listed)
+    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"] and all(f"sources/{f}" in names for f in listed)
     library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
     ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
     needed = {line.split()[0] for line in ldd.splitlines() if "=>" in line}
@@ -120,12 +120,15 @@ def test_model_structure_is_truthful(fmu_path):
     initial = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
     assert initial["z[1]"] == {"z0[1]"} and initial["dz[3]"] == {"dz0[3]"}
     assert {"link_masses[2,3]", "gravity", "dz0[3]"} <= initial["ddz[2]"]
-    assert "object_size[1]" not in initial["ddz[2]"] and "integrator_step" not in initial["F[1]"]
-    assert initial["q[1]"] >= {"link_lengths[1,1]", "bases[1,1]", "z0[3]"} and "bases[2,1]" not in initial["q[1]"]
+    assert "object_size[2]" not in initial["ddz[2]"] and "integrator_step" not in initial["F[1]"]
+    assert "object_size[1]" in initial["ddz[2]"], "the point contact's L"
+    assert initial["q[1]"] >= {"link_lengths[1,1]", "bases[1,1]", "z0[3]", "q0[1]"}
+    assert "bases[2,1]" not in initial["q[1]"] and "q0[2]" not in initial["q[1]"]
     assert {"bases[1,1]", "bases[2,1]"} <= initial["condition"]
     ranges = {v.name: (v.min, v.max) for v in variables if v.causality == "parameter"}
     assert ranges["link_masses[1,1]"] == ("0", None) and ranges["elbows[1]"] == ("-1", "1")
     assert ranges["max_condition"] == ("1", None) and ranges["bases[1,1]"] == (None, None)
+    assert ranges["grasp"] == ("0.0", "1.0") and ranges["point_contact_E"] == ("-1.0", "1.0")
 
 
 def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu):

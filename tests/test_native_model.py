@@ -140,7 +140,7 @@ def test_parameter_rules_are_flats(native):
         for _ in f.scalars():
             for value in (-2.0, -1.0, -0.5, 0.0, 0.5, 1.0, 1.5, float("nan"), float("inf")):
                 c_says = rule(index, value)
-                python_says = flat._check(f.check, value)
+                python_says = flat._check(f.check, value, f.codes)
                 assert (c_says is None) == (python_says == ""), (f.stem, value, c_says, python_says)
                 if c_says is not None:
                     assert c_says.decode() == python_says

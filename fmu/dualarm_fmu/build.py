@@ -55,8 +55,8 @@ BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 #: The C files of the native FMU, in the order they are compiled (config.h is generated).
-NATIVE_SOURCES = ("dualarm_model.c", "fmi2_functions.c")
-NATIVE_HEADERS = ("dualarm_model.h",)
+NATIVE_SOURCES = ("dualarm_model.c", "point_contact.c", "fmi2_functions.c")
+NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
 
@@ -303,7 +303,7 @@ def variables_markdown() -> str:
         name = f.stem + ("[" + ",".join(f"1..{len(axis)}" for axis in f.labels) + "]" if f.labels else "")
         index = " x ".join("(" + ", ".join(axis) + ")" for axis in f.labels)
         values = ", ".join(f"{defaults[s.name]:.6g}" for s in f.scalars())
-        meaning = f.description + (f"; index: {index}" if index else "")
+        meaning = f.meaning + (f"; index: {index}" if index else "")
         rows.append(f"| `{name}` | parameter | {units(f.units)} | {values} | {meaning} |")
     return "\n".join(rows) + "\n"
 

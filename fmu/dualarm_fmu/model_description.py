@@ -3,7 +3,8 @@
 - Value references: inputs (``tau``, ``tau_d``), then outputs, then parameters, in ``flat`` order.
 - Inputs: ``continuous``, start 0. Parameters: ``fixed``, start = the default, exact (``repr``), and
   ``min``/``max`` where the plant has a physical range (lengths, masses, inertias, gravity >= 0,
-  elbows in [-1, 1], ``max_condition`` >= 1). Outputs: ``continuous``, ``initial="calculated"``
+  elbows in [-1, 1], ``max_condition`` >= 1) or a set of codes (``grasp`` in [0, 1]: a structural
+  parameter in effect, FMI 2.0 having no such causality). Outputs: ``continuous``, ``initial="calculated"``
   (they are computed from the parameters at initialization), no start.
 - ``ModelStructure/Outputs``: every output with ``dependencies=""``: outputs change only in
   ``fmi2DoStep`` (the inputs are held over the step), so no output depends directly on an input.
@@ -22,7 +23,7 @@ from xml.etree import ElementTree as ET
 from dualarm_plant import Plant, PlantConfig, PlantError, flat
 
 MODEL_NAME = "DualArmPlant"
-DESCRIPTION = ("Dual-arm closed-chain plant: two planar 3R arms rigidly grasping one object, "
+DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "
                "fixed-step RK4 between communication points")
 #: Log categories of the native FMU (fmi2_functions.c logs under these; a test checks).
 LOG_CATEGORIES = {
@@ -53,23 +54,31 @@ def guid(source_sha256: str) -> str:
 def initial_dependencies() -> dict[str, tuple[str, ...]]:
     """Output name -> the parameters that change it at initialization.
 
-    Each parameter in turn is moved (relative 1e-3 plus 1e-3, an elbow flipped) at the default
-    configuration and at one with a moving initial velocity (so that velocity-dependent terms are
-    not hidden by zero rates); an output depends on it if it changes at either base point, or if
-    the moved configuration is refused (the outputs then depend on it for being defined at all).
+    Each parameter in turn is moved (relative 1e-3 plus 1e-3, an elbow flipped, a code such as
+    ``grasp`` set to another of its codes) at the default configuration, at one with a moving initial
+    velocity (so that velocity-dependent terms are not hidden by zero rates) and at that one with the
+    point-contact grasp (whose outputs depend on ``q0`` and the object's width); an output depends on
+    it if it changes at any base point, or if the moved configuration is refused (the outputs then
+    depend on it for being defined at all).
     ``condition`` is the worse of the two arms' condition numbers: a small move shows only the worse
     arm's parameters, so it is given every parameter that any joint angle depends on.
     """
     names = [s.name for s in OUTPUT_SCALARS]
-    bases = [flat.flatten(PlantConfig()),
-             flat.flatten(replace(PlantConfig(), initial=replace(PlantConfig().initial, dz=(0.05, -0.03, 0.2))))]
+    moving = flat.flatten(replace(PlantConfig(), initial=replace(PlantConfig().initial, dz=(0.05, -0.03, 0.2))))
+    bases = [flat.flatten(PlantConfig()), moving, {**moving, "grasp": 1.0}]
+    codes = {s.name: [number for _, number in f.codes] for f in flat.FIELDS if f.codes for s in f.scalars()}
     depends: dict[str, list[str]] = {n: [] for n in names}
     for p in flat.PARAMETERS:
         changed = set()
         for base in bases:
             reference = Plant(flat.unflatten(base)).output_floats()
             value = base[p.name]
-            moved = -value if p.name.startswith("elbows") else value * (1 + 1e-3) + 1e-3
+            if p.name in codes:
+                moved = next(number for number in codes[p.name] if number != value)
+            elif p.name.startswith("elbows"):
+                moved = -value
+            else:
+                moved = value * (1 + 1e-3) + 1e-3
             try:
                 out = Plant(flat.unflatten({**base, p.name: moved})).output_floats()
             except (PlantError, ValueError):
@@ -106,6 +115,9 @@ def model_variables() -> ET.Element:
     vr = VR_PARAMETERS
     for f in flat.FIELDS:
         low, high = _RANGES.get(f.check, (None, None))
+        if f.codes:
+            numbers = [number for _, number in f.codes]
+            low, high = repr(min(numbers)), repr(max(numbers))
         for s in f.scalars():
             _variable(mv, s.name, vr, s.description, "parameter", "fixed",
                       {"unit": s.unit or None, "start": repr(defaults[s.name]), "min": low, "max": high})

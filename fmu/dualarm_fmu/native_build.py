@@ -20,10 +20,11 @@ import tempfile
 from pathlib import Path
 from typing import Sequence
 
-#: The plant's C sources: the equations (dualarm_model.c/.h) and the FMI layer (fmi2_functions.c).
+#: The plant's C sources: the equations (dualarm_model.c/.h, the point contact's point_contact.c/.h) and the
+#: FMI layer (fmi2_functions.c).
 NATIVE_DIR = Path(__file__).parent / "native"
-MODEL_SOURCES = (NATIVE_DIR / "dualarm_model.c",)
-MODEL_HEADERS = (NATIVE_DIR / "dualarm_model.h",)
+MODEL_SOURCES = (NATIVE_DIR / "dualarm_model.c", NATIVE_DIR / "point_contact.c")
+MODEL_HEADERS = (NATIVE_DIR / "dualarm_model.h", NATIVE_DIR / "point_contact.h")
 
 CFLAGS = ("-std=c99", "-O2", "-Wall", "-Wextra", "-ffp-contract=off", "-fPIC", "-fvisibility=hidden")
 

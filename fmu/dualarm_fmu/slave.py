@@ -65,10 +65,10 @@ START_VALUES = _start_values()  # by value reference; dualarm_fmu.build writes t
 
 
 class DualArmPlant(Fmi2Slave):
-    """Two planar 3R arms rigidly carrying one object; inputs held between communication points."""
+    """Two planar 3R arms carrying one object (rigid grasp or point contacts); inputs held between communication points."""
 
     author = "dualarm project"
-    description = ("Dual-arm closed-chain plant: two planar 3R arms rigidly grasping one object, "
+    description = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "
                    "fixed-step RK4 between communication points")
     version = "1"
     default_experiment = DefaultExperiment(start_time=0.0, stop_time=3.0, step_size=1e-3)

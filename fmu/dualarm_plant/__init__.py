@@ -9,11 +9,12 @@ from .closed_chain import ChainTerms, ClosedChain
 from .errors import NonFiniteError, PlantError, SingularPoseError, UnreachablePoseError
 from .grasp import Grasp, grasp_matrix, grasp_pseudoinverse, internal_wrench, point_maps
 from .plant import Plant, PlantOutputs, PlantState
+from .point_contact import ContactState, PointContactChain
 from .params import InitialState, IntegratorSettings, PlantConfig, PlantParams
 from .rigid_object import RigidObject
 
 __all__ = [
-    "ChainTerms", "ClosedChain", "Grasp", "InitialState", "IntegratorSettings", "NonFiniteError",
-    "PlanarArms", "Plant", "PlantConfig", "PlantOutputs", "PlantState", "PlantError", "PlantParams", "RigidObject", "SingularPoseError",
+    "ChainTerms", "ClosedChain", "ContactState", "Grasp", "InitialState", "IntegratorSettings", "NonFiniteError",
+    "PlanarArms", "Plant", "PlantConfig", "PlantOutputs", "PlantState", "PlantError", "PlantParams", "PointContactChain", "RigidObject", "SingularPoseError",
     "UnreachablePoseError", "grasp_matrix", "grasp_pseudoinverse", "internal_wrench", "point_maps",
 ]

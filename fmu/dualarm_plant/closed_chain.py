@@ -330,10 +330,7 @@ class ClosedChain:
         """Worst Frobenius-norm condition number ``||J_i||_F ||J_i^-1||_F`` of the two arms at ``state``."""
         worst = 0.0
         for k, t in zip(self.arms.constants, state.arms):
-            a, b, c, d, e, f, *_ = jacobian_matrix(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3)   # last row 1, 1, 1
-            g, h, i, l, m, n, o, p, r = jacobian_inverse_matrix(t.jinv)
-            product = ((a * a + b * b + c * c + d * d + e * e + f * f + 3.0)
-                       * (g * g + h * h + i * i + l * l + m * m + n * n + o * o + p * p + r * r))
+            product = condition_product(k, t.c1, t.s1, t.c2, t.s2, t.c3, t.s3, t.jinv)
             if product > worst:
                 worst = product
         return math.sqrt(worst)
@@ -347,8 +344,12 @@ class ClosedChain:
         lever = self.grasp.lever_arms(float(z[2]))
         return self.arms.inverse_kinematics(self.grasp.hand_poses(np.asarray(z, dtype=float), lever))
 
-    def terms(self, z: np.ndarray, dz: np.ndarray) -> ChainTerms:
-        """All torque-independent terms at state z (3,), dz (3,). Raises as :meth:`evaluate`."""
+    def terms(self, z: np.ndarray, dz: np.ndarray, q: np.ndarray | None = None) -> ChainTerms:
+        """All torque-independent terms at state z (3,), dz (3,). Raises as :meth:`evaluate`.
+
+        ``q``, the measured joint angles, is not used: the rigid grasp's follow from z (the argument is the
+        point-contact model's, ``PointContactChain.terms``, whose joint angles are states of their own).
+        """
         x, y, theta = np.asarray(z, dtype=float).tolist()       # Python floats; cheaper than float() per entry
         dx, dy, omega = np.asarray(dz, dtype=float).tolist()
         return ChainTerms(self, self.evaluate(x, y, theta, dx, dy, omega))
@@ -465,24 +466,34 @@ class ClosedChain:
         return 0.5 * float(terms.dz @ terms.M @ terms.dz)
 
 
+def condition_product(k: ArmConstants, c1: float, s1: float, c2: float, s2: float, c3: float, s3: float,
+                      jinv: tuple) -> float:
+    """``||J||_F^2 ||J^-1||_F^2`` of one arm's 3x3 Jacobian at absolute link angles (cosines and sines) with
+    ``jinv`` the rows of :func:`jacobian_inverse_phi_arm`: the square of its Frobenius-norm condition number."""
+    a, b, c, d, e, f, *_ = jacobian_matrix(k, c1, s1, c2, s2, c3, s3)   # last row 1, 1, 1
+    g, h, i, l, m, n, o, p, r = jacobian_inverse_matrix(jinv)
+    return ((a * a + b * b + c * c + d * d + e * e + f * f + 3.0)
+            * (g * g + h * h + i * i + l * l + m * m + n * n + o * o + p * p + r * r))
+
+
 def _solve_spd3(m00: float, m01: float, m02: float, m11: float, m12: float, m22: float,
-                r0: float, r1: float, r2: float) -> tuple[float, float, float]:
+                r0: float, r1: float, r2: float, what: str = "closed-chain mass matrix") -> tuple[float, float, float]:
     """Solve ``M x = r`` for a symmetric positive definite 3x3 M (upper triangle given) by closed-form Cholesky.
 
-    Raises ``SingularPoseError`` if M is not positive definite.
+    Raises ``SingularPoseError`` if M (named ``what`` in the message) is not positive definite.
     """
     if not m00 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite (M00 = {m00!r})")
+        raise SingularPoseError(f"{what} not positive definite (M00 = {m00!r})")
     l00 = math.sqrt(m00)
     l10, l20 = m01 / l00, m02 / l00
     d1 = m11 - l10 * l10
     if not d1 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite (pivot 2 = {d1!r})")
+        raise SingularPoseError(f"{what} not positive definite (pivot 2 = {d1!r})")
     l11 = math.sqrt(d1)
     l21 = (m12 - l20 * l10) / l11
     d2 = m22 - l20 * l20 - l21 * l21
     if not d2 > 0.0:
-        raise SingularPoseError(f"closed-chain mass matrix not positive definite (pivot 3 = {d2!r})")
+        raise SingularPoseError(f"{what} not positive definite (pivot 3 = {d2!r})")
     l22 = math.sqrt(d2)
     y0 = r0 / l00
     y1 = (r1 - l10 * y0) / l11

@@ -20,6 +20,8 @@ from typing import Mapping
 
 import numpy as np
 
+from .closed_chain import ClosedChain
+from .errors import UnreachablePoseError
 from .params import InitialState, IntegratorSettings, PlantConfig, PlantParams
 from .plant import PlantOutputs
 
@@ -42,6 +44,7 @@ _ARM = ("arm 1", "arm 2")
 _LINK = ("link 1", "link 2", "link 3")
 _XY = ("x", "y")
 _POSE = ("x", "y", "theta")
+_JOINT = tuple(f"arm {a} joint {j}" for a in (1, 2) for j in (1, 2, 3))
 
 
 @dataclass(frozen=True)
@@ -72,7 +75,10 @@ class Field:
     labels : per axis, a label for each index (empty for a scalar)
     units : unit of each element along the last axis (one entry: all elements)
     description : what the field is
-    check : "positive", "nonnegative", "sign" (+1 or -1), "above_one" or "" (any finite value)
+    check : "positive", "nonnegative", "sign" (+1 or -1), "above_one", "code" (one of ``codes``' numbers)
+        or "" (any finite value)
+    codes : for a field whose value is a name (check "code"): (name, number) pairs, the number being the
+        FMU variable's value for that name
     """
 
     group: str
@@ -82,6 +88,13 @@ class Field:
     units: tuple[str, ...]
     description: str
     check: str = ""
+    codes: tuple[tuple[str, float], ...] = ()
+
+    @property
+    def meaning(self) -> str:
+        """The description, with the names of the codes (``grasp model (0 = rigid, 1 = point_contact)``)."""
+        codes = ", ".join(f"{number:g} = {name}" for name, number in self.codes)
+        return f"{self.description} ({codes})" if codes else self.description
 
     @property
     def shape(self) -> tuple[int, ...]:
@@ -91,7 +104,7 @@ class Field:
     def scalars(self) -> list[Scalar]:
         """The field's FMU variables, in C order."""
         if not self.labels:
-            return [Scalar(self.stem, self.units[0], f"{self.description} [{self.units[0] or '1'}]")]
+            return [Scalar(self.stem, self.units[0], f"{self.meaning} [{self.units[0] or '1'}]")]
         out = []
         for index in itertools.product(*(range(len(axis)) for axis in self.labels)):
             unit = self.units[index[-1] % len(self.units)]
@@ -117,8 +130,8 @@ FIELDS: tuple[Field, ...] = (
     Field("params", "object_mass", "object_mass", (), ("kg",), "object mass", "positive"),
     Field("params", "object_inertia", "object_inertia", (), ("kg.m2",),
           "object inertia about its centre of mass", "positive"),
-    Field("params", "object_size", "object_size", (("width", "height"),), ("m",), "object box size (drawing only)",
-          "nonnegative"),
+    Field("params", "object_size", "object_size", (("width", "height"),), ("m",),
+          "object box size (drawing; the width is the point contact's L)", "nonnegative"),
     Field("params", "gravity", "gravity", (), ("m/s2",), "gravitational acceleration, along -y", "nonnegative"),
     Field("initial", "z", "z0", (_POSE,), ("m", "m", "rad"), "initial object pose"),
     Field("initial", "dz", "dz0", (_POSE,), ("m/s", "m/s", "rad/s"), "initial object velocity"),
@@ -126,6 +139,15 @@ FIELDS: tuple[Field, ...] = (
           "largest internal RK4 step; a communication step h is split into ceil(h / step) equal steps", "positive"),
     Field("integrator", "max_condition", "max_condition", (), ("",),
           "largest arm Jacobian condition number the plant steps into (else it discards the step)", "above_one"),
+    # The grasp model (structural: the point contact's state has the joint angles too) and its options.
+    Field("params", "grasp", "grasp", (), ("",), "grasp model", "code", (("rigid", 0.0), ("point_contact", 1.0))),
+    Field("params", "point_contact_E", "point_contact_E", (), ("",),
+          "point contact: sign of E(3,4) L/2 in the grasp matrix", "code", (("corrected", -1.0), ("printed", 1.0))),
+    Field("params", "point_contact_Y2", "point_contact_Y2", (), ("",),
+          "point contact: arm 2's tangential offset Y2 with cos(theta), or sin(theta) as the authors' code",
+          "code", (("corrected", 0.0), ("printed", 1.0))),
+    Field("initial", "q", "q0", (_JOINT,), ("rad",),
+          "initial joint angle, used by the point contact only (its joint angles are states)"),
 )
 
 PARAMETERS: tuple[Scalar, ...] = tuple(s for f in FIELDS for s in f.scalars())
@@ -208,15 +230,41 @@ def step_discarded(t: float, h: float, exc: BaseException) -> str:
 
 
 def flatten(config: PlantConfig) -> dict[str, float]:
-    """FMU parameter name -> value for every quantity of ``config`` (units as in :data:`PARAMETERS`)."""
+    """FMU parameter name -> value for every quantity of ``config`` (units as in :data:`PARAMETERS`).
+
+    ``q0`` is ``config.initial.q``; when that is None, the joint angles that place the hands at their grasp
+    points at ``z0`` (inverse kinematics), which are the rigid grasp's at t = 0 (the rigid FMU does not use
+    them; where ``z0`` is out of reach they are the default configuration's).
+
+    Raises UnreachablePoseError for a point contact without ``initial.q`` whose ``z0`` is out of reach.
+    """
     values: dict[str, float] = {}
     for f in FIELDS:
-        flat = np.asarray(getattr(getattr(config, f.group), f.attr), dtype=float).reshape(-1)
+        raw = getattr(getattr(config, f.group), f.attr)
+        if f.codes:
+            raw = dict(f.codes)[raw]
+        elif f.attr == "q" and raw is None:
+            raw = _joint_angles_at_start(config)
+        flat = np.asarray(raw, dtype=float).reshape(-1)
         for scalar, value in zip(f.scalars(), flat, strict=True):
             values[scalar.name] = float(value)
     return values
 
 
+def _joint_angles_at_start(config: PlantConfig) -> tuple[float, ...]:
+    """The joint angles holding the hands at their grasp points at ``config.initial.z`` (6 floats)."""
+    try:
+        return tuple(ClosedChain(config.params).configuration(np.asarray(config.initial.z, dtype=float))
+                     .reshape(6).tolist())
+    except UnreachablePoseError:
+        if config.params.point_contact:
+            raise UnreachablePoseError("the point contact's initial joint angles (initial.q) are not given, and "
+                                       f"the hands cannot reach their grasp points at z0 = {list(config.initial.z)}"
+                                       ) from None
+        return _DEFAULT_Q0
+
+
+_DEFAULT_Q0 = tuple(ClosedChain(PlantParams()).configuration(np.asarray(InitialState().z)).reshape(6).tolist())
 _DEFAULTS = flatten(PlantConfig())
 
 
@@ -242,23 +290,29 @@ def unflatten(values: Mapping[str, float]) -> PlantConfig:
                 problems.append(f"{s.name}: expected a number, got {merged[s.name]!r}")
                 value = math.nan
             else:
-                problem = _check(f.check, value)
+                problem = _check(f.check, value, f.codes)
                 if problem:
                     problems.append(f"{s.name}: expected {problem}, got {value!r}")
             flat.append(value)
         if f.check == "sign":
             flat = [int(v) if v in (-1.0, 1.0) else v for v in flat]
+        if f.codes:
+            flat = [next((name for name, number in f.codes if number == v), v) for v in flat]
         groups[f.group][f.attr] = _nest(flat, f.shape)
     if problems:
         raise ValueError("bad plant parameters: " + "; ".join(problems))
+    if groups["params"]["grasp"] != "point_contact":
+        groups["initial"]["q"] = None              # the rigid grasp's joint angles follow from z0
     return PlantConfig(params=PlantParams(**groups["params"]), initial=InitialState(**groups["initial"]),
                        integrator=IntegratorSettings(**groups["integrator"]))
 
 
-def _check(rule: str, value: float) -> str:
-    """What ``value`` should have been under ``rule``, or "" if it is fine."""
+def _check(rule: str, value: float, codes: tuple[tuple[str, float], ...] = ()) -> str:
+    """What ``value`` should have been under ``rule`` (and ``codes``, for rule "code"), or "" if it is fine."""
     if not math.isfinite(value):
         return "a finite number"
+    if rule == "code" and value not in [number for _, number in codes]:
+        return " or ".join(f"{number:g} ({name})" for name, number in codes)
     if rule == "positive" and not value > 0.0:
         return "a positive number"
     if rule == "nonnegative" and not value >= 0.0:

@@ -46,3 +46,17 @@ def rk4_step(acceleration: Acceleration, z: Vector3, v: Vector3, h: float, a1: V
              z2 + h6 * (v2 + 2.0 * (s2 + u2) + w2)),
             (v0 + h6 * (p0 + 2.0 * (q0 + r0) + t0), v1 + h6 * (p1 + 2.0 * (q1 + r1) + t1),
              v2 + h6 * (p2 + 2.0 * (q2 + r2) + t2)))
+
+
+def rk4_state_step(derivative: Callable[[tuple], tuple], x: tuple, h: float, k1: tuple) -> tuple:
+    """One classical RK4 step of size h for ``xdot = derivative(x)`` on a tuple of floats; returns the new x.
+
+    ``k1`` is ``derivative(x)``, which the caller has from the previous step. The stages are those of
+    :func:`rk4_step` for a state of any size (the point-contact plant's ``[z, dz, q]``).
+    """
+    hh = 0.5 * h
+    k2 = derivative(tuple(xi + hh * ki for xi, ki in zip(x, k1)))
+    k3 = derivative(tuple(xi + hh * ki for xi, ki in zip(x, k2)))
+    k4 = derivative(tuple(xi + h * ki for xi, ki in zip(x, k3)))
+    h6 = h / 6.0
+    return tuple(xi + h6 * (a + 2.0 * (b + c) + d) for xi, a, b, c, d in zip(x, k1, k2, k3, k4))

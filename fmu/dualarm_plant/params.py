@@ -6,6 +6,11 @@ masses, links as uniform rods, arm 2's base at (1.6, 0) m, grasp points at
 theta + 75 deg, and a 1 kg, 0.5 x 0.1 m box.
 
 Per-arm quantities are tuples indexed ``[arm][link]`` (arm 0 is the paper's arm 1).
+
+Two grasp models (``PlantParams.grasp``): ``"rigid"`` (math.md: each hand welded to its grasp point, the
+closed chain has 3 degrees of freedom) and ``"point_contact"`` (the authors' Simulink model, their
+``dyna3.m``/``Cp_system_ref.m``/``Gp_system_ref.m``: each hand constrained only along the object's normal,
+joint angles integrated from ``qdot = A zdot``; ``fmu/dualarm_plant/point_contact.py``).
 """
 
 from __future__ import annotations
@@ -16,6 +21,11 @@ from dataclasses import dataclass, field
 
 Triple = tuple[float, float, float]
 Pair = tuple[float, float]
+Sextuple = tuple[float, float, float, float, float, float]
+
+#: The grasp models, and the two readings of the authors' code a point contact can take.
+GRASPS = ("rigid", "point_contact")
+READINGS = ("corrected", "printed")
 
 _LINK_LENGTHS: Triple = (1.0, 0.8, 0.6)
 _LINK_MASSES: Triple = (1.5, 1.2, 1.0)
@@ -51,9 +61,19 @@ class PlantParams:
     object_inertia : kg m^2
         About the object's centre of mass.
     object_size : (2,), m
-        Width and height of the box (drawing only; the inertia is given separately).
+        Width and height of the box (the inertia is given separately). The rigid grasp only draws it;
+        the point contact's grasp matrix has the width as its L (the tangential forces' lever arm L/2).
     gravity : m/s^2
         Acting along -y.
+    grasp : "rigid" | "point_contact"
+        The grasp model (a structural choice: the point contact's state has the joint angles too).
+    point_contact_E : "corrected" | "printed"
+        Point contact only: E(3,4) = -L/2 ("corrected", as the authors' ``F_force.m`` has it) or +L/2
+        ("printed", as their plant ``dyna3.m``, ``Gp_system*.m`` and controller have it). With
+        "printed", E is singular wherever Y_1 = Y_2 (both hands at one tangential offset).
+    point_contact_Y2 : "corrected" | "printed"
+        Point contact only: arm 2's tangential offset ``Y_2 = (x - x_2) sin th - (y - y_2) cos th``
+        ("corrected") or with ``sin th`` for ``cos th`` ("printed", their ``Y2_position.m``).
     """
 
     link_lengths: tuple[Triple, Triple] = (_LINK_LENGTHS, _LINK_LENGTHS)
@@ -74,6 +94,19 @@ class PlantParams:
     object_inertia: float = 1.0 * (0.5**2 + 0.1**2) / 12.0
     object_size: Pair = (0.5, 0.1)
     gravity: float = 9.81
+    grasp: str = "rigid"
+    point_contact_E: str = "corrected"
+    point_contact_Y2: str = "corrected"
+
+    def __post_init__(self) -> None:
+        for name, allowed in (("grasp", GRASPS), ("point_contact_E", READINGS), ("point_contact_Y2", READINGS)):
+            if getattr(self, name) not in allowed:
+                raise ValueError(f"{name}: expected one of {', '.join(allowed)}, got {getattr(self, name)!r}")
+
+    @property
+    def point_contact(self) -> bool:
+        """Whether the grasp is the authors' point contact."""
+        return self.grasp == "point_contact"
 
     def scaled(self, mass_factor: float) -> "PlantParams":
         """Return a copy whose masses and inertias (links and object) are multiplied.
@@ -117,10 +150,15 @@ class InitialState:
     z : (3,), (m, m, rad)
         Object centre x, y and angle theta. Default: the paper's start pose.
     dz : (3,), (m/s, m/s, rad/s)
+    q : (6,), rad, or None
+        Joint angles at t = 0, arm 1 joints 1-3 then arm 2. Only the point contact has them as states
+        of their own (the authors' Simulink integrator ``q``); None places the hands at their grasp
+        points by inverse kinematics at ``z``. The rigid grasp derives them from ``z`` and ignores this.
     """
 
     z: Triple = (0.54, 1.4, 0.0)
     dz: Triple = (0.0, 0.0, 0.0)
+    q: Sextuple | None = None
 
 
 @dataclass(frozen=True)

@@ -1,7 +1,9 @@
 """The plant as a stepping model: state, held inputs, outputs. The FMU slave wraps this class.
 
-State ``x = [z, dz]`` (6,). Between communication points the torques are held and
-the state is advanced by fixed-step RK4 (``IntegratorSettings.step``). A step that
+State ``x = [z, dz]`` (6,) for the rigid grasp (joint angles by inverse kinematics), ``x = [z, dz, q]``
+(12,) for the point contact (``point_contact.py``: the joint angles are states of their own). Between
+communication points the torques are held and the state is advanced by fixed-step RK4
+(``IntegratorSettings.step``). A step that
 fails (non-finite input, unreachable or singular pose) raises a ``PlantError`` and
 leaves the state as it was. The step runs on Python floats; outputs are assembled
 as arrays only when :meth:`Plant.outputs` asks for them.
@@ -16,8 +18,9 @@ import numpy as np
 
 from .closed_chain import ChainState, ClosedChain
 from .errors import NonFiniteError, PlantError, SingularPoseError
-from .integrator import rk4_step
+from .integrator import rk4_state_step, rk4_step
 from .params import PlantConfig
+from .point_contact import ContactState, PointContactChain
 
 
 @dataclass(frozen=True)
@@ -27,7 +30,7 @@ class PlantState:
     Attributes
     ----------
     t : s
-    x : (6,)  ``[z, dz]``
+    x : (6,)  ``[z, dz]`` (rigid grasp), or (12,)  ``[z, dz, q]`` (point contact)
     tau, tau_d : (6,), N m  torques held since the last step (they set the outputs ddz and F)
     """
 
@@ -76,7 +79,9 @@ class Plant:
 
     def __init__(self, config: PlantConfig | None = None) -> None:
         self.config = config if config is not None else PlantConfig()
-        self.chain = ClosedChain(self.config.params)
+        params = self.config.params
+        self.chain = PointContactChain(params) if params.point_contact else ClosedChain(params)
+        self.state_size = 12 if params.point_contact else 6
         self._max_condition = float(self.config.integrator.max_condition)
         self._max_step = float(self.config.integrator.step)
         self.reset()
@@ -84,8 +89,10 @@ class Plant:
     def reset(self) -> None:
         """Return to the initial state at t = 0 with zero torques."""
         init = self.config.initial
-        self._commit(0.0, tuple(float(v) for v in init.z), tuple(float(v) for v in init.dz), [0.0] * 6, [0.0] * 6,
-                     None)
+        x = tuple(float(v) for v in (*init.z, *init.dz))
+        if self.state_size == 12:
+            x += tuple(float(v) for v in init.q) if init.q is not None else self.chain.initial_joint_angles(init.z)
+        self._commit(0.0, x, [0.0] * 6, [0.0] * 6, None)
 
     @property
     def time(self) -> float:
@@ -94,13 +101,18 @@ class Plant:
 
     def get_state(self) -> PlantState:
         """A snapshot of the whole state (immutable; arrays are copies)."""
-        return PlantState(t=self._t, x=np.array(self._z + self._dz), tau=np.array(self._tau),
-                          tau_d=np.array(self._tau_d))
+        return PlantState(t=self._t, x=np.array(self._x), tau=np.array(self._tau), tau_d=np.array(self._tau_d))
 
     def set_state(self, state: PlantState) -> None:
-        """Restore a snapshot from ``get_state``; outputs are recomputed bit-identically."""
-        x = np.asarray(state.x, dtype=float).reshape(6).tolist()
-        self._commit(float(state.t), tuple(x[:3]), tuple(x[3:]), np.asarray(state.tau, dtype=float).reshape(6).tolist(),
+        """Restore a snapshot from ``get_state``; outputs are recomputed bit-identically.
+
+        Raises ValueError if ``state.x`` does not have :attr:`state_size` entries, and as ``step`` if the
+        state is refused.
+        """
+        x = np.asarray(state.x, dtype=float).ravel()
+        if x.size != self.state_size:
+            raise ValueError(f"this plant's state has {self.state_size} entries, got {x.size}")
+        self._commit(float(state.t), tuple(x.tolist()), np.asarray(state.tau, dtype=float).reshape(6).tolist(),
                      np.asarray(state.tau_d, dtype=float).reshape(6).tolist(), None)
 
     def outputs(self) -> PlantOutputs:
@@ -141,35 +153,61 @@ class Plant:
         net = [a - b for a, b in zip(tau, tau_d)]
         if not all(map(math.isfinite, net)):
             raise NonFiniteError(f"non-finite input at t = {self._t:.6g} s: tau = {tau}, tau_d = {tau_d}")
+        n = max(1, math.ceil(h / self._max_step - 1e-9))
+        dt = h / n
+        x, state = self._x, self._chain_state
+        try:
+            advance = self._advance_contact if self.state_size == 12 else self._advance_rigid
+            x, state = advance(x, state, net, dt, n)
+            self._commit(self._t + h, x, tau, tau_d, state)
+        except PlantError as error:
+            raise type(error)(f"{error} (in the step from t = {self._t:.6g} s to {self._t + h:.6g} s)") from error
+
+    def _advance_rigid(self, x: tuple, state: ChainState, net: list[float], dt: float, n: int):
+        """n RK4 steps of dt of the rigid grasp's ``[z, dz]``; the new x and its chain state."""
         chain = self.chain
         evaluate, zddot = chain.evaluate, chain.zddot
 
         def acceleration(x: float, y: float, theta: float, dx: float, dy: float, omega: float):
             return zddot(evaluate(x, y, theta, dx, dy, omega), net)
 
-        n = max(1, math.ceil(h / self._max_step - 1e-9))
-        dt = h / n
-        z, dz, state = self._z, self._dz, self._chain_state
-        try:
-            for _ in range(n):
-                z, dz = rk4_step(acceleration, z, dz, dt, zddot(state, net))
-                if not all(map(math.isfinite, z + dz)):
-                    raise NonFiniteError("the state became non-finite")
-                state = evaluate(*z, *dz)
-            self._commit(self._t + h, z, dz, tau, tau_d, state)
-        except PlantError as error:
-            raise type(error)(f"{error} (in the step from t = {self._t:.6g} s to {self._t + h:.6g} s)") from error
+        z, dz = x[:3], x[3:]
+        for _ in range(n):
+            z, dz = rk4_step(acceleration, z, dz, dt, zddot(state, net))
+            if not all(map(math.isfinite, z + dz)):
+                raise NonFiniteError("the state became non-finite")
+            state = evaluate(*z, *dz)
+        return z + dz, state
 
-    def _commit(self, t: float, z: tuple, dz: tuple, tau: list, tau_d: list, state: ChainState | None) -> None:
-        """Make the state current after evaluating the chain there and checking its conditioning (may raise)."""
+    def _advance_contact(self, x: tuple, state: ContactState, net: list[float], dt: float, n: int):
+        """n RK4 steps of dt of the point contact's ``[z, dz, q]``; the new x and its state."""
+        chain = self.chain
+
+        def derivative(x_: tuple) -> tuple:
+            return chain.derivative(chain.evaluate(x_[:3], x_[3:6], x_[6:]), net)
+
+        for _ in range(n):
+            x = rk4_state_step(derivative, x, dt, chain.derivative(state, net))
+            if not all(map(math.isfinite, x)):
+                raise NonFiniteError("the state became non-finite")
+            state = chain.evaluate(x[:3], x[3:6], x[6:])
+        return x, state
+
+    def _evaluate(self, x: tuple) -> ChainState | ContactState:
+        if self.state_size == 12:
+            return self.chain.evaluate(x[:3], x[3:6], x[6:])
+        return self.chain.evaluate(*x)
+
+    def _commit(self, t: float, x: tuple, tau: list, tau_d: list, state: ChainState | ContactState | None) -> None:
+        """Make the state current after evaluating the model there and checking its conditioning (may raise)."""
         if state is None:
-            state = self.chain.evaluate(*z, *dz)
+            state = self._evaluate(x)
         condition = self.chain.condition(state)
         if not condition <= self._max_condition:
             raise SingularPoseError(
                 f"arm Jacobian condition number {condition:.3g} exceeds {self._max_condition:.3g} "
-                f"at t = {t:.6g} s, z = {list(z)}")
-        self._t, self._z, self._dz, self._tau, self._tau_d = t, z, dz, tau, tau_d
+                f"at t = {t:.6g} s, z = {list(x[:3])}")
+        self._t, self._x, self._z, self._dz, self._tau, self._tau_d = t, x, x[:3], x[3:6], tau, tau_d
         self._chain_state, self._condition, self._outputs = state, condition, None
 
     def output_floats(self) -> list[float]:
@@ -182,6 +220,10 @@ class Plant:
         chain, state = self.chain, self._chain_state
         net = [a - b for a, b in zip(self._tau, self._tau_d)]
         ddz = chain.zddot(state, net)
+        if self.state_size == 12:
+            arm1, arm2 = state.arms
+            return [*self._z, *self._dz, *ddz, *state.q, *arm1.dq, *arm2.dq, *chain.wrench_floats(state, ddz),
+                    *chain.body.wrench_floats(ddz), self._condition]
         arm1, arm2 = state.arms
         omega = self._dz[2]
         return [

@@ -19,6 +19,12 @@ const char *da_parameter_rule(int index, double v) {
         if (v != 1.0 && v != -1.0) return "+1 or -1";
     } else if (index == DA_P_MAX_CONDITION) {
         if (!(v > 1.0)) return "a number > 1";
+    } else if (index == DA_P_GRASP) {
+        if (v != 0.0 && v != 1.0) return "0 (rigid) or 1 (point_contact)";
+    } else if (index == DA_P_POINT_CONTACT_E) {
+        if (v != -1.0 && v != 1.0) return "-1 (corrected) or 1 (printed)";
+    } else if (index == DA_P_POINT_CONTACT_Y2) {
+        if (v != 0.0 && v != 1.0) return "0 (corrected) or 1 (printed)";
     }
     return NULL;
 }
@@ -67,6 +73,10 @@ void da_chain_init(DaChain *chain, const double p[DA_N_PARAMETERS]) {
     chain->m_o = p[DA_P_OBJECT_MASS];
     chain->I_o = p[DA_P_OBJECT_INERTIA];
     chain->weight = p[DA_P_OBJECT_MASS] * p[DA_P_GRAVITY];
+    chain->grasp = p[DA_P_GRASP] == 1.0 ? DA_GRASP_POINT_CONTACT : DA_GRASP_RIGID;
+    chain->sigma = p[DA_P_POINT_CONTACT_E];
+    chain->half_length = 0.5 * p[DA_P_OBJECT_SIZE];
+    chain->y2_printed = p[DA_P_POINT_CONTACT_Y2] == 1.0;
 }
 
 /* arm.inverse_kinematics_arm; fills c1..s2, cos_q2, sin_q2, q1, q2 of t. Returns 0 if out of reach. */
@@ -185,25 +195,25 @@ DaStatus da_chain_evaluate(const DaChain *chain, const double z[3], const double
 }
 
 /* closed_chain._solve_spd3: M x = r by closed-form Cholesky, M given by its upper triangle. */
-static DaStatus solve_spd3(const double M[6], double r0, double r1, double r2, double x[3], char *message,
-                           size_t size) {
+DaStatus da_solve_spd3(const double M[6], double r0, double r1, double r2, double x[3], const char *what,
+                       char *message, size_t size) {
     const double m00 = M[0], m01 = M[1], m02 = M[2], m11 = M[3], m12 = M[4], m22 = M[5];
     if (!(m00 > 0.0)) {
-        snprintf(message, size, "closed-chain mass matrix not positive definite (M00 = %.17g)", m00);
+        snprintf(message, size, "%s not positive definite (M00 = %.17g)", what, m00);
         return DA_SINGULAR;
     }
     double l00 = sqrt(m00);
     double l10 = m01 / l00, l20 = m02 / l00;
     double d1 = m11 - l10 * l10;
     if (!(d1 > 0.0)) {
-        snprintf(message, size, "closed-chain mass matrix not positive definite (pivot 2 = %.17g)", d1);
+        snprintf(message, size, "%s not positive definite (pivot 2 = %.17g)", what, d1);
         return DA_SINGULAR;
     }
     double l11 = sqrt(d1);
     double l21 = (m12 - l20 * l10) / l11;
     double d2 = m22 - l20 * l20 - l21 * l21;
     if (!(d2 > 0.0)) {
-        snprintf(message, size, "closed-chain mass matrix not positive definite (pivot 3 = %.17g)", d2);
+        snprintf(message, size, "%s not positive definite (pivot 3 = %.17g)", what, d2);
         return DA_SINGULAR;
     }
     double l22 = sqrt(d2);
@@ -228,7 +238,7 @@ DaStatus da_chain_zddot(const DaChainState *state, const double tau_net[6], doub
         r1 += t->j01 * f1 + t->j11 * f2;
         r2 += t->a02 * f1 + t->a12 * f2 + t3;
     }
-    return solve_spd3(state->M, r0, r1, r2, zddot, message, size);
+    return da_solve_spd3(state->M, r0, r1, r2, zddot, "closed-chain mass matrix", message, size);
 }
 
 /* closed_chain.ClosedChain.wrench_floats: F_i = Jphi_i^-T (T^-T tau_i - bphi_i - Mphi_i Aphi_i zddot) */
@@ -250,20 +260,25 @@ void da_chain_wrenches(const DaChain *chain, const DaChainState *state, const do
     }
 }
 
-/* closed_chain.ClosedChain.condition, with arm.jacobian_matrix and arm.jacobian_inverse_matrix */
+/* closed_chain.condition_product, with arm.jacobian_matrix and arm.jacobian_inverse_matrix */
+double da_condition_product(const DaArm *k, double c1, double s1, double c2, double s2, double c3, double s3,
+                            double j00, double j01, double j02, double j10, double j11, double j12) {
+    double x3 = -k->l3 * s3, y3 = k->l3 * c3;
+    double x2 = x3 - k->l2 * s2, y2 = y3 + k->l2 * c2;
+    double J0 = x2 - k->l1 * s1, J3 = y2 + k->l1 * c1;
+    double i3 = j10 - j00, i4 = j11 - j01, i5 = j12 - j02;
+    double i6 = -j10, i7 = -j11, i8 = 1.0 - j12;
+    return (J0 * J0 + x2 * x2 + x3 * x3 + J3 * J3 + y2 * y2 + y3 * y3 + 3.0) *
+           (j00 * j00 + j01 * j01 + j02 * j02 + i3 * i3 + i4 * i4 + i5 * i5 + i6 * i6 + i7 * i7 + i8 * i8);
+}
+
+/* closed_chain.ClosedChain.condition */
 double da_chain_condition(const DaChain *chain, const DaChainState *state) {
     double worst = 0.0;
     for (int a = 0; a < 2; a++) {
-        const DaArm *k = &chain->arm[a];
         const DaArmTerms *t = &state->arm[a];
-        double x3 = -k->l3 * t->s3, y3 = k->l3 * t->c3;
-        double x2 = x3 - k->l2 * t->s2, y2 = y3 + k->l2 * t->c2;
-        double J0 = x2 - k->l1 * t->s1, J3 = y2 + k->l1 * t->c1;
-        double i3 = t->j10 - t->j00, i4 = t->j11 - t->j01, i5 = t->j12 - t->j02;
-        double i6 = -t->j10, i7 = -t->j11, i8 = 1.0 - t->j12;
-        double product = (J0 * J0 + x2 * x2 + x3 * x3 + J3 * J3 + y2 * y2 + y3 * y3 + 3.0) *
-                         (t->j00 * t->j00 + t->j01 * t->j01 + t->j02 * t->j02 + i3 * i3 + i4 * i4 + i5 * i5 +
-                          i6 * i6 + i7 * i7 + i8 * i8);
+        double product = da_condition_product(&chain->arm[a], t->c1, t->s1, t->c2, t->s2, t->c3, t->s3, t->j00,
+                                              t->j01, t->j02, t->j10, t->j11, t->j12);
         if (product > worst) worst = product;
     }
     return sqrt(worst);
@@ -309,7 +324,7 @@ void da_chain_contact_torques(const DaChain *chain, const DaChainState *state, c
     const double M[6] = {2.0, 0.0, -(t1->lever_y + t2->lever_y), 2.0, t1->lever_x + t2->lever_x, m22};
     double yv[3];
     char unused[1];
-    solve_spd3(M, F_z[0], F_z[1], F_z[2], yv, unused, 0);   /* E E^T is positive definite */
+    da_solve_spd3(M, F_z[0], F_z[1], F_z[2], yv, "E E^T", unused, 0);   /* E E^T is positive definite */
     for (int a = 0; a < 2; a++) {
         const DaArm *k = &chain->arm[a];
         const DaArmTerms *t = &state->arm[a];
@@ -325,40 +340,59 @@ void da_chain_contact_torques(const DaChain *chain, const DaChainState *state, c
 
 /* ------------------------------------------------------------------------------------------- plant */
 
+int da_plant_state_size(const DaPlant *plant) { return plant->chain.grasp == DA_GRASP_POINT_CONTACT ? 12 : 6; }
+
 DaStatus da_plant_init(DaPlant *plant, const double p[DA_N_PARAMETERS], char *message, size_t size) {
     DaStatus status = da_check_parameters(p, message, size);
     if (status != DA_OK) return status;
     da_chain_init(&plant->chain, p);
-    for (int i = 0; i < 3; i++) { plant->z0[i] = p[DA_P_Z0 + i]; plant->dz0[i] = p[DA_P_DZ0 + i]; }
+    double x[DA_MAX_STATES];
+    for (int i = 0; i < 3; i++) {
+        x[i] = plant->z0[i] = p[DA_P_Z0 + i];
+        x[3 + i] = plant->dz0[i] = p[DA_P_DZ0 + i];
+    }
+    for (int i = 0; i < 6; i++) x[6 + i] = plant->q0[i] = p[DA_P_Q0 + i];
     plant->max_step = p[DA_P_INTEGRATOR_STEP];
     plant->max_condition = p[DA_P_MAX_CONDITION];
     const double zero[6] = {0.0};
-    return da_plant_set(plant, 0.0, plant->z0, plant->dz0, zero, zero, message, size);
+    return da_plant_set(plant, 0.0, x, zero, zero, message, size);
 }
 
-/* plant.Plant._commit with the chain state already evaluated at (z, dz). */
-static DaStatus commit(DaPlant *plant, double t, const double z[3], const double dz[3], const double tau[6],
-                       const double tau_d[6], const DaChainState *state, char *message, size_t size) {
-    double condition = da_chain_condition(&plant->chain, state);
+/* plant.Plant._commit with the model's state already evaluated at x (state: a DaChainState for the rigid
+ * grasp, a DaPcState for the point contact). */
+static DaStatus commit(DaPlant *plant, double t, const double x[], const double tau[6], const double tau_d[6],
+                       const void *state, char *message, size_t size) {
+    const int contact = plant->chain.grasp == DA_GRASP_POINT_CONTACT;
+    double condition = contact ? da_pc_condition(&plant->chain, state) : da_chain_condition(&plant->chain, state);
     if (!(condition <= plant->max_condition)) {
         snprintf(message, size, "arm Jacobian condition number %.3g exceeds %.3g at t = %.6g s, "
-                 "z = [%.17g, %.17g, %.17g]", condition, plant->max_condition, t, z[0], z[1], z[2]);
+                 "z = [%.17g, %.17g, %.17g]", condition, plant->max_condition, t, x[0], x[1], x[2]);
         return DA_SINGULAR;
     }
     plant->t = t;
-    for (int i = 0; i < 3; i++) { plant->z[i] = z[i]; plant->dz[i] = dz[i]; }
+    for (int i = 0; i < 3; i++) { plant->z[i] = x[i]; plant->dz[i] = x[3 + i]; }
     for (int i = 0; i < 6; i++) { plant->tau[i] = tau[i]; plant->tau_d[i] = tau_d[i]; }
-    plant->state = *state;
+    if (contact) {
+        for (int i = 0; i < 6; i++) plant->q[i] = x[6 + i];
+        plant->pc = *(const DaPcState *)state;
+    } else {
+        plant->state = *(const DaChainState *)state;
+    }
     plant->condition = condition;
     return DA_OK;
 }
 
-DaStatus da_plant_set(DaPlant *plant, double t, const double z[3], const double dz[3], const double tau[6],
-                      const double tau_d[6], char *message, size_t size) {
+DaStatus da_plant_set(DaPlant *plant, double t, const double x[], const double tau[6], const double tau_d[6],
+                      char *message, size_t size) {
+    DaStatus status;
+    if (plant->chain.grasp == DA_GRASP_POINT_CONTACT) {
+        DaPcState state;
+        status = da_pc_evaluate(&plant->chain, x, x + 3, x + 6, &state, message, size);
+        return status == DA_OK ? commit(plant, t, x, tau, tau_d, &state, message, size) : status;
+    }
     DaChainState state;
-    DaStatus status = da_chain_evaluate(&plant->chain, z, dz, &state, message, size);
-    if (status != DA_OK) return status;
-    return commit(plant, t, z, dz, tau, tau_d, &state, message, size);
+    status = da_chain_evaluate(&plant->chain, x, x + 3, &state, message, size);
+    return status == DA_OK ? commit(plant, t, x, tau, tau_d, &state, message, size) : status;
 }
 
 /* integrator.rk4_step for zddot = a(z, v): new (z, v) into zn, vn; the state evaluated at the stages. */
@@ -384,6 +418,31 @@ static DaStatus rk4_step(const DaChain *chain, const double tau_net[6], const do
     return DA_OK;
 }
 
+/* plant.Plant._advance_rigid: n RK4 steps of dt of x = [z, dz]; *state is x's evaluation on entry and exit. */
+static DaStatus advance_rigid(const DaChain *chain, const double net[6], double x[6], DaChainState *state,
+                              double dt, long n, char *message, size_t size) {
+    double z[3], dz[3], zn[3], dzn[3], a1[3];
+    DaChainState work;
+    DaStatus status = DA_OK;
+    for (int i = 0; i < 3; i++) { z[i] = x[i]; dz[i] = x[3 + i]; }
+    for (long k = 0; k < n && status == DA_OK; k++) {
+        status = da_chain_zddot(state, net, a1, message, size);
+        if (status == DA_OK) status = rk4_step(chain, net, z, dz, dt, a1, zn, dzn, &work, message, size);
+        if (status != DA_OK) break;
+        for (int i = 0; i < 3; i++) {
+            z[i] = zn[i]; dz[i] = dzn[i];
+            if (!isfinite(z[i]) || !isfinite(dz[i])) status = DA_NONFINITE;
+        }
+        if (status != DA_OK) {
+            snprintf(message, size, "the state became non-finite");
+            break;
+        }
+        status = da_chain_evaluate(chain, z, dz, state, message, size);
+    }
+    for (int i = 0; i < 3; i++) { x[i] = z[i]; x[3 + i] = dz[i]; }
+    return status;
+}
+
 DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6], double h, char *message,
                        size_t size) {
     if (!(h > 0.0 && isfinite(h))) {
@@ -407,25 +466,20 @@ DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6
     }
     long n = ratio < 1.0 ? 1 : (long)ratio;
     double dt = h / (double)n;
-    double z[3], dz[3], zn[3], dzn[3], a1[3];
-    DaChainState state = plant->state, work;
-    DaStatus status = DA_OK;
-    for (int i = 0; i < 3; i++) { z[i] = plant->z[i]; dz[i] = plant->dz[i]; }
-    for (long k = 0; k < n && status == DA_OK; k++) {
-        status = da_chain_zddot(&state, net, a1, message, size);
-        if (status == DA_OK) status = rk4_step(&plant->chain, net, z, dz, dt, a1, zn, dzn, &work, message, size);
-        if (status != DA_OK) break;
-        for (int i = 0; i < 3; i++) {
-            z[i] = zn[i]; dz[i] = dzn[i];
-            if (!isfinite(z[i]) || !isfinite(dz[i])) status = DA_NONFINITE;
-        }
-        if (status != DA_OK) {
-            snprintf(message, size, "the state became non-finite");
-            break;
-        }
-        status = da_chain_evaluate(&plant->chain, z, dz, &state, message, size);
+    double x[DA_MAX_STATES];
+    double t;
+    double unused_tau[6], unused_tau_d[6];
+    da_plant_state(plant, &t, x, unused_tau, unused_tau_d);
+    DaStatus status;
+    if (plant->chain.grasp == DA_GRASP_POINT_CONTACT) {
+        DaPcState state = plant->pc;
+        status = da_pc_advance(&plant->chain, net, x, &state, dt, n, message, size);
+        if (status == DA_OK) status = commit(plant, plant->t + h, x, tau, tau_d, &state, message, size);
+    } else {
+        DaChainState state = plant->state;
+        status = advance_rigid(&plant->chain, net, x, &state, dt, n, message, size);
+        if (status == DA_OK) status = commit(plant, plant->t + h, x, tau, tau_d, &state, message, size);
     }
-    if (status == DA_OK) status = commit(plant, plant->t + h, z, dz, tau, tau_d, &state, message, size);
     if (status != DA_OK) {
         size_t used = 0;
         while (used < size && message[used]) used++;
@@ -435,31 +489,39 @@ DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6
     return status;
 }
 
-void da_plant_state(const DaPlant *plant, double *t, double x[6], double tau[6], double tau_d[6]) {
+void da_plant_state(const DaPlant *plant, double *t, double x[DA_MAX_STATES], double tau[6], double tau_d[6]) {
     *t = plant->t;
     for (int i = 0; i < 3; i++) { x[i] = plant->z[i]; x[3 + i] = plant->dz[i]; }
+    for (int i = 0; i < 6; i++) x[6 + i] = plant->chain.grasp == DA_GRASP_POINT_CONTACT ? plant->q[i] : 0.0;
     for (int i = 0; i < 6; i++) { tau[i] = plant->tau[i]; tau_d[i] = plant->tau_d[i]; }
 }
 
 /* plant.Plant.output_floats */
 DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS], char *message, size_t size) {
     const DaChainState *state = &plant->state;
+    const int contact = plant->chain.grasp == DA_GRASP_POINT_CONTACT;
     double net[6], ddz[3];
     for (int i = 0; i < 6; i++) net[i] = plant->tau[i] - plant->tau_d[i];
-    DaStatus status = da_chain_zddot(state, net, ddz, message, size);
+    DaStatus status = contact ? da_pc_zddot(&plant->pc, net, ddz, message, size)
+                              : da_chain_zddot(state, net, ddz, message, size);
     if (status != DA_OK) return status;
     const double omega = plant->dz[2];
     for (int i = 0; i < 3; i++) { out[i] = plant->z[i]; out[3 + i] = plant->dz[i]; out[6 + i] = ddz[i]; }
-    for (int a = 0; a < 2; a++) {
-        const DaArmTerms *t = &state->arm[a];
-        out[9 + 3 * a] = t->q1;
-        out[10 + 3 * a] = t->q2;
-        out[11 + 3 * a] = t->q3;
-        out[15 + 3 * a] = t->dphi1;                 /* qdot = T^-1 phidot */
-        out[16 + 3 * a] = t->dphi2 - t->dphi1;
-        out[17 + 3 * a] = omega - t->dphi2;
+    if (contact) {
+        for (int i = 0; i < 6; i++) { out[9 + i] = plant->q[i]; out[15 + i] = plant->pc.arm[i / 3].dq[i % 3]; }
+        da_pc_wrenches(&plant->chain, &plant->pc, ddz, out + 21);
+    } else {
+        for (int a = 0; a < 2; a++) {
+            const DaArmTerms *t = &state->arm[a];
+            out[9 + 3 * a] = t->q1;
+            out[10 + 3 * a] = t->q2;
+            out[11 + 3 * a] = t->q3;
+            out[15 + 3 * a] = t->dphi1;                 /* qdot = T^-1 phidot */
+            out[16 + 3 * a] = t->dphi2 - t->dphi1;
+            out[17 + 3 * a] = omega - t->dphi2;
+        }
+        da_chain_wrenches(&plant->chain, state, ddz, net, out + 21);
     }
-    da_chain_wrenches(&plant->chain, state, ddz, net, out + 21);
     out[27] = plant->chain.m_o * ddz[0];
     out[28] = plant->chain.m_o * ddz[1] + plant->chain.weight;
     out[29] = plant->chain.I_o * ddz[2];
@@ -469,4 +531,5 @@ DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS], char *
 
 size_t da_chain_size(void) { return sizeof(DaChain); }
 size_t da_chain_state_size(void) { return sizeof(DaChainState); }
+size_t da_pc_state_size(void) { return sizeof(DaPcState); }
 size_t da_plant_size(void) { return sizeof(DaPlant); }

@@ -1,4 +1,6 @@
-/* The plant's equations in C: two planar 3R arms rigidly holding one object (shared/design/math.md).
+/* The plant's equations in C: two planar 3R arms holding one object, by a rigid grasp (shared/design/math.md)
+ * or by the authors' point contacts (point_contact.h; fmu/dualarm_plant/point_contact.py), chosen by the
+ * parameter grasp.
  *
  * No FMI here (fmi2_functions.c is the FMI plumbing) and no globals: every function works on the
  * structs it is given, and nothing allocates. The functions mirror the float code of the Python
@@ -41,10 +43,18 @@ enum {
     DA_P_DZ0 = 44,             /* 3 */
     DA_P_INTEGRATOR_STEP = 47,
     DA_P_MAX_CONDITION = 48,
-    DA_N_PARAMETERS = 49
+    DA_P_GRASP = 49,           /* 0 rigid, 1 point contact */
+    DA_P_POINT_CONTACT_E = 50, /* sign of E(3,4) L/2: -1 corrected, +1 as printed */
+    DA_P_POINT_CONTACT_Y2 = 51, /* 0: Y2 with cos(theta); 1: with sin(theta), as printed */
+    DA_P_Q0 = 52,              /* 6, initial joint angles (point contact only) */
+    DA_N_PARAMETERS = 58
 };
 
 enum { DA_N_INPUTS = 12, DA_N_OUTPUTS = 31 };
+
+/* The plant's state: [z, dz] (6) for the rigid grasp, [z, dz, q] (12) for the point contact (its joint
+ * angles are integrated states; a Model Exchange interface must declare 12 continuous states for it). */
+enum { DA_GRASP_RIGID = 0, DA_GRASP_POINT_CONTACT = 1, DA_MAX_STATES = 12 };
 
 /* Result codes; the message buffer says more. */
 typedef enum {
@@ -72,6 +82,9 @@ typedef struct {
 typedef struct {
     DaArm arm[2];
     double m_o, I_o, weight;                  /* object mass kg, inertia kg m^2, m_o g N */
+    int grasp;                                /* DA_GRASP_RIGID or DA_GRASP_POINT_CONTACT */
+    double sigma, half_length;                /* point contact: sign of E(3,4), L/2 (m) */
+    int y2_printed;                           /* point contact: Y2 with sin(theta) (the authors' code) */
 } DaChain;
 
 /* Torque-independent terms of one arm at a chain state (closed_chain.ArmTerms). */
@@ -95,13 +108,16 @@ typedef struct {
     double Ab[3];                             /* A^T b + g_z, N and N m */
 } DaChainState;
 
+#include "point_contact.h"
+
 /* The stepping plant (plant.Plant). */
 typedef struct {
     DaChain chain;
-    double z0[3], dz0[3];
+    double z0[3], dz0[3], q0[6];
     double max_step, max_condition;
-    double t, z[3], dz[3], tau[6], tau_d[6];
-    DaChainState state;
+    double t, z[3], dz[3], q[6], tau[6], tau_d[6];   /* q: the point contact's joint angles */
+    DaChainState state;                              /* rigid grasp */
+    DaPcState pc;                                    /* point contact */
     double condition;
 } DaPlant;
 
@@ -136,11 +152,25 @@ DA_API void da_chain_reference_torques(const DaChain *chain, const DaChainState 
                                 const double ddz_r[3], double out[6]);
 DA_API void da_chain_contact_torques(const DaChain *chain, const DaChainState *state, const double F_z[3], double out[6]);
 
+/* M x = r for a symmetric 3x3 M (upper triangle M00 M01 M02 M11 M12 M22) by closed-form Cholesky
+ * (closed_chain._solve_spd3); DA_SINGULAR, naming `what`, if M is not positive definite. */
+DaStatus da_solve_spd3(const double M[6], double r0, double r1, double r2, double x[3], const char *what,
+                       char *message, size_t size);
+
+/* ||J||_F^2 ||J^-1||_F^2 of one arm at absolute link angles, with the rows j of Jphi^-1
+ * (closed_chain.condition_product). */
+double da_condition_product(const DaArm *k, double c1, double s1, double c2, double s2, double c3, double s3,
+                            double j00, double j01, double j02, double j10, double j11, double j12);
+
 /* Plant: init from checked parameters and go to the initial state (t = 0, zero torques). */
 DA_API DaStatus da_plant_init(DaPlant *plant, const double p[DA_N_PARAMETERS], char *message, size_t size);
 
-/* Make (t, z, dz, tau, tau_d) the current state after evaluating and checking it (state kept on failure). */
-DA_API DaStatus da_plant_set(DaPlant *plant, double t, const double z[3], const double dz[3], const double tau[6],
+/* Entries of the plant's state x: 6 ([z, dz], rigid grasp) or 12 ([z, dz, q], point contact). */
+DA_API int da_plant_state_size(const DaPlant *plant);
+
+/* Make (t, x, tau, tau_d) the current state after evaluating and checking it (state kept on failure); x has
+ * da_plant_state_size entries. */
+DA_API DaStatus da_plant_set(DaPlant *plant, double t, const double x[], const double tau[6],
                       const double tau_d[6], char *message, size_t size);
 
 /* Advance by h seconds with tau and tau_d held (RK4, ceil(h / max_step) equal substeps). On failure the
@@ -148,8 +178,9 @@ DA_API DaStatus da_plant_set(DaPlant *plant, double t, const double z[3], const 
 DA_API DaStatus da_plant_step(DaPlant *plant, const double tau[6], const double tau_d[6], double h, char *message,
                        size_t size);
 
-/* The current state: time (s), x = [z, dz], and the held tau and tau_d (what da_plant_set takes). */
-DA_API void da_plant_state(const DaPlant *plant, double *t, double x[6], double tau[6], double tau_d[6]);
+/* The current state: time (s), x (da_plant_state_size entries of DA_MAX_STATES), and the held tau and tau_d
+ * (what da_plant_set takes). */
+DA_API void da_plant_state(const DaPlant *plant, double *t, double x[DA_MAX_STATES], double tau[6], double tau_d[6]);
 
 /* Outputs at the current time in flat.OUTPUTS order: z, dz, ddz, q, dq, F, Fz, condition. */
 DA_API DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS], char *message, size_t size);
@@ -157,6 +188,7 @@ DA_API DaStatus da_plant_outputs(const DaPlant *plant, double out[DA_N_OUTPUTS],
 /* Sizes of the structs, for bindings that hold them as opaque buffers (dualarm.native_model). */
 DA_API size_t da_chain_size(void);
 DA_API size_t da_chain_state_size(void);
+DA_API size_t da_pc_state_size(void);
 DA_API size_t da_plant_size(void);
 
 #endif

@@ -534,7 +534,7 @@ typedef struct {
     uint64_t guid_hash;
     int32_t machine_state, stop_time_defined, outputs_current, padding;
     double parameters[DA_N_PARAMETERS], inputs[DA_N_INPUTS];
-    double t, z[3], dz[3], tau[6], tau_d[6];
+    double t, x[DA_MAX_STATES], tau[6], tau_d[6];   /* the model's state (12 with the point contact's q) */
     double start_time, stop_time, last_successful_time;
     char failure[2 * DA_MESSAGE_SIZE];
     uint64_t checksum;
@@ -560,11 +560,7 @@ static void save(const Instance *c, SavedState *s) {
     s->outputs_current = c->outputs_current;
     memcpy(s->parameters, c->parameters, sizeof s->parameters);
     memcpy(s->inputs, c->inputs, sizeof s->inputs);
-    s->t = c->plant.t;
-    memcpy(s->z, c->plant.z, sizeof s->z);
-    memcpy(s->dz, c->plant.dz, sizeof s->dz);
-    memcpy(s->tau, c->plant.tau, sizeof s->tau);
-    memcpy(s->tau_d, c->plant.tau_d, sizeof s->tau_d);
+    da_plant_state(&c->plant, &s->t, s->x, s->tau, s->tau_d);
     s->start_time = c->start_time;
     s->stop_time = c->stop_time;
     s->last_successful_time = c->last_successful_time;
@@ -593,7 +589,7 @@ static fmi2Status restore(Instance *c, const SavedState *s, const char *function
     if (state & (STEP_COMPLETE | STEP_FAILED | TERMINATED)) {
         DaStatus status = da_plant_init(&plant, s->parameters, c->message, sizeof c->message);
         if (status == DA_OK)
-            status = da_plant_set(&plant, s->t, s->z, s->dz, s->tau, s->tau_d, c->message, sizeof c->message);
+            status = da_plant_set(&plant, s->t, s->x, s->tau, s->tau_d, c->message, sizeof c->message);
         if (status == DA_OK) status = da_plant_outputs(&plant, outputs, c->message, sizeof c->message);
         if (status != DA_OK) {
             log_message(c, fmi2Error, "%s: the saved plant state is refused (%s: %s); state unchanged", function,

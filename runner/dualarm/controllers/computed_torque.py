@@ -49,7 +49,7 @@ class ComputedTorque(Controller):
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m."""
         chain = self.chain
-        terms = chain.terms(meas.z, meas.dz)
+        terms = chain.terms(meas.z, meas.dz, meas.q)
         ddz_c = ref.ddz_d + self._Kd * (ref.dz_d - meas.dz) + self._Kp * (ref.z_d - meas.z)
         Fz_d = chain.body.wrench(ddz_c)
         # H A zddot_c + b = H (A zddot_c + Adot zdot) + C qdot + G: the reference torques of (zdot, zddot_c)

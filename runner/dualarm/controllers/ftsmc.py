@@ -12,7 +12,11 @@
 All model terms come from the nominal model with nominal parameters (:func:`.nominal_model.nominal_chain`:
 the plant's C kernel, or the Python ``ClosedChain`` without a compiler), as the products the law needs
 (``joint_rates``: ``A y``; ``reference_torques``: ``f_0``; ``contact_torques``: ``J_B^T E^+ F``),
-evaluated without building the matrices.
+evaluated without building the matrices. With the point-contact grasp (``grasp: point_contact``) the nominal
+model is the authors' (``PointContactChain``): ``f_0 + J_B^T E^+ F_z^d`` is then their
+``Hp zddot_r + Cp zdot_r + Gp``, and with ``K2 = K3 = 0`` and ``exponent = 2`` the law is their code's
+``tau = f_n + K_v A s`` (``DAR_SMC_controller_noAdap.m``) but for the term ``beta a |e|^(a-1) edot`` of
+``zddot_r``, which their code writes ``beta a |e|`` (``reference_acceleration: authors`` selects it).
 """
 
 from __future__ import annotations
@@ -117,7 +121,7 @@ class FTSMC(Controller):
         """Joint torques tau (6,), N m, by eq. 21."""
         st = self.settings
         chain = self.chain
-        terms = chain.terms(meas.z, meas.dz)
+        terms = chain.terms(meas.z, meas.dz, meas.q)
         e, de, dz_r, ddz_r = [], [], [], []               # object-space signals, coordinate by coordinate
         for z_i, dz_i, z_d, dz_d, ddz_d, gamma, beta in zip(meas.z.tolist(), meas.dz.tolist(), ref.z_d.tolist(),
                                                              ref.dz_d.tolist(), ref.ddz_d.tolist(), self._gamma,

@@ -1,9 +1,11 @@
-"""The controllers' nominal model: the closed chain's terms and products, from the plant's C kernel.
+"""The controllers' nominal model: the plant model's terms and products, from the plant's C kernel.
 
 :func:`nominal_chain` gives a :class:`dualarm.native_model.NativeChain` (the C of
-``dualarm_fmu/native/dualarm_model.c`` that the native FMU runs), or, when no C compiler is available,
-the Python :class:`dualarm_plant.ClosedChain` with a one-line warning. Both offer what the controllers
-call, with the same shapes and units: ``terms(z, dz)``, ``joint_rates(terms, y)``,
+``dualarm_fmu/native/dualarm_model.c`` and ``point_contact.c`` that the native FMU runs), or, when no C
+compiler is available, the Python :class:`dualarm_plant.ClosedChain` (rigid grasp) or
+:class:`dualarm_plant.PointContactChain` (``params.grasp == "point_contact"``: the authors' composite
+model) with a one-line warning. All offer what the controllers call, with the same shapes and units:
+``terms(z, dz, q)`` (q, the measured joint angles, used by the point contact only), ``joint_rates(terms, y)``,
 ``reference_torques(terms, dz_r, ddz_r)``, ``contact_torques(terms, F_z)`` (each (2, 3), N m or rad/s)
 and ``body`` (the nominal object). The C mirrors the Python's float code operation by operation, so the
 two agree to round-off (bit for bit here; ``tests/test_nominal_model.py``). The C ``terms`` is an opaque
@@ -15,7 +17,7 @@ from __future__ import annotations
 import warnings
 from functools import lru_cache
 
-from dualarm_plant import ClosedChain, PlantParams
+from dualarm_plant import ClosedChain, PlantParams, PointContactChain
 
 from dualarm_fmu.native_build import NativeBuildError
 from ..native_model import NativeChain, library
@@ -34,6 +36,9 @@ def native_available() -> bool:
     return True
 
 
-def nominal_chain(params: PlantParams) -> NativeChain | ClosedChain:
-    """The nominal model of ``params`` for a controller: the C one, or the Python one without a compiler."""
-    return NativeChain(params) if native_available() else ClosedChain(params)
+def nominal_chain(params: PlantParams) -> NativeChain | ClosedChain | PointContactChain:
+    """The nominal model of ``params`` (its grasp's) for a controller: the C one, or the Python one without a
+    compiler."""
+    if native_available():
+        return NativeChain(params)
+    return PointContactChain(params) if params.point_contact else ClosedChain(params)
