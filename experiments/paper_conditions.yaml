@@ -48,3 +48,18 @@ outputs:
   animation: false
 divergence:
   max_abs_error: [0.1, 0.1, 0.5]
+ablations:
+  - name: authors_plant
+    set:
+      plant.grasp: point_contact
+      plant.point_contact_E: printed
+      plant.point_contact_Y2: printed
+      plant.bases: [[0.0, 0.0], [1.0858, 0.0]]
+      plant.object_size: [0.5, 0.5]
+      plant.object_inertia: 0.005208333333333333
+      plant.gravity: 9.8
+      plant.initial.q: [2.356194490192345, 4.974188368183839, 5.235987755982989,
+                        0.7853981633974483, 1.3089969389957472, 1.0471975511965976]
+      disturbance.scale: -5.0
+      controllers.ftsmc.K2: [0, 0, 0, 0, 0, 0]
+      controllers.ftsmc.K3: [0, 0, 0]

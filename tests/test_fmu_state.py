@@ -142,3 +142,33 @@ def test_corrupt_serialized_state_is_logged_and_ignored(any_fmu, unzipdir, holdi
     after = _run(inst, 10, 5, holding_torque)
     inst.close()
     assert np.all(np.isfinite(after)), "the instance steps on after the refused state"
+
+
+def test_point_contact_state_carries_the_joint_angles(any_fmu, unzipdir):
+    """The point contact's state has its joint angles too: a serialized state restores them into an
+    instance that was set up with the rigid grasp's defaults, and both continue bit for bit."""
+    from dualarm_plant import PlantConfig, PlantParams, PointContactChain
+    params = PlantParams(grasp="point_contact", point_contact_E="printed", point_contact_Y2="printed",
+                         bases=((0.0, 0.0), (1.0858, 0.0)), object_size=(0.5, 0.5), object_inertia=0.0052)
+    config = PlantConfig(params=params, initial=PlantConfig().initial.__class__(
+        z=(0.562, 1.417, 0.0), q=(2.356194490192345, 4.974188368183839, 5.235987755982989,
+                                  0.7853981633974483, 1.3089969389957472, 1.0471975511965976)))
+    values = flat.flatten(config)
+    chain = PointContactChain(params)
+    hold = chain.matrices(chain.terms(np.array(config.initial.z), np.zeros(3), np.array(config.initial.q)))["Gp"]
+    source = Instance(any_fmu[1], unzipdir, "contact", values)
+    _run(source, 0, 30, hold)
+    state = source.fmu.getFMUstate()
+    data = source.fmu.serializeFMUstate(state)
+    source.fmu.freeFMUstate(state)
+    expected = _run(source, 30, 40, hold)
+    source.close()
+    target = Instance(any_fmu[1], unzipdir, "rigid")
+    restored = target.fmu.deSerializeFMUstate(data)
+    target.fmu.setFMUstate(restored)
+    target.fmu.freeFMUstate(restored)
+    got = _run(target, 30, 40, hold)
+    target.close()
+    q = slice(9, 15)
+    assert not np.array_equal(expected[0, q], expected[-1, q]), "the joint angles should move"
+    np.testing.assert_array_equal(got, expected, err_msg="point contact after a serialize / deserialize round trip")

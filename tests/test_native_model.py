@@ -13,8 +13,8 @@ import re
 
 import numpy as np
 import pytest
-from dualarm_plant import (ClosedChain, Plant, PlantConfig, PlantParams, PlantState, SingularPoseError,
-                           UnreachablePoseError, flat)
+from dualarm_plant import (ClosedChain, InitialState, IntegratorSettings, Plant, PlantConfig, PlantParams, PlantState,
+                           PointContactChain, SingularPoseError, UnreachablePoseError, flat)
 
 from dualarm_fmu.native_build import NATIVE_DIR, find_compiler
 
@@ -162,3 +162,54 @@ def test_the_two_fmu_backends_agree_over_one_second(fmu_path, python_fmu_path, h
             a, b = python_fmu.read(), native_fmu.read()
             worst = max(worst, float(np.max(np.abs(a - b) / (1.0 + np.abs(a)))))
     assert worst <= 1e-12, f"native vs python FMU over 1 s: {worst:.3g}"
+
+
+# ---------------------------------------------------------------------------- the point-contact grasp
+Q_SLX = (2.356194490192345, 4.974188368183839, 5.235987755982989, 0.7853981633974483, 1.3089969389957472,
+         1.0471975511965976)
+
+
+def _contact_params(reading: str) -> PlantParams:
+    return PlantParams(grasp="point_contact", point_contact_E=reading, point_contact_Y2=reading,
+                       bases=((0.0, 0.0), (1.0858, 0.0)), object_size=(0.5, 0.5), object_inertia=0.0052,
+                       gravity=9.8).scaled(1.1)
+
+
+@pytest.mark.parametrize("reading", ["printed", "corrected"])
+def test_point_contact_terms_match_numpy_at_random_states(native, reading):
+    params = _contact_params(reading)
+    chain, c_chain = PointContactChain(params), native.NativeChain(params)
+    rng = np.random.default_rng(7)
+    for _ in range(STATES):
+        z = np.array([0.56, 1.41, 0.05]) + rng.normal(scale=[0.03, 0.03, 0.1])
+        dz, q = rng.normal(size=3), np.array(Q_SLX) + rng.normal(scale=0.15, size=6)
+        tau, y, w = rng.normal(scale=20.0, size=6), rng.normal(size=3), rng.normal(size=3)
+        state, c_state = chain.terms(z, dz, q), c_chain.terms(z, dz, q)
+        zddot = chain.zddot(state, tau.tolist())
+        assert _rel(zddot, c_chain.zddot(c_state, tau)) <= 1e-12, ("zddot", z)
+        assert _rel(chain.wrench_floats(state, zddot), c_chain.wrenches(c_state, zddot, tau)) <= 1e-12
+        assert _rel(chain.condition(state), c_chain.condition(c_state)) <= 1e-12
+        for name, args in (("joint_rates", (y,)), ("reference_torques", (y, w)), ("contact_torques", (w,))):
+            assert _rel(getattr(chain, name)(state, *args), getattr(c_chain, name)(c_state, *args)) <= 1e-12, name
+    with pytest.raises(ValueError, match="needs the joint angles"):
+        c_chain.terms(z, dz)
+
+
+@pytest.mark.parametrize("reading", ["printed", "corrected"])
+def test_point_contact_trajectory_over_one_second_matches_numpy(native, reading):
+    """The authors' plant (nearly singular E when printed) under its own gravity torque, damping and
+    sinusoids: C and numpy step [z, dz, q] alike."""
+    config = PlantConfig(params=_contact_params(reading), initial=InitialState(z=(0.562, 1.417, 0.0), q=Q_SLX),
+                         integrator=IntegratorSettings(step=5e-4, max_condition=1e4))
+    plant, c_plant = Plant(config), native.NativePlant(config)
+    assert c_plant.state_size == 12 and np.array_equal(c_plant.get_state().x, plant.get_state().x)
+    h, worst = 1e-3, 0.0
+    for k in range(round(1.0 / h)):
+        hold = plant.chain.matrices(plant._chain_state)["Gp"] - 20.0 * np.array(plant.output_floats()[15:21])
+        tau = hold + 0.5 * np.sin(7.0 * k * h + np.arange(6))
+        plant.step(tau, np.zeros(6), h)
+        c_plant.step(tau, np.zeros(6), h)
+        a, b = np.array(plant.output_floats()), c_plant.outputs()
+        worst = max(worst, float(np.max(np.abs(a - b) / (1.0 + np.abs(a)))))
+    assert worst <= 1e-10, f"C vs numpy point contact over 1 s: {worst:.3g}"
+    assert np.max(np.abs(c_plant.get_state().x[6:] - Q_SLX)) > 1e-2, "the joint angles should move"

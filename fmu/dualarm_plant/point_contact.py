@@ -50,7 +50,8 @@ from .params import PlantParams
 from .rigid_object import RigidObject
 
 #: Relative size of a diagonal entry of Hp's QR factor below which Hp counts as rank deficient
-#: (6 x machine epsilon, MATLAB's rank tolerance for a 6x3 matrix).
+#: (6 x machine epsilon, MATLAB's rank tolerance for a 6x3 matrix); E E^T counts as singular where its
+#: condition number reaches the inverse.
 RANK_TOLERANCE = 6.0 * 2.220446049250313e-16
 
 
@@ -134,6 +135,16 @@ def least_squares(Hp: tuple, r: list[float]) -> tuple[float, float, float]:
     return x0, x1, x2
 
 
+def _norm_inf(M: list[float]) -> float:
+    """Largest absolute row sum of a 3x3 M given as 9 floats row by row."""
+    worst = 0.0
+    for i in range(3):
+        row = abs(M[3 * i]) + abs(M[3 * i + 1]) + abs(M[3 * i + 2])
+        if row > worst:
+            worst = row
+    return worst
+
+
 def _mat3_vec(M: tuple, v0: float, v1: float, v2: float) -> tuple[float, float, float]:
     """``M v`` for a 3x3 M given as 9 floats row by row."""
     return (M[0] * v0 + M[1] * v1 + M[2] * v2, M[3] * v0 + M[4] * v1 + M[5] * v2,
@@ -170,7 +181,8 @@ class PointContactChain:
         ------
         SingularPoseError
             If an arm's Jacobian has no component along the normal (``JB_i = 0``), E E^T is not positive
-            definite, or Hp is rank deficient.
+            definite or its condition number (infinity norm) reaches 1 / RANK_TOLERANCE, or Hp is rank
+            deficient.
         """
         x, y, theta = z
         dx, dy, omega = dz
@@ -238,6 +250,10 @@ class PointContactChain:
             col = _solve_spd3(EEt[0], EEt[1], EEt[2], EEt[4], EEt[5], EEt[8], float(j == 0), float(j == 1),
                               float(j == 2), "point-contact E E^T")
             W[j], W[3 + j], W[6 + j] = col
+        condition = _norm_inf(EEt) * _norm_inf(W)
+        if not condition * RANK_TOLERANCE < 1.0:       # positive definite only by round-off
+            raise SingularPoseError(f"point-contact E E^T singular (condition number {condition:.3g}) "
+                                    f"at z = {list(z)}, q = {list(q)}")
         Ep = [0.0] * 12                     # E^T W
         for r in range(4):
             for j in range(3):

@@ -66,7 +66,11 @@ def internal_wrenches(theta: np.ndarray, F: np.ndarray, params: PlantParams) -> 
     Returns
     -------
     F_int : ndarray, shape (N, 6)
+        NaN for the point-contact grasp: its E depends on the hands' offsets Y_i (its joint angles), which
+        theta alone does not give, so the figure is absent rather than computed with the rigid grasp's E.
     """
+    if params.point_contact:
+        return np.full(np.shape(F), np.nan)
     E = grasp_matrix(point_maps(Grasp(params).lever_arms(theta)))      # (N, 3, 6)
     return internal_wrench(E, grasp_pseudoinverse(E), F)
 

@@ -13,8 +13,6 @@ import numpy as np
 from dualarm.metrics import AXES
 
 _UNITS = {"x": "m", "y": "m", "theta": "rad"}
-#: The port of the authors' point-contact model (``shared/design/authors-model.md``): FTSMC RMSE.
-PORT_FTSMC_RMSE = {"x": 0.0124, "y": 0.0129, "theta": 0.0506}
 
 
 def _num(v: Any) -> str:
@@ -66,15 +64,19 @@ def stability_lines(record) -> list[str]:
 
 
 def magnitude_lines(record) -> list[str]:
-    """Why this run's errors are what they are next to the paper's Table 1, with this run's numbers."""
+    """Why this run's errors are what they are next to the paper's Table 1, every figure from this run.
+
+    The figures are the run's own and its ablations' (``metrics.json``); the authors' point-contact plant is
+    a plant of this project (``plant.grasp: point_contact``), so a run on it, or an ablation of the run
+    setting it, gives its numbers. Within 1.5x of Table 1 on every axis counts as reproduced.
+    """
     cfg = record.config
     ctrl = record.metrics["controllers"]
-    start = np.asarray(cfg.get("plant", {}).get("initial", {}).get("z", [0.54, 1.4, 0.0]), dtype=float)
+    plant = cfg.get("plant", {}) or {}
+    start = np.asarray(plant.get("initial", {}).get("z", [0.54, 1.4, 0.0]), dtype=float)
     path0 = np.asarray(cfg.get("trajectory", {}).get("waypoints", [[0.54, 1.4, 0.0]])[0], dtype=float)
     offset = start - path0
     dist = cfg.get("disturbance", {})
-    ftsmc = next((n for n, m in ctrl.items() if m["status"] == "ok" and
-                  any(c["name"] == n and c.get("type") == "ftsmc" for c in cfg.get("controllers", []))), None)
     peak = None
     frame = next((f for f in record.runs.values() if len(f)), None)   # a controller that errored at once has no rows
     if frame is not None:
@@ -91,20 +93,112 @@ def magnitude_lines(record) -> list[str]:
                  "and the sampling leave.")
     s.append(f"Its disturbance is the authors' signals x {_num(dist.get('scale', 1.0))}"
              + (f" (peak {_num(peak)} N m)" if peak is not None else "")
-             + "; the paper's Fig. 2 peaks near 20 N m, i.e. x 5.")
-    if ftsmc:
-        r, w = ctrl[ftsmc]["rmse"], (ctrl[ftsmc].get("window") or {}).get("rmse") or {}
-        s.append(f"{ftsmc} ends with RMSE ({', '.join(_num(r[a]) for a in AXES)}) over the whole run"
-                 + (f" and ({', '.join(_num(w.get(a)) for a in AXES)}) after t = 1 s" if w else "")
-                 + " against the paper's FTSMC (0.0122, 0.0102, 0.0564): ratios "
-                 + ", ".join(_num(r[a] / v) for a, v in zip(AXES, (0.0122, 0.0102, 0.0564))) + ".")
-    s.append("The rest of the gap is the plant, not the controller: the authors' Simulink model holds each hand "
-             "as a point contact on a side of the object (their A = qdot/zdot map has rank 1 at the start, so "
-             "their feedback stiffens x only and gravity pulls y), and a sign error in their grasp matrix makes E "
-             "nearly singular (condition number 7.8e4), which with their object-inertia formula gives the "
-             "~0.05 rad theta error. A port of their model with the 2 cm offset and Fig. 2's disturbance gives "
-             f"FTSMC RMSE ({', '.join(_num(PORT_FTSMC_RMSE[a]) for a in AXES)}), within 1.3x of Table 1. "
-             "Our rigid grasp (math.md) has a full-rank A and a well-conditioned E, so the same controllers "
-             "track to a fraction of a millimetre once the reaching phase is over "
-             "(`shared/design/authors-model.md`).")
+             + "; the paper's Fig. 2 peaks near 20 N m, i.e. x 5 (the authors add it to the torque, this FMU's "
+               "tau_d opposes it: x -5 is their sign).")
+    types = {c["name"]: c.get("type") for c in cfg.get("controllers", [])}
+    paper_types = [n for n in ctrl if types.get(n) in ("ftsmc", "nn_ftsmc")]
+    ftsmc = sorted((n for n in paper_types if types[n] == "ftsmc"), key=lambda n: n != cfg.get("baseline"))
+    ablations = record.metrics.get("ablations") or []
+    nn_verdicts: list[bool] = []
+    if plant.get("grasp") == "point_contact":
+        s.append(_contact_plant_text(plant))
+        s += _against_table1(ctrl, paper_types, types, "this run", nn_verdicts)
+        for ab in ablations:
+            touched = _touched_controllers(ab["set"], types)
+            names = [n for n in paper_types if n in touched] if touched is not None else ftsmc
+            s += _against_table1(ab["controllers"], names, types,
+                                 f"the ablation {ab['name']} ({_set_text(ab['set'])})", nn_verdicts)
+    else:
+        s += _against_table1(ctrl, ftsmc[:1], types, "this run", [])
+        s.append("This run's plant is the rigid grasp of math.md: each arm's A = J^-1 W has full rank and the grasp "
+                 "matrix E is well conditioned, so the controllers track to a fraction of a millimetre once the "
+                 "reaching phase is over.")
+        contact = [ab for ab in ablations if ab["set"].get("plant.grasp") == "point_contact"]
+        for ab in contact:
+            s.append(f"The ablation {ab['name']} runs the same controllers on the authors' point-contact plant "
+                     "(their Simulink model: each hand held along the object's normal only, so each arm's A has "
+                     "rank 1, with their grasp matrix and object inertia).")
+            s += _against_table1(ab["controllers"], paper_types, types, f"the ablation {ab['name']}", nn_verdicts)
+        if not contact:
+            s.append("The authors' point-contact plant is run by experiments/paper_authors_model.yaml "
+                     "(plant.grasp: point_contact); its report gives the figures on that plant.")
+    if nn_verdicts:
+        s.append("So the paper's NN-FTSMC column is " + ("reproduced within 1.5x by at least one of these runs."
+                                                          if any(nn_verdicts) else
+                                                          "not reproduced by any of these runs on the authors' plant."))
     return ["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]
+
+
+def _set_text(values: dict) -> str:
+    return ", ".join(f"{k} = {v}" for k, v in values.items())
+
+
+def _touched_controllers(values: dict, types: dict) -> set[str] | None:
+    """The controllers an ablation's ``set`` changes, if it changes nothing else (else None: all of them)."""
+    names = set()
+    for key in values:
+        parts = key.split(".")
+        if parts[0] != "controllers" or len(parts) < 3 or parts[1] not in types:
+            return None
+        names.add(parts[1])
+    return names
+
+
+def _contact_plant_text(plant: dict) -> str:
+    """What the point-contact plant of this run is, with its grasp matrix's condition number at t = 0."""
+    printed_E = plant.get("point_contact_E") == "printed"
+    text = ("This run's plant is the authors' point-contact model (their Simulink plant, run by the FMU with "
+            "grasp = 1: each hand held along the object's normal only, so each arm's A = B_i a_i has rank 1 and "
+            "their feedback K_v A s acts along the normals), with the grasp matrix's E(3,4) = "
+            + ("+L/2 as their code prints it" if printed_E else "-L/2 (their sign error corrected)")
+            + (", Y2 as their Y2_position.m has it" if plant.get("point_contact_Y2") == "printed" else "")
+            + f" and object inertia {_num(plant.get('object_inertia'))} kg m^2")
+    condition = _initial_grasp_condition(plant)
+    if condition is not None:
+        text += f"; its E has condition number {condition:.3g} at t = 0"
+    return text + "."
+
+
+def _initial_grasp_condition(plant: dict) -> float | None:
+    """2-norm condition number of the point contact's E at the run's initial state (a model evaluation)."""
+    from dualarm.config import PlantSection
+    from dualarm_plant import PlantError, PointContactChain
+
+    try:
+        section = PlantSection.model_validate(plant)
+        chain = PointContactChain(section.params())
+        z = np.asarray(section.initial.z, dtype=float)
+        q = section.initial.q if section.initial.q is not None else chain.initial_joint_angles(z)
+        state = chain.terms(z, np.asarray(section.initial.dz, dtype=float), np.asarray(q, dtype=float))
+    except (PlantError, ValueError):
+        return None
+    return float(np.linalg.cond(np.reshape(state.E, (3, 4))))
+
+
+def _against_table1(ctrl: dict, names: list[str], types: dict, where: str, nn_verdicts: list[bool]) -> list[str]:
+    """One sentence per controller of ``names`` (type ftsmc or nn_ftsmc) comparing its RMSE with the paper's
+    column of its type: the ratios and whether they are within 1.5x on every axis (appended, for the
+    NN-FTSMCs, to ``nn_verdicts``)."""
+    from dualarm.report import PAPER_RMSE    # report imports this module
+
+    out = []
+    for name in names:
+        kind = types[name]
+        paper, label = PAPER_RMSE[kind], "FTSMC" if kind == "ftsmc" else "NN-FTSMC"
+        m = ctrl.get(name)
+        if m is None:
+            continue
+        r = m.get("rmse") or {}
+        if m["status"] != "ok" or any(r.get(a) is None for a in AXES):
+            out.append(f"In {where} {name} {m['status']}" + (f" ({m['error']})" if m.get("error") else "") + ".")
+            close = False
+        else:
+            ratios = [r[a] / paper[a] for a in AXES]
+            close = all(1 / 1.5 <= v <= 1.5 for v in ratios)
+            out.append(f"In {where} {name} has RMSE ({', '.join(_num(r[a]) for a in AXES)}) against the paper's "
+                       f"{label} ({', '.join(_num(paper[a]) for a in AXES)}): ratios "
+                       f"{', '.join(_num(v) for v in ratios)}, " + ("within" if close else "not within")
+                       + " 1.5x on every axis.")
+        if kind == "nn_ftsmc":
+            nn_verdicts.append(close)
+    return out

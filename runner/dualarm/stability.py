@@ -90,6 +90,9 @@ class _Loop:
     """The linearised loop of one controller of one config, for any period and gain factor."""
 
     def __init__(self, config: ExperimentConfig, spec: ControllerSpec) -> None:
+        if config.plant.grasp == "point_contact":
+            raise NotImplementedError("the predictor's model is the rigid grasp's (state [z, dz], joint angles by "
+                                      "inverse kinematics); the point-contact plant (state [z, dz, q]) is not modelled")
         self.config, self.spec = config, spec
         pc = config.plant_config()
         self.plant_config = pc
@@ -306,6 +309,13 @@ def cli_stability(args) -> int:
     except ConfigError as exc:
         print("\n".join(exc.errors), file=sys.stderr)
         return 2
+    if config.plant.grasp == "point_contact":
+        out = predictions(config)       # each {"error": why not}
+        if args.json:
+            print(json.dumps({"controllers": out}))
+        else:
+            print("\n".join(f"{name}: not predicted: {p['error']}" for name, p in out.items()))
+        return 0
     verdicts = predict_all(config)
     if args.json:
         print(json.dumps({"controllers": {name: v.as_json() for name, v in verdicts.items()}}))

@@ -19,6 +19,16 @@ static void t_congruence(const double x[9], double out[9]) {
     out[6] = x[6] + s21; out[7] = s21; out[8] = x[8];
 }
 
+/* point_contact._norm_inf: largest absolute row sum of a 3x3 matrix */
+static double norm_inf(const double M[9]) {
+    double worst = 0.0;
+    for (int i = 0; i < 3; i++) {
+        double row = fabs(M[3 * i]) + fabs(M[3 * i + 1]) + fabs(M[3 * i + 2]);
+        if (row > worst) worst = row;
+    }
+    return worst;
+}
+
 /* point_contact._mat3_vec */
 static void mat3_vec(const double M[9], double v0, double v1, double v2, double out[3]) {
     out[0] = M[0] * v0 + M[1] * v1 + M[2] * v2;
@@ -120,6 +130,12 @@ DaStatus da_pc_evaluate(const DaChain *chain, const double z[3], const double dz
                                "point-contact E E^T", message, size);
         if (status != DA_OK) return status;
         W[j] = col[0]; W[3 + j] = col[1]; W[6 + j] = col[2];
+    }
+    double condition = norm_inf(EEt) * norm_inf(W);
+    if (!(condition * DA_RANK_TOLERANCE < 1.0)) {
+        snprintf(message, size, "point-contact E E^T singular (condition number %.3g) at z = [%.17g, %.17g, %.17g]",
+                 condition, z[0], z[1], z[2]);
+        return DA_SINGULAR;
     }
     for (int r = 0; r < 4; r++)
         for (int j = 0; j < 3; j++)

@@ -101,16 +101,22 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str,
 
 
 def _check_initial(config: ExperimentConfig, source: str) -> list[str]:
-    """The plant (the FMU's physics) can start at ``plant.initial``: both arms reach it, clear of singular poses."""
+    """The plant (the FMU's physics) can start at ``plant.initial``: both arms reach it, clear of singular poses
+    (for the point contact: its initial state evaluates, E E^T and Hp regular)."""
     problem = _plant_problem(config.plant_config())
     if problem is None:
         return []
     key, text = problem
     if key == "plant":
         return [f"{source}: plant: expected parameters the plant FMU accepts (after uncertainty), got {text}"]
+    initial = config.plant.initial
+    if config.plant.grasp == "point_contact":
+        return [f"{source}: plant.initial: expected a state the point-contact plant can start from (its E E^T and "
+                f"Hp regular, arm Jacobian condition <= plant.max_condition = {config.plant.max_condition:g}), got "
+                f"z = {_show(list(initial.z))}, q = {_show(None if initial.q is None else list(initial.q))} ({text})"]
     return [f"{source}: plant.initial.z: expected a pose both arms can reach (plant geometry) with arm Jacobian "
             f"condition <= plant.max_condition = {config.plant.max_condition:g}, "
-            f"got {_show(list(config.plant.initial.z))} ({text})"]
+            f"got {_show(list(initial.z))} ({text})"]
 
 
 @functools.lru_cache(maxsize=256)   # a sweep over gains or seeds builds the same plant for every run
@@ -119,6 +125,8 @@ def _plant_problem(plant_config: PlantConfig) -> tuple[str, str] | None:
     flattened and checked by the FMU's own rules, then the plant built at its initial state."""
     try:
         checked = unflatten(flatten(plant_config))
+    except PlantError as exc:          # a point contact without initial.q whose hands cannot reach z0
+        return "plant.initial.z", str(exc)
     except ValueError as exc:
         return "plant", str(exc)[:300]
     try:

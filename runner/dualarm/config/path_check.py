@@ -58,7 +58,13 @@ _PATH_MEMO_SIZE = 256
 
 
 def _path_problems(config: _PathInputs) -> list[str]:
-    """The problems of :func:`_check_path`, each ``<key path>: expected ..., got ...``."""
+    """The problems of :func:`_check_path`, each ``<key path>: expected ..., got ...``.
+
+    None for the point contact: its joint angles are states, not inverse kinematics of the path, so no pose
+    of the path is out of reach in advance (the plant refuses a singular pose when the run gets there).
+    """
+    if config.plant.grasp == "point_contact":
+        return []
     limit = config.plant.max_condition
     nominal = config.plant.params()
     plant = config.uncertainty.perturb(nominal, config.seed)

@@ -32,6 +32,9 @@ class InitialSection(_Model):
 
     z: _vector(3, unit="m, m, rad") = Field(_I.z, description="object pose x, y (m), theta (rad)")
     dz: _vector(3, unit="m/s, m/s, rad/s") = Field(_I.dz, description="object velocity")
+    q: _vector(6, unit="rad") | None = Field(
+        None, description="point contact only: joint angles at t = 0 (arm 1 joints 1-3, then arm 2), states of "
+                          "their own; null places the hands at their grasp points at z (inverse kinematics)")
 
 
 class PlantSection(_Model):
@@ -48,8 +51,20 @@ class PlantSection(_Model):
     hand_angles: _vector(2, unit="rad") = Field(_P.hand_angles, description="rad, phi_Ei = theta + alpha_i")
     object_mass: PhysicalPositive = Field(_P.object_mass, description="kg")
     object_inertia: PhysicalPositive = Field(_P.object_inertia, description="kg m^2, about the centre of mass")
-    object_size: _vector(2, "positive", "m") = Field(_P.object_size, description="m, width and height (drawing only)")
+    object_size: _vector(2, "positive", "m") = Field(_P.object_size,
+                                                     description="m, width and height (drawing; the width is the "
+                                                                 "point contact's L)")
     gravity: _number("non-negative", PHYSICAL_BOUND) = Field(_P.gravity, description="m/s^2, along -y")
+    grasp: Literal["rigid", "point_contact"] = Field(
+        _P.grasp, description="rigid: each hand welded to its grasp point (math.md); point_contact: the authors' "
+                              "Simulink model, each hand held along the object's normal only, joint angles "
+                              "integrated (the FMU's structural parameter grasp)")
+    point_contact_E: Literal["corrected", "printed"] = Field(
+        _P.point_contact_E, description="point contact: E(3,4) = -L/2 (corrected, their F_force.m) or +L/2 "
+                                        "(printed, their plant and controller)")
+    point_contact_Y2: Literal["corrected", "printed"] = Field(
+        _P.point_contact_Y2, description="point contact: Y2 with cos(theta) (corrected) or sin(theta) (printed, "
+                                         "their Y2_position.m)")
     initial: InitialSection = InitialSection()
     max_condition: Positive = Field(_S.max_condition,
                                     description="largest arm Jacobian condition number the plant (and the path "
@@ -315,7 +330,8 @@ class ExperimentConfig(_Model):
     def plant_config(self) -> PlantConfig:
         """What the FMU is initialised with: perturbed parameters, initial state, integrator."""
         return PlantConfig(params=self.uncertainty.perturb(self.nominal_params(), self.seed),
-                           initial=InitialState(z=self.plant.initial.z, dz=self.plant.initial.dz),
+                           initial=InitialState(z=self.plant.initial.z, dz=self.plant.initial.dz,
+                                                q=self.plant.initial.q),
                            integrator=IntegratorSettings(step=self.timing.plant_step,
                                                          max_condition=self.plant.max_condition))
 

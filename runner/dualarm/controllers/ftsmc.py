@@ -16,12 +16,12 @@ evaluated without building the matrices. With the point-contact grasp (``grasp: 
 model is the authors' (``PointContactChain``): ``f_0 + J_B^T E^+ F_z^d`` is then their
 ``Hp zddot_r + Cp zdot_r + Gp``, and with ``K2 = K3 = 0`` and ``exponent = 2`` the law is their code's
 ``tau = f_n + K_v A s`` (``DAR_SMC_controller_noAdap.m``) but for the term ``beta a |e|^(a-1) edot`` of
-``zddot_r``, which their code writes ``beta a |e|`` (``reference_acceleration: authors`` selects it).
+``zddot_r``, which their code writes ``beta a (a - 1) |e|`` (``reference_acceleration: authors`` selects it).
 """
 
 from __future__ import annotations
 
-from typing import Annotated
+from typing import Annotated, Literal
 
 import numpy as np
 from pydantic import Field
@@ -51,7 +51,7 @@ def sig(e: np.ndarray | float, a: float) -> np.ndarray | float:
 
 def reference_velocity(e: np.ndarray | float, de: np.ndarray | float, dz_d: np.ndarray | float,
                        ddz_d: np.ndarray | float, gamma: np.ndarray | float, beta: np.ndarray | float,
-                       a: float) -> tuple[np.ndarray | float, np.ndarray | float]:
+                       a: float, authors: bool = False) -> tuple[np.ndarray | float, np.ndarray | float]:
     """Reference velocity and acceleration of eq. 6 and its time derivative, element-wise.
 
     Every argument is either an array (3,) or the Python float of one coordinate (the controller's
@@ -63,6 +63,9 @@ def reference_velocity(e: np.ndarray | float, de: np.ndarray | float, dz_d: np.n
     dz_d, ddz_d : (3,)  desired velocity and acceleration
     gamma, beta : (3,)  diagonal gains, 1/s and 1/s per unit^(a-1)
     a : exponent m/n, >= 1 (for a < 1 the derivative is unbounded at e = 0)
+    authors : ``ddz_r`` as the authors' code has it (``DAR_SMC_controller_noAdap.m``:
+        ``beta*alpha_s*(abs(e).*(alpha_s-1))``), ``zddot_d + gamma edot + beta a (a - 1) |e|``: not the
+        derivative of ``dz_r`` (no ``edot`` in the last term, ``|e|`` for ``|e|^(a-1)``)
 
     Returns
     -------
@@ -70,6 +73,8 @@ def reference_velocity(e: np.ndarray | float, de: np.ndarray | float, dz_d: np.n
     ddz_r : (3,)  ``zddot_d + gamma edot + beta a |e|^(a-1) edot``
     """
     dz_r = dz_d + gamma * e + beta * sig(e, a)
+    if authors:
+        return dz_r, ddz_d + gamma * de + (a * beta) * ((a - 1.0) * abs(e))
     ddz_r = ddz_d + gamma * de + (a * beta) * abs(e) ** (a - 1.0) * de
     return dz_r, ddz_r
 
@@ -88,6 +93,8 @@ class FTSMCSettings(ControllerSettings):
     K3 : (3,)  (N, N, N m), switching gain on sat(s_0)
     boundary_layer : width of sat(s), rad/s
     boundary_layer_0 : width of sat(s_0), (m/s, m/s, rad/s)
+    reference_acceleration : "exact" (``zddot_r`` the derivative of ``zdot_r``, math.md) | "authors" (the
+        authors' code's ``zddot_d + gamma edot + beta a (a - 1) |e|``, :func:`reference_velocity`)
     """
 
     K1: Vec6 = (100.0,) * 6
@@ -98,6 +105,7 @@ class FTSMCSettings(ControllerSettings):
     K3: Vec3 = (50.0,) * 3
     boundary_layer: PositiveGain = 0.1
     boundary_layer_0: PositiveGain = 0.1
+    reference_acceleration: Literal["exact", "authors"] = "exact"
 
 
 @register("ftsmc")
@@ -116,6 +124,7 @@ class FTSMC(Controller):
         self._K3 = np.array(st.K3)
         self._gamma = [float(v) for v in st.gamma]
         self._beta = [float(v) for v in st.beta]
+        self._authors = st.reference_acceleration == "authors"
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m, by eq. 21."""
@@ -127,7 +136,7 @@ class FTSMC(Controller):
                                                              ref.dz_d.tolist(), ref.ddz_d.tolist(), self._gamma,
                                                              self._beta):
             e_i, de_i = z_d - z_i, dz_d - dz_i
-            v, w = reference_velocity(e_i, de_i, dz_d, ddz_d, gamma, beta, st.exponent)
+            v, w = reference_velocity(e_i, de_i, dz_d, ddz_d, gamma, beta, st.exponent, self._authors)
             e.append(e_i)
             de.append(de_i)
             dz_r.append(v)
