@@ -57,7 +57,8 @@ def initial_dependencies() -> dict[str, tuple[str, ...]]:
     Each parameter in turn is moved (relative 1e-3 plus 1e-3, an elbow flipped, a code such as
     ``grasp`` set to another of its codes) at the default configuration, at one with a moving initial
     velocity (so that velocity-dependent terms are not hidden by zero rates) and at that one with the
-    point-contact grasp (whose outputs depend on ``q0`` and the object's width); an output depends on
+    point-contact grasp and arm 1's first joint turned by 0.01 rad (whose outputs depend on ``q0`` and
+    the object's width, and whose E is regular with either sign of E(3,4)); an output depends on
     it if it changes at any base point, or if the moved configuration is refused (the outputs then
     depend on it for being defined at all).
     ``condition`` is the worse of the two arms' condition numbers: a small move shows only the worse
@@ -65,7 +66,8 @@ def initial_dependencies() -> dict[str, tuple[str, ...]]:
     """
     names = [s.name for s in OUTPUT_SCALARS]
     moving = flat.flatten(replace(PlantConfig(), initial=replace(PlantConfig().initial, dz=(0.05, -0.03, 0.2))))
-    bases = [flat.flatten(PlantConfig()), moving, {**moving, "grasp": 1.0}]
+    # the point contact with arm 1's hand moved along the object (Y_1 != Y_2): regular with either E
+    bases = [flat.flatten(PlantConfig()), moving, {**moving, "grasp": 1.0, "q0[1]": moving["q0[1]"] + 0.01}]
     codes = {s.name: [number for _, number in f.codes] for f in flat.FIELDS if f.codes for s in f.scalars()}
     depends: dict[str, list[str]] = {n: [] for n in names}
     for p in flat.PARAMETERS:

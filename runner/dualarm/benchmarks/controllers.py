@@ -146,7 +146,7 @@ class _CachedModel:
         self.terms_result = None
         self.products = (None, None, None)
 
-    def terms(self, z: np.ndarray, dz: np.ndarray):
+    def terms(self, z: np.ndarray, dz: np.ndarray, q: np.ndarray | None = None):
         return self.terms_result
 
     def joint_rates(self, terms, y: np.ndarray) -> np.ndarray:

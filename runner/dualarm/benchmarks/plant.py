@@ -10,6 +10,8 @@
 - ``native_fmpy_step_us``: the native FMU the same way (target <= 15).
 - ``native_step_us``: the native FMU from C, ``fmi2SetReal`` + ``fmi2DoStep`` + ``fmi2GetReal`` timed in a
   C loop (``fmu_loop.c``, compiled on first use; target <= 3).
+- ``point_contact_plant_step_us``, ``point_contact_native_fmpy_step_us``: the same as ``plant_step_us`` and
+  ``native_fmpy_step_us`` with the point-contact grasp (``grasp = 1``: 12 states, a 6x3 least squares).
 
 Time is this process's CPU time (other processes on a shared machine do not count). The Python-side
 figures are medians over interleaved blocks of ``block`` steps, so that cache and frequency effects hit
@@ -36,6 +38,7 @@ from dualarm_fmu.native_build import cache_dir, compile_shared, sources_sha256
 
 H = 1e-3
 PARAMETERS = {"gravity": 0.0}
+CONTACT_PARAMETERS = {**PARAMETERS, "grasp": 1.0}
 C_LOOP = Path(__file__).with_name("fmu_loop.c")
 
 
@@ -71,19 +74,24 @@ def measure(blocks: int = 150, block: int = 20, c_steps: int = 20000) -> dict:
     dict
         ``plant_step_us``, ``plant_step_without_outputs_us``, ``plant_step_floats_us``, ``python_fmu_step_us``,
         ``python_fmu_overhead``, ``native_fmpy_step_us``, ``native_step_us``, ``native_speed_up``
-        (``plant_step_us / native_fmpy_step_us``).
+        (``plant_step_us / native_fmpy_step_us``), ``point_contact_plant_step_us``,
+        ``point_contact_native_fmpy_step_us``.
     """
     plant = Plant(flat.unflatten(PARAMETERS))
+    contact = Plant(flat.unflatten(CONTACT_PARAMETERS))
     tau = np.zeros(6)
     tau_d = np.zeros(6)
     tau_floats = tau.tolist()
     tau_d_floats = tau_d.tolist()
     clock = time.process_time_ns
     native_path = build_fmu(backend="native")
-    samples: dict[str, list[int]] = {k: [] for k in ("python_fmu", "plant", "floats", "bare", "native")}
-    with PlantFMU(build_fmu(backend="python")) as python_fmu, PlantFMU(native_path) as native:
+    samples: dict[str, list[int]] = {k: [] for k in ("python_fmu", "plant", "floats", "bare", "native", "contact",
+                                                     "native_contact")}
+    with PlantFMU(build_fmu(backend="python")) as python_fmu, PlantFMU(native_path) as native, \
+            PlantFMU(native_path, "contact") as native_contact:
         python_fmu.initialize(PARAMETERS)
         native.initialize(PARAMETERS)
+        native_contact.initialize(CONTACT_PARAMETERS)
         for b in range(blocks):
             t0 = clock()
             for k in range(b * block, (b + 1) * block):
@@ -105,7 +113,15 @@ def measure(blocks: int = 150, block: int = 20, c_steps: int = 20000) -> dict:
             for _ in range(block):
                 plant.step(tau, tau_d, H)
             t5 = clock()
-            for key, ns in zip(samples, (t1 - t0, t2 - t1, t4 - t3, t5 - t4, t3 - t2)):
+            for _ in range(block):
+                contact.step(tau, tau_d, H)
+                contact.outputs()
+            t6 = clock()
+            for k in range(b * block, (b + 1) * block):
+                native_contact.step(k * H, H, tau, tau_d)
+                native_contact.read()
+            t7 = clock()
+            for key, ns in zip(samples, (t1 - t0, t2 - t1, t4 - t3, t5 - t4, t3 - t2, t6 - t5, t7 - t6)):
                 samples[key].append(ns)
     us = {key: statistics.median(values) / block * 1e-3 for key, values in samples.items()}
     return {"plant_step_us": round(us["plant"], 2), "plant_step_without_outputs_us": round(us["bare"], 2),
@@ -113,4 +129,6 @@ def measure(blocks: int = 150, block: int = 20, c_steps: int = 20000) -> dict:
             "python_fmu_overhead": round(us["python_fmu"] / us["plant"] - 1.0, 4),
             "native_fmpy_step_us": round(us["native"], 2),
             "native_step_us": round(native_c_step_us(native_path, c_steps), 3),
-            "native_speed_up": round(us["plant"] / us["native"], 1)}
+            "native_speed_up": round(us["plant"] / us["native"], 1),
+            "point_contact_plant_step_us": round(us["contact"], 2),
+            "point_contact_native_fmpy_step_us": round(us["native_contact"], 2)}
