@@ -37,6 +37,9 @@ controllers:
     boundary_layer: 1.0
     boundary_layer_0: 1.0
 baseline: ftsmc
+# The report compares this run with the paper's Table 1 and Figs. 2-5: its FTSMC is the controller of
+# type ftsmc, its NN-FTSMC the one of type nn_ftsmc (README, "Comparing with the paper").
+paper: table1
 timing:
   duration: 3.0
   control_period: 1.0e-3

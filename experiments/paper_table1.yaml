@@ -51,6 +51,9 @@ controllers:
     object_wrench: nominal+network
     adaptation_sign: derived
 baseline: ftsmc
+# The report compares this run with the paper's Table 1 and Figs. 2-5: its FTSMC is the controller of
+# type ftsmc, its NN-FTSMC the one of type nn_ftsmc (README, "Comparing with the paper").
+paper: table1
 timing:
   duration: 3.0
   control_period: 0.8e-3

@@ -35,6 +35,13 @@ def any_fmu(request: pytest.FixtureRequest) -> tuple[str, Path]:
     return request.param, request.getfixturevalue(name)
 
 
+@pytest.fixture()
+def use_fmu(monkeypatch: pytest.MonkeyPatch, fmu_path: Path) -> Path:
+    """``dualarm run`` uses the session's FMU instead of building its own."""
+    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
+    return fmu_path
+
+
 @pytest.fixture(scope="session")
 def holding_torque() -> np.ndarray:
     """Joint torques (6,), N m, that hold the default plant at rest at its start pose (A^T (tau - G) = g_z)."""

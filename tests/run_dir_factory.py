@@ -22,9 +22,9 @@ from dualarm.metrics import controller_metrics, improvements, internal_wrenches
 from dualarm.trajectory import QuinticPath
 from dualarm_plant import ClosedChain
 
-#: Tracking-error amplitudes (m, m, rad) of the fabricated runs.
+#: Tracking-error amplitudes (m, m, rad) of the fabricated runs, by controller type.
 ERROR_SCALES = {"ftsmc": np.array([4e-3, 3e-3, 2e-2]), "nn_ftsmc": np.array([1e-3, 1.2e-3, 6e-3])}
-#: Sizes of the signals each controller records (as the controllers declare them).
+#: Sizes of the signals each controller type records (as the controllers declare them).
 SIGNALS = {"ftsmc": {"s": 6, "s_0": 3, "Fz_d": 3},
            "nn_ftsmc": {"s": 6, "s_0": 3, "Dhat": 6, "Fz_d": 3, "W_norm": 1, "W0_norm": 1}}
 
@@ -34,7 +34,7 @@ def _columns(name: str, size: int) -> list[str]:
 
 
 def _timeseries(t: np.ndarray, name: str, config, chain: ClosedChain) -> dict[str, np.ndarray]:
-    """One controller's columns (signal name -> (N, size) array), in the brief's order."""
+    """One controller's columns (signal name -> (N, size) array), in the brief's order; ``name`` its type."""
     n = t.size
     z_d, dz_d, _ = QuinticPath(config.trajectory).evaluate(t)
     e = ERROR_SCALES[name] * np.exp(-t / 0.5)[:, None] * np.sin(np.outer(t, [7.0, 9.0, 11.0]) + 0.3)
@@ -68,8 +68,10 @@ def _write_csv(path: Path, cols: dict[str, np.ndarray]) -> None:
 
 def make_run_dir(path: Path, *, duration: float = 0.4, control_period: float = 0.002,
                  diverge: str | None = None, ablations: bool = True,
-                 outputs: dict | None = None) -> Path:
-    """Write a complete run directory with controllers ``ftsmc`` and ``nn_ftsmc`` into ``path``.
+                 outputs: dict | None = None, paper: str | dict | None = "table1",
+                 controllers: tuple[tuple[str, str], ...] = (("ftsmc", "ftsmc"), ("nn_ftsmc", "nn_ftsmc"))) -> Path:
+    """Write a complete run directory into ``path``: by default controllers ``ftsmc`` and ``nn_ftsmc``
+    (types ftsmc, nn_ftsmc) compared with the paper (``paper: table1``).
 
     Parameters
     ----------
@@ -77,13 +79,17 @@ def make_run_dir(path: Path, *, duration: float = 0.4, control_period: float = 0
     diverge : name of a controller whose run stops at 60 % of the duration (last sample NaN).
     ablations : write one ablation (config and metrics.json).
     outputs : the config's ``outputs`` block (default: everything on).
+    paper : the config's ``paper`` key.
+    controllers : (name, type) of each controller, types ftsmc or nn_ftsmc; the first is the baseline.
     """
     raw = {"name": "fabricated_table1", "description": "A fabricated run for report tests.", "seed": 1,
-           "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+           "controllers": [{"name": n, "type": t} for n, t in controllers], "baseline": controllers[0][0],
+           "paper": paper,
            "timing": {"duration": duration, "control_period": control_period, "plant_step": control_period / 2},
            "outputs": outputs if outputs is not None else {"plots": "all", "animation": True}}
+    names = [n for n, _ in controllers]
     if ablations:
-        raw["ablations"] = [{"name": "normalised_rbf", "set": {"controllers.nn_ftsmc.rbf.normalised": True}}]
+        raw["ablations"] = [{"name": "normalised_rbf", "set": {f"controllers.{names[-1]}.rbf.normalised": True}}]
     config = ExperimentConfig.model_validate(raw)   # schema only: the path checks are not the report's
     chain = ClosedChain(config.plant_config().params)
     t_full = 0.0 + np.arange(config.timing.steps + 1) * control_period
@@ -91,7 +97,7 @@ def make_run_dir(path: Path, *, duration: float = 0.4, control_period: float = 0
     controllers = {}
     for spec in config.controllers:
         t = t_full[: int(0.6 * t_full.size)] if spec.name == diverge else t_full
-        cols = _timeseries(t, spec.name, config, chain)
+        cols = _timeseries(t, spec.type, config, chain)
         controllers[spec.name] = {
             "status": "diverged" if spec.name == diverge else "ok",
             "error": f"tracking error past bound at t = {t[-1]:.4f} s" if spec.name == diverge else None,
@@ -100,14 +106,14 @@ def make_run_dir(path: Path, *, duration: float = 0.4, control_period: float = 0
         if spec.name == diverge:
             cols["z"][-1] = cols["e"][-1] = np.nan
         _write_csv(path / "timeseries" / f"{spec.name}.csv", cols)
-    metrics = {"baseline": "ftsmc", "controllers": controllers,
-               "improvement_pct": improvements(controllers, "ftsmc"), "ablations": []}
+    metrics = {"baseline": names[0], "controllers": controllers,
+               "improvement_pct": improvements(controllers, names[0]), "ablations": []}
     if ablations:
-        base = controllers["ftsmc"]["rmse"]
+        base = controllers[names[0]]["rmse"]
         metrics["ablations"].append({
-            "name": "normalised_rbf", "set": {"controllers.nn_ftsmc.rbf.normalised": True},
-            "controllers": {"ftsmc": {"rmse": dict(base), "status": "ok"},
-                            "nn_ftsmc": {"rmse": {a: 0.9 * v for a, v in base.items()}, "status": "ok"}}})
+            "name": "normalised_rbf", "set": {f"controllers.{names[-1]}.rbf.normalised": True},
+            "controllers": {names[0]: {"rmse": dict(base), "status": "ok"},
+                            names[-1]: {"rmse": {a: 0.9 * v for a, v in base.items()}, "status": "ok"}}})
     (path / "config.yaml").write_text(yaml.safe_dump(config.model_dump(mode="json"), sort_keys=False))
     (path / "versions.json").write_text(json.dumps(
         {"dualarm": "0.1.0", "fmu_sha256": "0" * 64, "numpy": np.__version__, "fmpy": "0.3.32",

@@ -28,13 +28,6 @@ def vector(frame: pd.DataFrame, name: str, size: int) -> np.ndarray:
     return frame[[f"{name}[{i}]" for i in range(1, size + 1)]].to_numpy()
 
 
-@pytest.fixture()
-def use_fmu(monkeypatch, fmu_path):
-    """``dualarm run`` uses the session's FMU instead of building its own."""
-    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
-    return fmu_path
-
-
 @pytest.fixture(scope="module")
 def short_run(tmp_path_factory, fmu_path):
     """``dualarm run experiments/paper_table1.yaml`` for 0.2 s with one ablation; (exit code, out dir, json line)."""

@@ -21,13 +21,6 @@ SHORT = ["--set", "timing.duration=0.01", "--set", "ablations=[]", "--set", "out
          "--set", "outputs.plots=[]"]
 
 
-@pytest.fixture()
-def use_fmu(monkeypatch, fmu_path):
-    """``dualarm run`` uses the session's FMU instead of building one."""
-    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
-    return fmu_path
-
-
 def snapshot(root: Path) -> dict[str, tuple]:
     """Every entry under ``root`` (itself included): kind, content (files), mode and mtime."""
     out = {}

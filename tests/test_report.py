@@ -14,7 +14,8 @@ from PIL import Image
 from dualarm.animation import frame_times, joint_points
 from dualarm.cli import main
 from dualarm.plots import MAX_POINTS, envelope
-from dualarm.report import PAPER_IMPROVEMENT, PAPER_RMSE, write_report
+from dualarm.paper import TABLE1_IMPROVEMENT as PAPER_IMPROVEMENT, TABLE1_RMSE as PAPER_RMSE
+from dualarm.report import write_report
 from dualarm_plant import PlanarArms, PlantParams
 from run_dir_factory import make_run_dir
 

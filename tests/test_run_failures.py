@@ -43,12 +43,6 @@ class BrokenInit(FTSMC):
 '''
 
 
-@pytest.fixture()
-def use_fmu(monkeypatch, fmu_path):
-    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
-    return fmu_path
-
-
 def controllers_of(out: Path) -> dict:
     return json.loads((out / "metrics.json").read_text())["controllers"]
 

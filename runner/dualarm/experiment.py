@@ -303,7 +303,8 @@ def versions(fmu_path: Path) -> dict[str, str]:
 def _shared_key(config: ExperimentConfig) -> str:
     """Everything but the controllers that a run depends on (two equal keys give equal runs)."""
     return json.dumps(config.model_dump(mode="json", exclude={"name", "description", "controllers", "baseline",
-                                                              "outputs", "ablations", "sweep"}), sort_keys=True)
+                                                              "outputs", "ablations", "sweep", "paper"}),
+                      sort_keys=True)
 
 
 def _run_all(fmu: PlantFMU, config: ExperimentConfig, cache: dict, progress: Any) -> dict[str, ControllerRun]:
@@ -371,7 +372,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
             write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
         write_json(tmp / "metrics.json", _finite(metrics))
         write_metrics_csv(tmp / "metrics.csv", metrics)
-        write_report(tmp)
+        write_report(tmp, simulated=True)
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
     return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
 

@@ -1,4 +1,5 @@
-"""The report's figures: the paper's Figs. 2-6 and the signals behind them, as PNG files.
+"""The report's figures: disturbance, tracking, object wrench (the paper's Figs. 2-6) and the signals behind
+them, as PNG files; titles carry the paper's figure numbers only for a run compared with the paper.
 
 Every figure is drawn on a pyplot-free :class:`matplotlib.figure.Figure` (Agg canvas),
 so drawing never touches global state or a display. Lines are decimated to a
@@ -9,7 +10,7 @@ chattering signal and so does not change the picture.
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
@@ -46,11 +47,18 @@ class PlotData:
     experiment : the experiment's name (in every title).
     runs : controller name -> its timeseries (the run directory's CSV columns), config order.
     diverged : controller name -> time at which its run stopped, s (diverged runs only).
+    paper : the paper's role ("ftsmc", "nn_ftsmc") -> the controller standing for it; empty for a run
+        not compared with the paper (no paper figure numbers, no ``paper_figures`` page).
     """
 
     experiment: str
     runs: dict[str, pd.DataFrame]
     diverged: dict[str, float]
+    paper: dict[str, str] = field(default_factory=dict)
+
+    def figure(self, number: int) -> str:
+        """``"Fig. <number> - "`` for a run compared with the paper, else nothing (a title's prefix)."""
+        return f"Fig. {number} - " if self.paper else ""
 
 
 def columns(frame: pd.DataFrame, name: str, size: int) -> np.ndarray:
@@ -175,7 +183,7 @@ def plot_disturbance(data: PlotData) -> Figure:
                   label=rf"$\tau_{{d,{arm + 1}{joint + 1}}}$")
         ax.set_ylabel(f"arm {arm + 1}: " + r"$\tau_d$ (N m)")
         ax.legend(fontsize="small", ncol=3)
-    return _finish(fig, axes, f"{data.experiment}: Fig. 2 - external disturbances (as applied to {name})")
+    return _finish(fig, axes, f"{data.experiment}: {data.figure(2)}external disturbances (as applied to {name})")
 
 
 def plot_tracking(data: PlotData, axis: str) -> Figure:
@@ -196,13 +204,13 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     top.set_ylabel(f"${sym}$ ({unit})")
     bottom.set_ylabel(f"$e_{{{sym}}} = {sym}_d - {sym}$ ({unit})")
     top.legend(fontsize="small")
-    return _finish(fig, axes, f"{data.experiment}: Fig. {_FIG_NUMBER[axis]} - object {axis} and tracking error")
+    return _finish(fig, axes, f"{data.experiment}: {data.figure(_FIG_NUMBER[axis])}object {axis} and tracking error")
 
 
 def plot_object_wrench(data: PlotData) -> Figure:
     """Fig. 6: the total wrench F_z = E F at the object centre."""
     labels = [(f"$F_{{z}}$ {comp}", unit) for comp, unit in _WRENCH]
-    return _per_controller_grid(data, "Fz", 3, labels, f"{data.experiment}: Fig. 6 - total forces and moment "
+    return _per_controller_grid(data, "Fz", 3, labels, f"{data.experiment}: {data.figure(6)}total forces and moment "
                                 "at the object centre", rows=3)
 
 
@@ -296,7 +304,7 @@ def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[
         elif plot == "sliding":
             if any(has_signal(f, "s_0") or has_signal(f, "s") for f in data.runs.values()):
                 out.append(("sliding_variables", lambda: plot_sliding(data)))
-        elif plot == "paper_figures":
+        elif plot == "paper_figures" and data.paper:
             from dualarm.paper_figures import plot_paper_figures
             out.append(("paper_figs2-5", lambda: plot_paper_figures(data)))
     return out
@@ -314,7 +322,8 @@ def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES
     ----------
     data : PlotData
     out_dir : directory for the PNG files.
-    which : names from :data:`PLOT_NAMES`; ``estimates`` gives one file per controller with a network.
+    which : names from :data:`PLOT_NAMES`; ``estimates`` gives one file per controller with a network,
+        ``paper_figures`` a file only for a run compared with the paper (``data.paper``).
 
     Returns
     -------

@@ -22,8 +22,9 @@ import pandas as pd
 import yaml
 from pydantic import ValidationError
 
-from dualarm.config import OutputsSection, PlantSection, UncertaintySection
+from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
+from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
 from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
@@ -33,13 +34,8 @@ from dualarm_plant import PlantParams
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
 
-#: The paper's Table 1 (RMSE; m, m, rad), by controller type.
-PAPER_RMSE = {"nn_ftsmc": {"x": 0.003, "y": 0.0042, "theta": 0.0177},
-              "ftsmc": {"x": 0.0122, "y": 0.0102, "theta": 0.0564}}
-PAPER_NAMES = {"nn_ftsmc": "NN-FTSMC", "ftsmc": "FTSMC"}
-#: The paper's improvement of NN-FTSMC over FTSMC, %.
-PAPER_IMPROVEMENT = {"x": 75.7, "y": 59.01, "theta": 68.62}
-PAPER_PERIOD = 1e-3  # s, the authors' Simulink fixed step
+#: Where the report's equations and model notes are documented (in the dualarm repository).
+DOCS_MATH, DOCS_AUTHORS = "docs/math.md", "docs/authors-model.md"
 
 _UNITS = {"x": "m", "y": "m", "theta": "rad"}
 
@@ -57,9 +53,10 @@ MODEL_ASSUMPTIONS = (
     "Links are rigid bodies with the given mass, centre-of-mass distance and inertia; no joint friction, "
     "no actuator limits.",
     "The object is a planar rigid body: H_z = diag(m_o, m_o, I_o), C_z = 0, g_z = [0, m_o g, 0].",
-    "sgn in the control law is replaced by a boundary-layer saturation (paper, section 4).",
     "The same disturbance signal is applied to every controller of the run.",
 )
+#: Said of a run with a sliding-mode controller (one with a ``boundary_layer`` setting).
+SATURATION_ASSUMPTION = "sgn in the sliding-mode control laws is replaced by a boundary-layer saturation."
 
 
 @dataclass(frozen=True)
@@ -73,6 +70,8 @@ class RunRecord:
     versions : versions.json
     metrics : metrics.json
     runs : controller name -> its timeseries, in config order
+    paper : the paper's role ("ftsmc", "nn_ftsmc") -> the controller standing for it (config ``paper``;
+        empty when the run is not compared with the paper)
     """
 
     run_dir: Path
@@ -80,6 +79,11 @@ class RunRecord:
     versions: dict
     metrics: dict
     runs: dict[str, pd.DataFrame]
+    paper: dict[str, str]
+
+    def role(self, name: str) -> str | None:
+        """The paper's controller that controller ``name`` stands for, or None."""
+        return next((r for r, n in self.paper.items() if n == name), None)
 
 
 def _read_structured(path: Path, loader) -> dict:
@@ -124,7 +128,25 @@ def load_run(run_dir: Path) -> RunRecord:
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
         runs[name] = _read_timeseries(path, metrics["controllers"][name], period)
-    return RunRecord(run_dir, config, versions, metrics, runs)
+    return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
+
+
+def _paper_roles(run_dir: Path, config: Mapping) -> dict[str, str]:
+    """config.yaml's ``paper`` matched to its controllers (:func:`dualarm.paper.match_controllers`)."""
+    raw = config.get("paper")
+    if raw is None:
+        return {}
+    try:
+        section = PaperSection.model_validate(raw)
+    except ValidationError as exc:
+        raise RunDirError(f"{run_dir / 'config.yaml'}: paper: {exc}") from None
+    roles, problems = match_controllers({"ftsmc": section.ftsmc, "nn_ftsmc": section.nn_ftsmc},
+                                        [(c.get("name"), c.get("type")) for c in config["controllers"]
+                                         if isinstance(c, dict)])
+    if problems:
+        key, expected, got = problems[0]
+        raise RunDirError(f"{run_dir / 'config.yaml'}: paper{'.' + key if key else ''}: expected {expected}, got {got}")
+    return roles
 
 
 def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
@@ -241,7 +263,8 @@ def _what_ran(record: RunRecord) -> list[str]:
             ("uncertainty", _settings_text(_flatten(cfg.get("uncertainty", {})))),
             ("disturbance", _settings_text(_flatten(cfg.get("disturbance", {})))),
             ("trajectory", _settings_text(_flatten(cfg.get("trajectory", {})))),
-            ("baseline", _show(record.metrics.get("baseline")))]
+            ("baseline", _show(record.metrics.get("baseline"))),
+            ("compared with the paper", _paper_text(record))]
     lines += _table(("item", "value"), rows)
     lines += ["", "### Controllers", ""]
     for c in _controllers(record):
@@ -250,11 +273,20 @@ def _what_ran(record: RunRecord) -> list[str]:
     return lines + [""]
 
 
+def _paper_text(record: RunRecord) -> str:
+    """The "compared with the paper" entry of What ran: which controller stands for which of the paper's."""
+    if not record.paper:
+        return "no (config `paper` is null): this report describes the file's own controllers"
+    return ("the paper's Table 1 and Figs. 2-5 (config `paper: table1`): "
+            + ", ".join(f"{ROLE_NAMES[r]} = {n}" for r, n in record.paper.items()))
+
+
 def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
     cfg = record.config
     timing = cfg.get("timing", {})
-    lines = ["## Assumptions where the paper is silent", "",
-             "Chosen in this run's config (the paper does not state them):", ""]
+    paper = bool(record.paper)
+    lines = ["## Assumptions where the paper is silent" if paper else "## Settings and modelling assumptions", "",
+             "Chosen in this run's config (the paper does not state them):" if paper else "This run's config:", ""]
     geometry = [("link_lengths (m)", params.link_lengths), ("link_masses (kg)", params.link_masses),
                 ("link_com (m)", params.link_com), ("link_inertias (kg m^2)", params.link_inertias),
                 ("bases (m)", params.bases), ("elbows", params.elbows), ("grasp_points (m)", params.grasp_points),
@@ -265,28 +297,24 @@ def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
                  + ", ".join(f"{k} = {_show(v)}" for k, v in geometry))
     lines.append("- Controller's nominal model: the config's `plant` block; plant = nominal with "
                  + _settings_text(_flatten(cfg.get("uncertainty", {}))))
-    lines.append("- Disturbance (the paper shows only its Fig. 2): "
+    lines.append(("- Disturbance (the paper shows only its Fig. 2): " if paper else "- Disturbance: ")
                  + _settings_text(_flatten(cfg.get("disturbance", {}))))
     period = timing.get("control_period")
     if isinstance(period, (int, float)):
-        lines.append(f"- Control period {_show(period * 1e3)} ms (the authors' Simulink model: "
-                     f"{_show(PAPER_PERIOD * 1e3)} ms fixed step); plant RK4 step at most "
-                     f"{_show(timing.get('plant_step'))} s.")
-    for c in _controllers(record):
+        lines.append(f"- Control period {_show(period * 1e3)} ms"
+                     + (f" (the authors' Simulink model: {_show(PAPER_PERIOD * 1e3)} ms fixed step)" if paper else "")
+                     + f"; plant RK4 step at most {_show(timing.get('plant_step'))} s.")
+    for c in _controllers(record) if paper else ():
         flat = dict(_flatten(c))
         chosen = [(k, flat[k]) for k in _PAPER_SILENT_SETTINGS if k in flat]
         if chosen:
             lines.append(f"- {c['name']}: {_settings_text(chosen)}")
     lines += ["", "Modelling assumptions of the plant model:", ""]
     lines += [f"- {a}" for a in MODEL_ASSUMPTIONS]
-    return lines + [""]
-
-
-def _paper_type(record: RunRecord, name: str) -> str | None:
-    for c in _controllers(record):
-        if c["name"] == name and c.get("type") in PAPER_RMSE:
-            return c["type"]
-    return None
+    if any("boundary_layer" in c for c in _controllers(record)):
+        lines.append(f"- {SATURATION_ASSUMPTION}")
+    return lines + ["", f"The equations of the plant and the controllers are in `{DOCS_MATH}` of the dualarm "
+                    "repository, with the tests that check each of them.", ""]
 
 
 def _results(record: RunRecord) -> list[str]:
@@ -294,37 +322,33 @@ def _results(record: RunRecord) -> list[str]:
     names = list(record.runs)
     imp = record.metrics.get("improvement_pct", {}) or {}
     baseline = record.metrics.get("baseline")
-    lines = ["## Results", "", "### RMSE beside the paper's Table 1", ""]
+    heading = "### RMSE beside the paper's Table 1" if record.paper else "### RMSE"
+    lines = ["## Results", "", heading, ""]
     header = ["tracking error"]
     for n in names:
-        header.append(f"{n} (ours)")
-        if _paper_type(record, n):
-            header.append(f"{PAPER_NAMES[_paper_type(record, n)]} (paper)")
+        header.append(f"{n} (ours)" if record.paper else n)
+        if record.role(n):
+            header.append(f"{ROLE_NAMES[record.role(n)]} (paper)")
     imp_names = [n for n in names if n in imp]
-    header += [f"improvement {n} vs {baseline} (ours, %)" for n in imp_names]
-    header.append("improvement (paper, %)")
+    header += [f"improvement {n} vs {baseline} ({'ours, ' if record.paper else ''}%)" for n in imp_names]
+    paper_improvement = "nn_ftsmc" in record.paper
+    if paper_improvement:
+        header.append("improvement (paper, %)")
     rows = []
     for axis in AXES:
         row = [f"{axis} ({_UNITS[axis]})"]
         for n in names:
             row.append(_num(ctrl[n]["rmse"][axis]) + ("" if ctrl[n]["status"] == "ok" else f" ({ctrl[n]['status']})"))
-            if _paper_type(record, n):
-                row.append(f"{PAPER_RMSE[_paper_type(record, n)][axis]:g}")
+            if record.role(n):
+                row.append(f"{TABLE1_RMSE[record.role(n)][axis]:g}")
         row += [_num(imp[n][axis]) if imp[n] else "-" for n in imp_names]
-        row.append(f"{PAPER_IMPROVEMENT[axis]:g}")
+        if paper_improvement:
+            row.append(f"{TABLE1_IMPROVEMENT[axis]:g}")
         rows.append(row)
     lines += _table(header, rows)
     lines += ["", "Improvement = 100 (RMSE of the baseline - RMSE) / RMSE of the baseline; "
               "'-' where either run diverged.", ""]
-
-    paired = [n for n in names if _paper_type(record, n)]
-    if paired:
-        lines += ["### Ratio of our RMSE to the paper's", ""]
-        lines += _table(["controller"] + [a for a in AXES],
-                        [[f"{n} / {PAPER_NAMES[_paper_type(record, n)]}"]
-                         + [_num(_ratio(ctrl[n]["rmse"][a], PAPER_RMSE[_paper_type(record, n)][a])) for a in AXES]
-                         for n in paired])
-        lines.append("")
+    lines += _paper_ratios(record)
 
     lines += ["### Per controller", ""]
     lines += _table(["controller", "status", "t_end (s)", "max abs e_x (m)", "max abs e_y (m)", "max abs e_theta (rad)",
@@ -342,26 +366,37 @@ def _results(record: RunRecord) -> list[str]:
     return lines + [""]
 
 
+def _paper_ratios(record: RunRecord) -> list[str]:
+    """Our RMSE over the paper's, for the controllers that stand for the paper's (none without ``paper``)."""
+    if not record.paper:
+        return []
+    ctrl = record.metrics["controllers"]
+    lines = ["### Ratio of our RMSE to the paper's", ""]
+    lines += _table(["controller"] + list(AXES),
+                    [[f"{n} / {ROLE_NAMES[r]}"] + [_num(_ratio(ctrl[n]["rmse"][a], TABLE1_RMSE[r][a])) for a in AXES]
+                     for r, n in record.paper.items()])
+    return lines + [""]
+
+
 def _closeness(record: RunRecord) -> list[str]:
-    """The "how close to the paper and why" paragraph, from the numbers."""
+    """The "how close to the paper and why" paragraph, from the numbers (none without ``paper``)."""
+    if not record.paper:
+        return []
     ctrl = record.metrics["controllers"]
     imp = record.metrics.get("improvement_pct", {}) or {}
     lines = ["### How close to the paper, and why", ""]
     sentences = []
     ratios_all = []
-    for n in record.runs:
-        kind = _paper_type(record, n)
-        if not kind:
-            continue
+    for kind, n in record.paper.items():
         if ctrl[n]["status"] != "ok":
             sentences.append(f"{n} stopped ({ctrl[n]['status']}) at t = {_num(ctrl[n]['t_end'])} s, so its RMSE "
                              "(over the truncated run) "
-                             f"is not comparable with the paper's {PAPER_NAMES[kind]} values.")
+                             f"is not comparable with the paper's {ROLE_NAMES[kind]} values.")
             continue
-        ratios = [ctrl[n]["rmse"][a] / PAPER_RMSE[kind][a] for a in AXES]
+        ratios = [ctrl[n]["rmse"][a] / TABLE1_RMSE[kind][a] for a in AXES]
         ratios_all += ratios
         sentences.append(f"{n}'s RMSE is {', '.join(_num(r) for r in ratios)} times the paper's "
-                         f"{PAPER_NAMES[kind]} values on x, y and theta.")
+                         f"{ROLE_NAMES[kind]} values on x, y and theta.")
     if ratios_all:
         lo, hi = min(ratios_all), max(ratios_all)
         if hi < 0.5:
@@ -372,26 +407,23 @@ def _closeness(record: RunRecord) -> list[str]:
                              f"and {_num(hi)}.")
         else:
             sentences.append(f"Our errors are within a factor {_num(max(hi, 1 / lo))} of the paper's.")
-    for n, values in imp.items():
-        if _paper_type(record, n) != "nn_ftsmc":
-            continue
+    n = record.paper.get("nn_ftsmc")
+    if n is not None and n in imp:
+        values = imp[n]
         if not values:
             sentences.append(f"The improvement of {n} over the baseline is not available (a run diverged).")
-            continue
-        better = [a for a in AXES if values[a] > 0]
-        ours = ", ".join(f"{_num(values[a])} %" for a in AXES)
-        paper = ", ".join(f"{PAPER_IMPROVEMENT[a]:g} %" for a in AXES)
-        verdict = ("is reproduced in direction on all three axes" if len(better) == 3 else
-                   f"is reproduced in direction on {len(better)} of 3 axes ({', '.join(better) or 'none'})")
-        gap = ", ".join(_num(values[a] - PAPER_IMPROVEMENT[a]) for a in AXES)
-        sentences.append(f"The paper's improvement of NN-FTSMC over FTSMC ({paper} on x, y, theta) {verdict}: "
-                         f"{n}'s is {ours} ({gap} percentage points from the paper's).")
+        else:
+            better = [a for a in AXES if values[a] > 0]
+            ours = ", ".join(f"{_num(values[a])} %" for a in AXES)
+            paper = ", ".join(f"{TABLE1_IMPROVEMENT[a]:g} %" for a in AXES)
+            verdict = ("is reproduced in direction on all three axes" if len(better) == 3 else
+                       f"is reproduced in direction on {len(better)} of 3 axes ({', '.join(better) or 'none'})")
+            gap = ", ".join(_num(values[a] - TABLE1_IMPROVEMENT[a]) for a in AXES)
+            sentences.append(f"The paper's improvement of NN-FTSMC over FTSMC ({paper} on x, y, theta) {verdict}: "
+                             f"{n}'s is {ours} ({gap} percentage points from the paper's).")
     if ratios_all:
         sentences.append("Differences in setup that bear on this comparison: " + "; ".join(_setup_differences(record))
                          + ".")
-    if not sentences:
-        sentences.append("No controller of this run has a counterpart in the paper's Table 1 "
-                         "(types ftsmc, nn_ftsmc).")
     return lines + [" ".join(sentences), ""]
 
 
@@ -411,7 +443,7 @@ def _setup_differences(record: RunRecord) -> list[str]:
     if isinstance(period, (int, float)) and not math.isclose(period, PAPER_PERIOD):
         out.append(f"the control period is {_show(period * 1e3)} ms, the authors' is {_show(PAPER_PERIOD * 1e3)} ms")
     out.append("every controller here gets the same disturbance, while the authors' published code applies five "
-               "times the disturbance to its NN-FTSMC loop and once to FTSMC (math.md)")
+               f"times the disturbance to its NN-FTSMC loop and once to FTSMC (`{DOCS_AUTHORS}`)")
     return out
 
 
@@ -447,14 +479,24 @@ def _versions(record: RunRecord) -> list[str]:
         + [""]
 
 
+def _origin(simulated: bool) -> str:
+    """The report's first line: what made it."""
+    if simulated:
+        return ("Results of a simulation by dualarm (`dualarm run` or `dualarm batch`; versions at the end), "
+                "written from the files it saved in this directory.")
+    return ("Redrawn by `dualarm report` from this directory's saved files (no simulation): the results are those "
+            "of the simulation that wrote them (versions at the end).")
+
+
 def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, Path],
-                    animation: Path | None) -> str:
-    """The text of report.md (depends only on the run directory's files and the drawn file names)."""
+                    animation: Path | None, *, simulated: bool = False) -> str:
+    """The text of report.md (depends only on the run directory's files, the drawn file names and whether
+    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``)."""
     name = record.config.get("name", record.run_dir.name)
-    lines = [f"# {name}", "", "Generated by `dualarm.report` from this directory's saved files (no simulation).", ""]
+    lines = [f"# {name}", "", _origin(simulated), ""]
     lines += _what_ran(record)
-    results = _results(record)
-    lines += results + window_lines(record) + stability_lines(record) + _closeness(record) + magnitude_lines(record)
+    lines += _results(record) + window_lines(record) + stability_lines(record)
+    lines += _closeness(record) + (magnitude_lines(record) if record.paper else [])
     lines += _ablations(record)
     lines += _assumptions(record, params)
     lines += _figures(record, plots, animation)
@@ -463,7 +505,7 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
 
 
 # ------------------------------------------------------------------------------ entry points
-def write_report(run_dir: Path) -> Path:
+def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
 
     Only files of ours are replaced or removed: a file at one of the paths to draw that the run
@@ -474,6 +516,8 @@ def write_report(run_dir: Path) -> Path:
     Parameters
     ----------
     run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
+    simulated : True when called by the simulation that wrote ``run_dir`` (``dualarm run``, a batch), False
+        when redrawn from saved files (``dualarm report``); report.md's first line says which.
 
     Returns
     -------
@@ -490,7 +534,8 @@ def write_report(run_dir: Path) -> Path:
     params = plant_params(record)
     ctrl = record.metrics["controllers"]
     data = PlotData(experiment=str(record.config.get("name", record.run_dir.name)), runs=record.runs,
-                    diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"})
+                    diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"},
+                    paper=record.paper)
     own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
     gif = record.run_dir / "animation.gif"
@@ -510,7 +555,7 @@ def write_report(run_dir: Path) -> Path:
         from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
         write_animation(record.runs, params, gif, title=data.experiment)
-    text = render_markdown(record, params, plots, gif if outputs.animation else None)
+    text = render_markdown(record, params, plots, gif if outputs.animation else None, simulated=simulated)
     path = write_text_atomic(record.run_dir / "report.md", text)
     present = files_under(record.run_dir)
     write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)

@@ -66,15 +66,16 @@ def stability_lines(record) -> list[str]:
 
 
 def magnitude_lines(record) -> list[str]:
-    """Why this run's errors are what they are next to the paper's Table 1, with this run's numbers."""
+    """Why this run's errors are what they are next to the paper's Table 1, with this run's numbers (placed by
+    ``render_markdown`` only for a run compared with the paper)."""
     cfg = record.config
     ctrl = record.metrics["controllers"]
     start = np.asarray(cfg.get("plant", {}).get("initial", {}).get("z", [0.54, 1.4, 0.0]), dtype=float)
     path0 = np.asarray(cfg.get("trajectory", {}).get("waypoints", [[0.54, 1.4, 0.0]])[0], dtype=float)
     offset = start - path0
-    dist = cfg.get("disturbance", {})
-    ftsmc = next((n for n, m in ctrl.items() if m["status"] == "ok" and
-                  any(c["name"] == n and c.get("type") == "ftsmc" for c in cfg.get("controllers", []))), None)
+    dist = cfg.get("disturbance") or {}
+    ftsmc = record.paper.get("ftsmc")   # the controller standing for the paper's FTSMC (config `paper`)
+    ftsmc = ftsmc if ftsmc is not None and ctrl[ftsmc]["status"] == "ok" else None
     peak = None
     frame = next((f for f in record.runs.values() if len(f)), None)   # a controller that errored at once has no rows
     if frame is not None:
@@ -104,7 +105,7 @@ def magnitude_lines(record) -> list[str]:
              "nearly singular (condition number 7.8e4), which with their object-inertia formula gives the "
              "~0.05 rad theta error. A port of their model with the 2 cm offset and Fig. 2's disturbance gives "
              f"FTSMC RMSE ({', '.join(_num(PORT_FTSMC_RMSE[a]) for a in AXES)}), within 1.3x of Table 1. "
-             "Our rigid grasp (math.md) has a full-rank A and a well-conditioned E, so the same controllers "
+             "Our rigid grasp (`docs/math.md`) has a full-rank A and a well-conditioned E, so the same controllers "
              "track to a fraction of a millimetre once the reaching phase is over "
-             "(`shared/design/authors-model.md`).")
+             "(`docs/authors-model.md`).")
     return ["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]

@@ -36,12 +36,12 @@ from .loading import load_raw
 from .messages import ConfigError, format_path, pydantic_errors
 from .overrides import apply_overrides, parse_key, set_key
 from .schema import (Ablation, ControllerSpec, DivergenceSection, ExperimentConfig, InitialSection, MetricsSection,
-                     OutputsSection, PlantSection, PlotNames, RandomFactors, Scalable, SweepRange, SweepSection,
-                     SweepValues, TimingSection, UncertaintySection, json_schema)
+                     OutputsSection, PaperSection, PlantSection, PlotNames, RandomFactors, Scalable, SweepRange,
+                     SweepSection, SweepValues, TimingSection, UncertaintySection, json_schema)
 
 __all__ = ["Ablation", "ConfigError", "ControllerSpec", "DivergenceSection", "EXIT_BAD_INPUT", "EXIT_OK", "Elbows",
-           "ExperimentConfig", "InitialSection", "MetricsSection", "Name", "Number", "OutputsSection", "PlantSection",
-           "PlotNames", "Positive", "RandomFactors", "Scalable", "SweepRange", "SweepSection", "SweepValues",
-           "TimingSection", "UncertaintySection", "apply_overrides", "cli_schema", "cli_validate", "format_path",
-           "json_schema", "load_experiment", "load_raw", "parse_key", "pydantic_errors", "set_key", "validate",
-           "variant_raw"]
+           "ExperimentConfig", "InitialSection", "MetricsSection", "Name", "Number", "OutputsSection", "PaperSection",
+           "PlantSection", "PlotNames", "Positive", "RandomFactors", "Scalable", "SweepRange", "SweepSection",
+           "SweepValues", "TimingSection", "UncertaintySection", "apply_overrides", "cli_schema", "cli_validate",
+           "format_path", "json_schema", "load_experiment", "load_raw", "parse_key", "pydantic_errors", "set_key",
+           "validate", "variant_raw"]

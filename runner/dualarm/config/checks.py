@@ -12,13 +12,15 @@ from pydantic import ValidationError
 from pydantic_core import PydanticCustomError
 
 from dualarm.controllers import CONTROLLERS
+from dualarm.paper import match_controllers
+from dualarm.plot_names import PLOT_NAMES
 from dualarm_plant import Plant, PlantConfig, PlantError
 from dualarm_plant.flat import flatten, unflatten
 
 from .fields import _check_name
 from .limits import MAX_RUN_BYTES, format_bytes, run_memory_bytes
 from .loading import load_raw
-from .messages import ConfigError, _show, pydantic_errors
+from .messages import ConfigError, _show, format_path, pydantic_errors
 from .overrides import _apply_overrides, set_key
 from .path_check import _check_path
 from .schema import Ablation, ControllerSpec, ExperimentConfig, _controller_settings_class
@@ -73,6 +75,22 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
             specs.append(ControllerSpec(name=name, type=type_name, settings=settings))
     return specs
 
+
+
+def _check_paper(config: ExperimentConfig, source: str) -> list[str]:
+    """``paper`` matches the paper's controllers to the file's (:func:`dualarm.paper.match_controllers`),
+    and ``outputs.plots`` names the paper's Figs. 2-5 page only in a file compared with the paper; ``all``
+    (or a list of every plot, as a resolved config writes ``all``) draws it only there."""
+    errors = []
+    if config.paper is not None:
+        named = {"ftsmc": config.paper.ftsmc, "nn_ftsmc": config.paper.nn_ftsmc}
+        _, problems = match_controllers(named, [(c.name, c.type) for c in config.controllers])
+        errors += [f"{source}: {format_path(['paper', key] if key else ['paper'])}: expected {expected}, got {got}"
+                   for key, expected, got in problems]
+    elif "paper_figures" in config.outputs.plots and set(config.outputs.plots) != set(PLOT_NAMES):
+        errors.append(f"{source}: outputs.plots: expected paper_figures only in a file with paper: table1 (the "
+                      f"paper's Figs. 2-5 beside this run's), got paper_figures with paper: null")
+    return errors
 
 
 def _check_ablations(raw: dict, config: ExperimentConfig, source: str,
@@ -209,6 +227,7 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> E
         if "baseline" in data and config.baseline is not None and config.baseline_name is None:
             errors.append(f"{source}: baseline: expected the name of a controller "
                           f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
+        errors.extend(_check_paper(config, source))
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
         errors.extend(_check_initial(config, source))

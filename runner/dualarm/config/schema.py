@@ -10,6 +10,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAs
 
 from dualarm.controllers import CONTROLLERS, Controller, controller_class
 from dualarm.disturbance import DisturbanceSettings
+from dualarm.paper import TABLES, match_controllers
 from dualarm.plot_names import PLOT_NAMES
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
@@ -175,6 +176,40 @@ class MetricsSection(_Model):
         return self
 
 
+class PaperSection(_Model):
+    """What the report compares this run with (``dualarm.paper``): ``paper: table1`` or the mapping form.
+
+    ``table1`` is the paper's Table 1 (RMSE and improvement of FTSMC and NN-FTSMC) and its Figs. 2-5;
+    its FTSMC is the file's controller of type ``ftsmc`` and its NN-FTSMC the one of type ``nn_ftsmc``,
+    or the controllers the mapping names (of those types).
+    """
+
+    table: Literal[TABLES] = Field(description="the paper's results to compare with: table1 (Table 1, Figs. 2-5)")
+    ftsmc: Name | None = Field(None, description="the controller (type ftsmc) standing for the paper's FTSMC; "
+                                                 "default: the file's one controller of type ftsmc")
+    nn_ftsmc: Name | None = Field(None, description="the controller (type nn_ftsmc) standing for the paper's "
+                                                    "NN-FTSMC; default: the file's one controller of type nn_ftsmc")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_shorthand(cls, x: Any) -> Any:
+        if isinstance(x, str):
+            if x not in TABLES:
+                raise _expected(f"{' or '.join(TABLES)}, a mapping (table, ftsmc, nn_ftsmc) or null")
+            return {"table": x}
+        return x
+
+    @model_serializer(mode="wrap")
+    def _shorthand(self, handler: Any) -> Any:
+        out = handler(self)
+        return out["table"] if out["ftsmc"] is None and out["nn_ftsmc"] is None else out
+
+
+PaperKey = Annotated[PaperSection | None,
+                     WithJsonSchema({"anyOf": [{"enum": list(TABLES)}, PaperSection.model_json_schema(mode="validation"),
+                                               {"type": "null"}]})]
+
+
 class Ablation(_Model):
     """A variant of the experiment: the same file with these overrides, every controller re-run."""
 
@@ -301,12 +336,23 @@ class ExperimentConfig(_Model):
     metrics: MetricsSection = MetricsSection()
     ablations: tuple[Ablation, ...] = ()
     sweep: SweepSection | None = None
+    paper: PaperKey = Field(None, description="compare the report with the paper: table1 (its Table 1 and Figs. "
+                                              "2-5), or null (default: a report of this file's controllers only)")
 
     @property
     def baseline_name(self) -> str | None:
         """The baseline controller's name, or None if the config has none."""
         names = [c.name for c in self.controllers]
         return self.baseline if self.baseline in names else None
+
+    @property
+    def paper_controllers(self) -> dict[str, str]:
+        """The paper's role ("ftsmc", "nn_ftsmc") -> the name of the controller standing for it (empty without
+        ``paper``); :func:`dualarm.paper.match_controllers` on the validated file."""
+        if self.paper is None:
+            return {}
+        return match_controllers({"ftsmc": self.paper.ftsmc, "nn_ftsmc": self.paper.nn_ftsmc},
+                                 [(c.name, c.type) for c in self.controllers])[0]
 
     def nominal_params(self) -> PlantParams:
         """The controller's nominal parameters."""
