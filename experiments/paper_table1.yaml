@@ -3,7 +3,7 @@ description: >-
   The paper's Table 1 experiment: FTSMC against NN-FTSMC carrying the object along the paper's
   quintic path (0.54 m, 1.4 m, 0 rad) -> (1.2 m, 1.9 m, 0.349 rad) in 2.0592 s, run for 3 s.
   The plant's masses and inertias are 1.3 x the controllers' nominal model (the paper's 30 %
-  uncertainty); the authors' disturbance signals (math.md, their Fig. 2) act on both arms,
+  uncertainty); the authors' disturbance signals (their noise_add.m, docs/math.md) act on both arms,
   identically for both controllers (their code applied 5x to NN-FTSMC only). Paper gains:
   K1 = 100, gamma = (300, 600, 600), beta = (100, 100, 150), RBF N = 1000, centres in [-2, 2],
   width 30, Gamma = Gamma_0 = 200. Not given by the paper, chosen with evidence

@@ -96,9 +96,9 @@ def test_inverse_kinematics_round_trip():
 
 
 def test_start_pose_joint_angles():
-    """At the paper's start pose arm 1 has q2 < 0 and arm 2 q2 > 0, near math.md's q(0).
+    """At the paper's start pose arm 1 has q2 < 0 and arm 2 q2 > 0, near docs/math.md's q(0).
 
-    math.md prints q(0) = [2.5455, -1.8794, -0.0553, 1.7510, 1.5963, -2.0384] rad, rounded
+    docs/math.md's earlier figure q(0) = [2.5455, -1.8794, -0.0553, 1.7510, 1.5963, -2.0384] rad is rounded
     and slightly off: FK of those angles puts both hands 3 mm to the right of the grasp
     points (x = 0.293 / 0.793 m instead of 0.29 / 0.79 m), which moves q by up to 3.6e-3
     rad. So the bound is 5e-3 rad.
@@ -106,7 +106,8 @@ def test_start_pose_joint_angles():
     q = ClosedChain(PARAMS).configuration(np.array([0.54, 1.4, 0.0]))
     assert q[0, 1] < 0 < q[1, 1], f"elbow branches: q = {q.tolist()}"
     q_math_md = np.array([2.5455, -1.8794, -0.0553, 1.7510, 1.5963, -2.0384])
-    np.testing.assert_allclose(q.reshape(6), q_math_md, rtol=0, atol=5e-3, err_msg="q(0) against math.md")
+    np.testing.assert_allclose(q.reshape(6), q_math_md, rtol=0, atol=5e-3,
+                               err_msg="q(0) against docs/math.md's rounded figure")
 
 
 def test_jacobian_and_its_derivative_against_finite_differences():

@@ -92,7 +92,7 @@ def test_adot_against_finite_differences():
 
 
 def test_chain_terms_arrays_agree_with_their_definitions():
-    """The arrays of ChainTerms against math.md's definitions, assembled here with numpy (1e-12 absolute).
+    """The arrays of ChainTerms against docs/math.md's definitions, assembled here with numpy (1e-12 absolute).
 
     ``J^-1 J = I``, ``A = J^-1 W``, ``qdot = A zdot``, ``phi = T q``, H, C, G as PlanarArms.dynamics(q, qdot),
     ``b = H Adot zdot + C qdot + G``, ``M = A^T H A + H_z``, hands at FK(q) = grasp poses.

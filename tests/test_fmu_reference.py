@@ -20,7 +20,7 @@ T_GRID = np.arange(101) * 0.01  # s: 1 s, 10 ms communication steps
 
 
 def _authors_disturbance(t: float) -> np.ndarray:
-    """The authors' Fig. 2 disturbance per arm, joints 1..3, N m (shared/design/math.md)."""
+    """The authors' Fig. 2 disturbance per arm, joints 1..3, N m (docs/math.md)."""
     d1 = 2 * np.cos(5 * t) - np.sin(8.1 * t) - np.sin(2.5 * t) * np.cos(3.5 * t) - np.sin(10.5 * t + 3)
     d2 = np.cos(8 * t) ** 2 + np.sin(4.5 * t - 2) + 3 * np.sin(7 * t) * np.cos(2 * t) * np.sin(t) - np.cos(6.5 * t)
     d3 = 0.2 * (np.sin(4 * t) - np.cos(3.2 * t) + np.sin(7 * t + 5))

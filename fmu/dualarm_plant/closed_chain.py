@@ -4,7 +4,7 @@ The chain has three degrees of freedom, the object pose ``z``. Joint angles foll
 from ``z`` by inverse kinematics, so the grasp constraint holds exactly.
 
 With ``A_i = J_i^-1 W_i`` (``qdot = A zdot``) and ``qddot = A zddot + Adot zdot``
-(``shared/design/math.md``):
+(``docs/math.md``):
 
 - ``M(z) = A^T H A + H_z``                                   (3, 3)
 - ``b = H Adot zdot + C qdot + G``                           (6,), the velocity and gravity terms

@@ -1,6 +1,6 @@
 """The plant's physical parameters: one frozen object for the whole dual-arm system.
 
-Defaults are the geometry of ``shared/design/math.md``: the authors' links and
+Defaults are the geometry of ``docs/math.md``: the authors' links and
 masses, links as uniform rods, arm 2's base at (1.6, 0) m, grasp points at
 -0.25 / +0.25 m along the object's axis, hand angles theta + 35 deg and
 theta + 75 deg, and a 1 kg, 0.5 x 0.1 m box.

@@ -1,4 +1,4 @@
-/* The plant's equations in C: two planar 3R arms rigidly holding one object (shared/design/math.md).
+/* The plant's equations in C: two planar 3R arms rigidly holding one object (docs/math.md).
  *
  * No FMI here (fmi2_functions.c is the FMI plumbing) and no globals: every function works on the
  * structs it is given, and nothing allocates. The functions mirror the float code of the Python

@@ -1,4 +1,4 @@
-"""Fast terminal sliding-mode controller (FTSMC) of the paper, as ``shared/design/math.md`` states it.
+"""Fast terminal sliding-mode controller (FTSMC) of the paper, as ``docs/math.md`` states it.
 
 - errors ``e_p = z_d - z``, ``edot_p = zdot_d - zdot``
 - reference velocity (eq. 6) ``zdot_r = zdot_d + gamma e_p + beta sig^a(e_p)`` and

@@ -1,4 +1,4 @@
-"""NN-FTSMC: FTSMC plus two adaptive RBF networks (paper eqs. 8, 18-19, 21, 26; ``shared/design/math.md``).
+"""NN-FTSMC: FTSMC plus two adaptive RBF networks (paper eqs. 8, 18-19, 21, 26; ``docs/math.md``).
 
 - arm network ``Dhat = What^T phi(xbar)`` (6) estimates ``D = Delta f + tau_d`` (eq. 18)
 - object network ``F_z^d = W_0hat^T phi_0(x)`` (3), eq. 8, alone or on top of the nominal object model
@@ -51,7 +51,7 @@ class NNFTSMCSettings(NetworksSettings):
     Attributes
     ----------
     Gamma, Gamma_0 : adaptation gains of the arm and object networks (200)
-    adaptation_sign : "derived" (math.md, stabilising) | "printed" (the paper's sign, ablation only)
+    adaptation_sign : "derived" (docs/math.md, stabilising) | "printed" (the paper's sign, ablation only)
     """
 
     Gamma: NonNegative = 200.0
