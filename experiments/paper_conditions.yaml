@@ -1,12 +1,12 @@
 # The paper's own conditions in our rigid-grasp plant:  dualarm run experiments/paper_conditions.yaml
-# (shared/design/authors-model.md): the run starts about 2 cm off the path, as the paper's Figs. 3-4 do
-# (object at (0.562, 1.417, 0), the reference from (0.54, 1.40, 0)); the disturbance at Fig. 2's amplitude
-# (the authors' signals x 5, on both controllers); the authors' 1 ms period; the paper's K1, gamma, beta,
+# (docs/authors-model.md): the run starts about 2 cm off the path, as the paper's Figs. 3-4 do
+# (object at (0.562, 1.417, 0), the reference from (0.54, 1.40, 0)); the disturbance the paper's Fig. 2 plots
+# (kind paper_fig2: 5 d1, 5 d2, 10 d3, on both controllers); the authors' 1 ms period; the paper's K1, gamma, beta,
 # RBF N = 1000, width 30, Gamma = Gamma_0 = 200. K2 = 5, K3 = 50 with boundary layers 1.0: with layers 0.1
 # FTSMC sits in a chattering limit cycle at 1 ms (`dualarm stability`: largest stable period 0.875 ms).
 name: paper_conditions
 description: >-
-  The paper's figure conditions: 2 cm initial offset, Fig. 2's disturbance (authors' signals x 5), 1 ms,
+  The paper's figure conditions: 2 cm initial offset, Fig. 2's disturbance (5 d1, 5 d2, 10 d3), 1 ms,
   the paper's gains; FTSMC, the paper's NN-FTSMC and the robust NN-FTSMC (nn_ftsmc_robust). Metrics over
   the whole run (the paper's Table 1) and over t >= 1 s (after the reaching phase).
 seed: 1
@@ -19,8 +19,7 @@ trajectory:
   waypoints: [[0.54, 1.4, 0.0], [1.2, 1.9, 0.349]]
   durations: [2.0592]
 disturbance:
-  kind: authors
-  scale: 5.0
+  kind: paper_fig2
 controllers:
   - name: ftsmc
     type: ftsmc

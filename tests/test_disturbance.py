@@ -73,3 +73,11 @@ def test_settings_reject_bad_input():
         DisturbanceSettings(kind="sinusoids")
     with pytest.raises(ValidationError, match="less than or equal to 6"):
         DisturbanceSettings(kind="sinusoids", sinusoids=[{"amplitude": 1, "frequency": 1, "joints": [7]}])
+
+
+def test_paper_fig2_is_5_5_and_10_times_the_authors_signals_on_both_arms():
+    t = np.linspace(0.0, 3.0, 31)
+    authors = make_disturbance(DisturbanceSettings(kind="authors", scale=2.0)).evaluate(t)
+    fig2 = make_disturbance(DisturbanceSettings(kind="paper_fig2", scale=2.0)).evaluate(t)
+    assert_allclose(fig2, authors * np.array([5.0, 5.0, 10.0, 5.0, 5.0, 10.0]), rtol=1e-15, atol=0,
+                    err_msg="paper_fig2 = (5 d1, 5 d2, 10 d3) x scale")

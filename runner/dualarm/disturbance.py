@@ -3,12 +3,16 @@
 Kinds:
 
 - ``none``: zero.
-- ``authors``: the signals of the authors' code (``shared/design/math.md``), the same on both arms,
-  joints 1..3 (t in s, N m)::
+- ``authors``: the signals of the authors' code (their ``noise_add.m``; ``docs/math.md``), the same on
+  both arms, joints 1..3 (t in s, N m)::
 
       d1 = 2 cos(5t) - sin(8.1t) - sin(2.5t) cos(3.5t) - sin(10.5t + 3)
       d2 = cos(8t)^2 + sin(4.5t - 2) + 3 sin(7t) cos(2t) sin(t) - cos(6.5t)
       d3 = 0.2 (sin(4t) - cos(3.2t) + sin(7t + 5))
+
+- ``paper_fig2``: the disturbance the paper's Fig. 2 plots: ``5 d1, 5 d2, 10 d3`` on both arms (a least
+  squares fit of the digitised figure gives factors 4.99, 4.99 and 9.96 with sub-pixel residuals;
+  ``docs/authors-model.md``, "The disturbance of Fig. 2"). ``authors`` x 5 has half its joint 3.
 
 - ``sinusoids``: a sum of ``amplitude sin(2 pi frequency t + phase)`` terms, each on chosen joints.
 - ``noise``: seeded band-limited noise, per joint a sum of ``components`` sinusoids at frequencies
@@ -16,7 +20,7 @@ Kinds:
   the requested RMS; deterministic given the seed, with no energy above ``cutoff``.
 
 Every kind is multiplied by ``scale``. ``random_phase`` (with a seed) randomises the phases of
-``sinusoids`` and shifts each joint's ``authors`` signal by a random time offset in [0, 2 pi) s,
+``sinusoids`` and shifts each joint's ``authors`` (``paper_fig2``) signal by a random time offset in [0, 2 pi) s,
 for Monte Carlo runs.
 """
 
@@ -62,7 +66,7 @@ class DisturbanceSettings(BaseModel):
 
     Attributes
     ----------
-    kind : "none" | "authors" | "sinusoids" | "noise"
+    kind : "none" | "authors" | "paper_fig2" | "sinusoids" | "noise"
     scale : multiplies the whole signal (1)
     sinusoids : terms of kind "sinusoids"
     noise : parameters of kind "noise"
@@ -72,7 +76,7 @@ class DisturbanceSettings(BaseModel):
 
     model_config = ConfigDict(extra="forbid", frozen=True)
 
-    kind: Literal["none", "authors", "sinusoids", "noise"] = "authors"
+    kind: Literal["none", "authors", "paper_fig2", "sinusoids", "noise"] = "authors"
     scale: Finite = 1.0
     sinusoids: list[Sinusoid] = Field(default_factory=list)
     noise: NoiseSettings = Field(default_factory=NoiseSettings)
@@ -96,7 +100,7 @@ class Disturbance:
         self.seed = seed
         rng = np.random.default_rng(seed)
         randomise = settings.random_phase and seed is not None
-        self._offsets = rng.uniform(0.0, 2.0 * np.pi, 6) if randomise else np.zeros(6)   # s, authors
+        self._offsets = rng.uniform(0.0, 2.0 * np.pi, 6) if randomise else np.zeros(6)   # s, authors, paper_fig2
         if settings.kind == "sinusoids":
             terms = settings.sinusoids
             self._amplitude = np.zeros((len(terms), 6))
@@ -128,12 +132,18 @@ class Disturbance:
         kind = self.settings.kind
         if kind == "none":
             return np.zeros((t.size, 6))
-        if kind == "authors":
+        if kind in ("authors", "paper_fig2"):
             out = _authors(t[:, None] + self._offsets)
+            if kind == "paper_fig2":
+                out *= PAPER_FIG2_FACTORS
         else:
             out = np.einsum("kj,nkj->nj", self._amplitude,
                             np.sin(self._omega[None, :, None] * t[:, None, None] + self._phase))
         return self.settings.scale * out
+
+
+#: The paper's Fig. 2 in units of the authors' d1, d2, d3, per column (joints 1..3 of each arm).
+PAPER_FIG2_FACTORS = np.array([5.0, 5.0, 10.0, 5.0, 5.0, 10.0])
 
 
 def _authors(t: np.ndarray) -> np.ndarray:
@@ -146,6 +156,15 @@ def _authors(t: np.ndarray) -> np.ndarray:
                              - np.cos(6.5 * t2))
         d[:, 3 * arm + 2] = 0.2 * (np.sin(4 * t3) - np.cos(3.2 * t3) + np.sin(7 * t3 + 5))
     return d
+
+
+def describe(settings: DisturbanceSettings) -> str:
+    """The disturbance in a few words, for reports: e.g. "the paper's Fig. 2 signals (5 d1, 5 d2, 10 d3) x 1"."""
+    what = {"none": "none", "authors": "the authors' signals (d1, d2, d3)",
+            "paper_fig2": "the paper's Fig. 2 signals (5 d1, 5 d2, 10 d3)",
+            "sinusoids": f"{len(settings.sinusoids)} sinusoids",
+            "noise": f"band-limited noise (RMS {settings.noise.rms:g} N m, cutoff {settings.noise.cutoff:g} Hz)"}
+    return what[settings.kind] + ("" if settings.kind == "none" else f" x {settings.scale:g}")
 
 
 def make_disturbance(settings: DisturbanceSettings, seed: int | None = None) -> Disturbance:

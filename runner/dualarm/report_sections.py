@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
+from dualarm.disturbance import DisturbanceSettings, describe
 from dualarm.metrics import AXES
 
 _UNITS = {"x": "m", "y": "m", "theta": "rad"}
-#: The port of the authors' point-contact model (``shared/design/authors-model.md``): FTSMC RMSE.
+#: The port of the authors' point-contact model (``docs/authors-model.md``): FTSMC RMSE.
 PORT_FTSMC_RMSE = {"x": 0.0124, "y": 0.0129, "theta": 0.0506}
 
 
@@ -90,9 +91,9 @@ def magnitude_lines(record) -> list[str]:
         s.append("This run starts on the path, while the paper's Figs. 3-4 start about 2 cm off it in x and y: "
                  "here there is no reaching phase, and the errors are only what the disturbance, the model error "
                  "and the sampling leave.")
-    s.append(f"Its disturbance is the authors' signals x {_num(dist.get('scale', 1.0))}"
+    s.append(f"Its disturbance is {describe(DisturbanceSettings.model_validate(dist))}"
              + (f" (peak {_num(peak)} N m)" if peak is not None else "")
-             + "; the paper's Fig. 2 peaks near 20 N m, i.e. x 5.")
+             + "; the paper's Fig. 2 peaks near 20 N m (kind paper_fig2: 5 d1, 5 d2, 10 d3).")
     if ftsmc:
         r, w = ctrl[ftsmc]["rmse"], (ctrl[ftsmc].get("window") or {}).get("rmse") or {}
         s.append(f"{ftsmc} ends with RMSE ({', '.join(_num(r[a]) for a in AXES)}) over the whole run"
