@@ -101,7 +101,7 @@ def _error(ax: Axes, data: PlotData, i: int, axis: str) -> None:
     for role, name in (("ftsmc", "FTSMC"), ("nn_ftsmc", "NN-FTSMC")):
         t, value, visible = digitised[(FIGURES[axis], name)]
         e = QuinticPath().evaluate(t)[0][:, i] - value   # against the paper's own path (its text)
-        ax.plot(*_seen(t, e, visible), color=ROLE_COLOURS[role], label=f"paper's {name} (gaps: hidden there)", zorder=1,
+        ax.plot(*_seen(t, e, visible), color=ROLE_COLOURS[role], label=f"paper {name}", zorder=1,
                 **PAPER_STYLE)
         shown.append(e[visible == 1])
     for k, (name, frame) in enumerate(data.runs.items()):
@@ -109,7 +109,7 @@ def _error(ax: Axes, data: PlotData, i: int, axis: str) -> None:
         finite = e[np.isfinite(e)]
         peak = f"{np.max(np.abs(finite)):.2g}" if finite.size else "-"
         ax.plot(*envelope(t, e), color=colour[name], linewidth=max(1.0, WIDTH - WIDTH_STEP * k) * 0.7, zorder=2 + k,
-                label=f"{_label(data, name)}: max |e| {peak} {ERROR_UNITS[axis]}")
+                label=f"{_label(data, name)} (max {peak} {ERROR_UNITS[axis]})")
         if name not in data.diverged:
             shown.append(finite)
     ax.axhline(0.0, **{**REFERENCE, "linewidth": 1.2})
@@ -119,9 +119,9 @@ def _error(ax: Axes, data: PlotData, i: int, axis: str) -> None:
     ax.set_xlim(0.0, float(next(iter(data.runs.values()))["t"].iloc[-1]))
     ax.set_xlabel("Time (s)")
     ax.set_ylabel(f"SP - {axis} ({ERROR_UNITS[axis]})")
-    ax.set_title(f"{CAPTIONS[axis].split('. The')[0]}, error: ours and the paper's (digitised, +-{RESOLUTION[axis]})",
-                 fontsize="small")
-    ax.legend(fontsize="x-small", loc="best", ncol=2)
+    ax.set_title(f"{CAPTIONS[axis].split('. The')[0]}, error; dotted: the paper's, digitised (+-{RESOLUTION[axis]}, "
+                 "gaps where hidden)", fontsize="small")
+    ax.legend(fontsize="x-small", loc="best", ncol=1 if axis != "theta" else 2)
     ax.grid(True, linestyle=":", alpha=0.6)
 
 
