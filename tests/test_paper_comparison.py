@@ -104,7 +104,8 @@ def test_a_report_without_paper_is_a_report_of_the_files_own_controllers(tmp_pat
 
 
 def test_a_report_with_paper_puts_the_papers_columns_beside_the_controllers_that_stand_for_them(tmp_path):
-    run = make_run_dir(tmp_path / "run", paper={"table": "table1", "ftsmc": "hi"}, outputs=FEW,
+    run = make_run_dir(tmp_path / "run", paper={"table": "table1", "ftsmc": "hi"},
+                       outputs={"plots": ["paper_figures"], "animation": False},
                        controllers=(("lo", "ftsmc"), ("hi", "ftsmc"), ("learned", "nn_ftsmc")))
     report = write_report(run).read_text()
     header = next(line for line in report.split("### RMSE beside the paper's Table 1", 1)[1].splitlines()
@@ -124,7 +125,8 @@ def test_a_report_with_paper_puts_the_papers_columns_beside_the_controllers_that
 
 def test_no_report_names_a_file_outside_the_repository(tmp_path):
     for paper in ("table1", None):
-        report = write_report(make_run_dir(tmp_path / str(paper), paper=paper, outputs=FEW)).read_text()
+        report = write_report(make_run_dir(tmp_path / str(paper), paper=paper,
+                                           outputs={"plots": [], "animation": False})).read_text()
         assert not re.search(r"shared/|design/|\.\./", report), f"paper={paper}: a path outside the repository"
         for doc in re.findall(r"`(docs/[\w.-]+)`", report):
             assert (Path(__file__).resolve().parents[1] / doc).is_file(), f"report cites missing {doc}"
