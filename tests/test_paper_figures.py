@@ -6,13 +6,17 @@ PNG``); these tests hold the project's models to them.
 
 from __future__ import annotations
 
+from pathlib import Path
+
 import numpy as np
 import pytest
 from PIL import Image
 
+from dualarm.config import load_experiment
 from dualarm.disturbance import DisturbanceSettings, make_disturbance
 from dualarm.paper import TABLE1_RMSE
 from dualarm.paper_digitise import PANELS, digitise, read_digitised
+from dualarm.experiment import ablation_configs
 from dualarm.report import write_report
 from dualarm.trajectory import QuinticPath
 from run_dir_factory import make_run_dir
@@ -111,3 +115,25 @@ def test_the_figure_page_shows_the_papers_errors_beside_ours(tmp_path):
     write_report(run)
     with Image.open(run / "plots" / "paper_figs2-5.png") as im:
         assert im.size == (990, 1440), im.size   # 11 x 16 inches at 90 dpi: five rows of panels
+
+
+#: Experiment files that run "the paper's conditions": their disturbance, and every ablation's, is Fig. 2's.
+PAPER_CONDITIONS = [p for p in ("paper_conditions.yaml", "paper_authors_model.yaml")
+                    if (Path(__file__).resolve().parents[1] / "experiments" / p).is_file()]
+
+
+@pytest.mark.parametrize("name", PAPER_CONDITIONS)
+def test_the_files_of_the_papers_conditions_apply_fig2s_disturbance(name):
+    """Up to its sign (the authors add it to the torque, this FMU subtracts it), on every joint and in every
+    ablation: e.g. the authors' signals x 5 would give half of Fig. 2's joint 3, a scale of 5 on paper_fig2
+    five times all of it."""
+    config = load_experiment(Path(__file__).resolve().parents[1] / "experiments" / name)
+    labels = ["the file", *(f"ablation {a.name}" for a in config.ablations)]
+    for label, variant in zip(labels, [config, *ablation_configs(config)]):
+        disturbance = make_disturbance(variant.disturbance, variant.seed)
+        for joint in (1, 2, 3):
+            t, value = _fig2(joint)
+            ours = disturbance.evaluate(t)[:, [joint - 1, joint + 2]]
+            sign = np.sign(ours[:, 0] @ value) or 1.0
+            rms = np.sqrt(np.mean((sign * ours - value[:, None]) ** 2))
+            assert rms < PIXEL["fig2"], f"{name} ({label}): joint {joint} is {rms:.3g} N m RMS from Fig. 2"
