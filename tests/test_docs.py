@@ -23,14 +23,16 @@ def _tests_in(path: Path) -> set[str]:
 def test_every_test_the_docs_name_exists():
     named = [(doc.name, f, t) for doc in DOCS for f, t in re.findall(r"(test_\w+\.py)::(test_\w+)", doc.read_text())]
     assert len(named) > 30, named
-    missing = [n for n in named if not (ROOT / "tests" / n[1]).is_file() or n[2] not in _tests_in(ROOT / "tests" / n[1])]
+    missing = [n for n in named
+               if not (ROOT / "tests" / n[1]).is_file() or n[2] not in _tests_in(ROOT / "tests" / n[1])]
     assert not missing, f"docs name tests that do not exist: {missing}"
 
 
 def test_docs_and_readmes_name_no_file_outside_the_repository():
     for path in [*DOCS, ROOT / "README.md", ROOT / "fmu" / "README.md"]:
         text = path.read_text()
-        assert not re.search(r"shared/design|\.\./paper|\.\./shared", text), f"{path.name} names a file outside the repo"
+        assert not re.search(r"shared/design|\.\./paper|\.\./shared", text), \
+            f"{path.name} names a file outside the repository"
         for doc in re.findall(r"`(docs/[\w.-]+\.md)`", text):
             assert (ROOT / doc).is_file(), f"{path.name} cites missing {doc}"
 

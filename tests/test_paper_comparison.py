@@ -118,7 +118,7 @@ def test_a_report_with_paper_puts_the_papers_columns_beside_the_controllers_that
                                    if line.startswith("| x (m)")).strip("|").split("|")]
     assert float(row[3]) == TABLE1_RMSE["ftsmc"]["x"] and float(row[5]) == TABLE1_RMSE["nn_ftsmc"]["x"]
     assert "| hi / FTSMC |" in report and "| learned / NN-FTSMC |" in report and "| lo / FTSMC |" not in report
-    assert f"FTSMC = hi, NN-FTSMC = learned" in report
+    assert "FTSMC = hi, NN-FTSMC = learned" in report
     assert (run / "plots" / "paper_figs2-5.png").is_file()
     assert ROLE_NAMES["ftsmc"] == "FTSMC"
 

@@ -9,8 +9,9 @@ grid lines, read off the image) holds for that image only, so its sha256 is chec
 Every curve is found by its colour (MATLAB's blue, red and green of the paper). A curve hidden in a
 column under another line (the paper draws SP over NN-FTSMC and FTSMC over both) is taken where its
 visible neighbour column lies inside the covering line, followed column by column (the covering line's
-centre, flagged ``visible = 0``); where no covering line continues it, the column is left out. The resolution is about a pixel: 0.21 N m (Fig. 2), 3.6 mm (Fig. 3),
-2.6 mm (Fig. 4), 2.6 mrad (Fig. 5); lines are 3-5 pixels wide.
+centre, flagged ``visible = 0``); where no covering line continues it, the column is left out. The
+resolution is about a pixel: 0.21 N m (Fig. 2), 3.6 mm (Fig. 3), 2.6 mm (Fig. 4), 2.6 mrad (Fig. 5); lines
+are 3-5 pixels wide. Run it from the repository's root (the default ``--out``).
 
 The committed output is ``dualarm/data/paper_figs2-5_digitised.csv`` (read by :func:`read_digitised`).
 """

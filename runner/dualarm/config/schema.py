@@ -206,8 +206,8 @@ class PaperSection(_Model):
 
 
 PaperKey = Annotated[PaperSection | None,
-                     WithJsonSchema({"anyOf": [{"enum": list(TABLES)}, PaperSection.model_json_schema(mode="validation"),
-                                               {"type": "null"}]})]
+                     WithJsonSchema({"anyOf": [{"enum": list(TABLES)},
+                                               PaperSection.model_json_schema(mode="validation"), {"type": "null"}]})]
 
 
 class Ablation(_Model):
