@@ -157,7 +157,8 @@ def main(argv: list[str] | None = None) -> int:
     args = parser.parse_args(argv)
     data = args.png.read_bytes()
     if hashlib.sha256(data).hexdigest() != IMAGE_SHA256:
-        print(f"{args.png}: not the image this calibration was read from (expected sha256 {IMAGE_SHA256})", file=sys.stderr)
+        print(f"{args.png}: not the image this calibration was read from (expected sha256 {IMAGE_SHA256})",
+              file=sys.stderr)
         return 2
     from PIL import Image
 
