@@ -12,9 +12,10 @@
 # controllers' nominal model, as their *_ref.m blocks; the controllers' nominal model is the same
 # point-contact model (nominal parameters), so their feedback acts through the rank-1 A.
 #
-# The disturbance is Fig. 2's: the authors' signals x 5 on joints 1-2 (and 1 N m amplitude on joint 3,
-# as in paper_conditions). The authors add it to the torque (robot_model_sm.m: control - Cp - Gp + noise),
-# while this FMU's tau_d opposes tau: scale -5 applies their sign.
+# The disturbance is the one the paper's Fig. 2 plots (kind paper_fig2: 5 d1, 5 d2, 10 d3 of the authors'
+# signals, as paper_conditions; their Simulink blocks apply 0.05 g on joint 3, docs/authors-model.md). The
+# authors add it to the torque (robot_model_sm.m: control - Cp - Gp + noise), while this FMU's tau_d
+# opposes tau: scale -1 applies their sign.
 #
 # Controllers (1 ms, the authors' Simulink step; the controller's torque held over each period):
 # - ftsmc: this project's FTSMC with the paper's printed gains (K1 = 100, gamma = (300, 600, 600),
@@ -50,8 +51,8 @@ trajectory:
   waypoints: [[0.54, 1.4, 0.0], [1.2, 1.9, 0.349]]
   durations: [2.0592]
 disturbance:
-  kind: authors
-  scale: -5.0
+  kind: paper_fig2
+  scale: -1.0
 controllers:
   - name: ftsmc
     type: ftsmc
@@ -82,6 +83,9 @@ controllers:
     K3: [0, 0, 0]
     reference_acceleration: authors
 baseline: ftsmc
+# The report compares this run with the paper's Table 1 and Figs. 2-5: its FTSMC is ftsmc (the paper's
+# printed gains), its NN-FTSMC nn_ftsmc; ftsmc_authors_code is compared with the FTSMC column too.
+paper: {table: table1, ftsmc: ftsmc, nn_ftsmc: nn_ftsmc}
 timing:
   duration: 3.0
   control_period: 1.0e-3

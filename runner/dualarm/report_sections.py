@@ -10,7 +10,9 @@ from typing import Any
 
 import numpy as np
 
+from dualarm.disturbance import DisturbanceSettings, describe
 from dualarm.metrics import AXES
+from dualarm.paper import ROLE_NAMES, TABLE1_RMSE
 
 _UNITS = {"x": "m", "y": "m", "theta": "rad"}
 
@@ -64,11 +66,14 @@ def stability_lines(record) -> list[str]:
 
 
 def magnitude_lines(record) -> list[str]:
-    """Why this run's errors are what they are next to the paper's Table 1, every figure from this run.
+    """Why this run's errors are what they are next to the paper's Table 1, every figure from this run (placed
+    by ``render_markdown`` only for a run compared with the paper).
 
     The figures are the run's own and its ablations' (``metrics.json``); the authors' point-contact plant is
     a plant of this project (``plant.grasp: point_contact``), so a run on it, or an ablation of the run
-    setting it, gives its numbers. Within 1.5x of Table 1 on every axis counts as reproduced.
+    setting it, gives its numbers. The controllers compared are those standing for the paper's (config
+    ``paper``) and the run's other controllers of type ``ftsmc`` (other FTSMC gains). Within 1.5x of
+    Table 1 on every axis counts as reproduced.
     """
     cfg = record.config
     ctrl = record.metrics["controllers"]
@@ -76,7 +81,7 @@ def magnitude_lines(record) -> list[str]:
     start = np.asarray(plant.get("initial", {}).get("z", [0.54, 1.4, 0.0]), dtype=float)
     path0 = np.asarray(cfg.get("trajectory", {}).get("waypoints", [[0.54, 1.4, 0.0]])[0], dtype=float)
     offset = start - path0
-    dist = cfg.get("disturbance", {})
+    dist = cfg.get("disturbance") or {}
     peak = None
     frame = next((f for f in record.runs.values() if len(f)), None)   # a controller that errored at once has no rows
     if frame is not None:
@@ -91,25 +96,27 @@ def magnitude_lines(record) -> list[str]:
         s.append("This run starts on the path, while the paper's Figs. 3-4 start about 2 cm off it in x and y: "
                  "here there is no reaching phase, and the errors are only what the disturbance, the model error "
                  "and the sampling leave.")
-    s.append(f"Its disturbance is the authors' signals x {_num(dist.get('scale', 1.0))}"
+    s.append(f"Its disturbance is {describe(DisturbanceSettings.model_validate(dist))}"
              + (f" (peak {_num(peak)} N m)" if peak is not None else "")
-             + "; the paper's Fig. 2 peaks near 20 N m, i.e. x 5 (the authors add it to the torque, this FMU's "
-               "tau_d opposes it: x -5 is their sign).")
+             + "; the paper's Fig. 2 peaks near 20 N m (kind paper_fig2: 5 d1, 5 d2, 10 d3). The authors add it to "
+               "the torque, this FMU's tau_d opposes the torque: a negative scale is their sign.")
     types = {c["name"]: c.get("type") for c in cfg.get("controllers", [])}
-    paper_types = [n for n in ctrl if types.get(n) in ("ftsmc", "nn_ftsmc")]
-    ftsmc = sorted((n for n in paper_types if types[n] == "ftsmc"), key=lambda n: n != cfg.get("baseline"))
+    roles = {name: role for role, name in record.paper.items()}      # controller -> the paper's role
+    others = [n for n in ctrl if types.get(n) == "ftsmc" and n not in roles]
+    paper_types = [n for n in ctrl if n in roles] + others
+    ftsmc = [n for n in paper_types if roles.get(n, "ftsmc") == "ftsmc"]
     ablations = record.metrics.get("ablations") or []
     nn_verdicts: list[bool] = []
     if plant.get("grasp") == "point_contact":
         s.append(_contact_plant_text(plant))
-        s += _against_table1(ctrl, paper_types, types, "this run", nn_verdicts)
+        s += _against_table1(ctrl, paper_types, roles, "this run", nn_verdicts)
         for ab in ablations:
             touched = _touched_controllers(ab["set"], types)
             names = [n for n in paper_types if n in touched] if touched is not None else ftsmc
-            s += _against_table1(ab["controllers"], names, types,
+            s += _against_table1(ab["controllers"], names, roles,
                                  f"the ablation {ab['name']} ({_set_text(ab['set'])})", nn_verdicts)
     else:
-        s += _against_table1(ctrl, ftsmc[:1], types, "this run", [])
+        s += _against_table1(ctrl, ftsmc[:1], roles, "this run", [])
         s.append("This run's plant is the rigid grasp of math.md: each arm's A = J^-1 W has full rank and the grasp "
                  "matrix E is well conditioned, so the controllers track to a fraction of a millimetre once the "
                  "reaching phase is over.")
@@ -118,7 +125,7 @@ def magnitude_lines(record) -> list[str]:
             s.append(f"The ablation {ab['name']} runs the same controllers on the authors' point-contact plant "
                      "(their Simulink model: each hand held along the object's normal only, so each arm's A has "
                      "rank 1, with their grasp matrix and object inertia).")
-            s += _against_table1(ab["controllers"], paper_types, types, f"the ablation {ab['name']}", nn_verdicts)
+            s += _against_table1(ab["controllers"], paper_types, roles, f"the ablation {ab['name']}", nn_verdicts)
         if not contact:
             s.append("The authors' point-contact plant is run by experiments/paper_authors_model.yaml "
                      "(plant.grasp: point_contact); its report gives the figures on that plant.")
@@ -175,16 +182,14 @@ def _initial_grasp_condition(plant: dict) -> float | None:
     return float(np.linalg.cond(np.reshape(state.E, (3, 4))))
 
 
-def _against_table1(ctrl: dict, names: list[str], types: dict, where: str, nn_verdicts: list[bool]) -> list[str]:
-    """One sentence per controller of ``names`` (type ftsmc or nn_ftsmc) comparing its RMSE with the paper's
-    column of its type: the ratios and whether they are within 1.5x on every axis (appended, for the
-    NN-FTSMCs, to ``nn_verdicts``)."""
-    from dualarm.report import PAPER_RMSE    # report imports this module
-
+def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str, nn_verdicts: list[bool]) -> list[str]:
+    """One sentence per controller of ``names`` comparing its RMSE with the paper's column of its role
+    (``roles``: controller -> "ftsmc" | "nn_ftsmc"; a controller without one is an FTSMC): the ratios and
+    whether they are within 1.5x on every axis (appended, for the NN-FTSMC, to ``nn_verdicts``)."""
     out = []
     for name in names:
-        kind = types[name]
-        paper, label = PAPER_RMSE[kind], "FTSMC" if kind == "ftsmc" else "NN-FTSMC"
+        kind = roles.get(name, "ftsmc")
+        paper, label = TABLE1_RMSE[kind], ROLE_NAMES[kind]
         m = ctrl.get(name)
         if m is None:
             continue

@@ -1,5 +1,5 @@
-/* The plant's equations in C: two planar 3R arms holding one object, by a rigid grasp (shared/design/math.md)
- * or by the authors' point contacts (point_contact.h; fmu/dualarm_plant/point_contact.py), chosen by the
+/* The plant's equations in C: two planar 3R arms holding one object, by a rigid grasp (docs/math.md) or
+ * by the authors' point contacts (point_contact.h; fmu/dualarm_plant/point_contact.py), chosen by the
  * parameter grasp.
  *
  * No FMI here (fmi2_functions.c is the FMI plumbing) and no globals: every function works on the
