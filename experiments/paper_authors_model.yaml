@@ -17,7 +17,7 @@
 # authors add it to the torque (robot_model_sm.m: control - Cp - Gp + noise), while this FMU's tau_d
 # opposes tau: scale -1 applies their sign.
 #
-# Controllers (1 ms, the authors' Simulink step; the controller's torque held over each period):
+# Controllers (every 1 ms, the authors' Simulink step; the controller's torque held over each period):
 # - ftsmc: this project's FTSMC with the paper's printed gains (K1 = 100, gamma = (300, 600, 600),
 #   beta = (100, 100, 150), exponent 5/3 in the paper's 1 < m/n < 2). The paper does not give K2, K3; the
 #   authors' code has no switching terms, so K2 = K3 = 0 (with paper_table1's K2 = 5, K3 = 50 the K3 term
@@ -86,16 +86,22 @@ baseline: ftsmc
 # The report compares this run with the paper's Table 1 and Figs. 2-5: its FTSMC is ftsmc (the paper's
 # printed gains), its NN-FTSMC nn_ftsmc; ftsmc_authors_code is compared with the FTSMC column too.
 paper: {table: table1, ftsmc: ftsmc, nn_ftsmc: nn_ftsmc}
+# 1 ms control period, the authors' Simulink step (torques held over it). The plant's RK4 step is 0.25 ms:
+# near the nearly singular E its 1 ms step is not converged (ablation plant_step_1ms), 0.125 ms gives the
+# same RMSE within 0.01 %.
 timing:
   duration: 3.0
   control_period: 1.0e-3
-  plant_step: 1.0e-3
+  plant_step: 2.5e-4
 outputs:
   plots: [paper_figures, disturbance, x, y, theta, torques]
   animation: false
 divergence:
   max_abs_error: [0.1, 0.1, 0.5]
 ablations:
+  # The plant integrated with 1 ms RK4 steps: not converged (a different run).
+  - name: plant_step_1ms
+    set: {timing.plant_step: 1.0e-3}
   # The authors' controllers run at every solver stage of their Simulink model: their law sampled every 0.1 ms.
   - name: period_0.1ms
     set: {timing.control_period: 1.0e-4, timing.plant_step: 1.0e-4}

@@ -63,5 +63,6 @@ ablations:
       plant.initial.q: [2.356194490192345, 4.974188368183839, 5.235987755982989,
                         0.7853981633974483, 1.3089969389957472, 1.0471975511965976]
       disturbance.scale: -1.0
+      timing.plant_step: 2.5e-4
       controllers.ftsmc.K2: [0, 0, 0, 0, 0, 0]
       controllers.ftsmc.K3: [0, 0, 0]

@@ -13,7 +13,7 @@ import pandas as pd
 import yaml
 
 from dualarm.config import load_experiment
-from dualarm.report import PAPER_RMSE
+from dualarm.paper import TABLE1_RMSE as PAPER_RMSE
 from dualarm.report_sections import magnitude_lines
 
 AXES = ("x", "y", "theta")
@@ -22,7 +22,8 @@ AXES = ("x", "y", "theta")
 def _record(path: str, metrics: dict, **changes) -> SimpleNamespace:
     config = load_experiment(path).model_dump(mode="json")
     config.update(changes)
-    return SimpleNamespace(config=config, metrics=metrics, runs={"ftsmc": pd.DataFrame()})
+    return SimpleNamespace(config=config, metrics=metrics, runs={"ftsmc": pd.DataFrame()},
+                           paper={"ftsmc": "ftsmc", "nn_ftsmc": "nn_ftsmc"})
 
 
 def _metrics(rmse: dict[str, tuple], status: dict[str, str] | None = None, ablations: list | None = None) -> dict:
@@ -64,7 +65,7 @@ def test_a_rigid_run_without_a_point_contact_run_states_no_figure_for_it():
     rmse = dict(zip(AXES, (2e-5, 1.5e-5, 2e-6)))
     from_files = ({f"{v:.4g}" for v in rmse.values()} | {f"{rmse[a] / PAPER_RMSE['ftsmc'][a]:.4g}" for a in AXES}
                   | {f"{v:.4g}" for v in PAPER_RMSE["ftsmc"].values()})
-    prose = {"0", "0.02", "1", "1.5", "3", "4", "5", "20", "2"}   # Figs. 3-4, Fig. 2, x 5, 20 N m, 1.5x
+    prose = {"0", "0.02", "1", "1.5", "3", "4", "5", "10", "20", "2"}   # Figs. 3-4, Fig. 2 (5 d1, 10 d3), 20 N m, 1.5x
     assert numbers <= from_files | prose, numbers - from_files - prose
 
 

@@ -107,17 +107,19 @@ def magnitude_lines(record) -> list[str]:
     ftsmc = [n for n in paper_types if roles.get(n, "ftsmc") == "ftsmc"]
     ablations = record.metrics.get("ablations") or []
     nn_verdicts: list[bool] = []
+    items = []                                   # one bullet per ablation
     if plant.get("grasp") == "point_contact":
         s.append(_contact_plant_text(plant))
         s += _against_table1(ctrl, paper_types, roles, "this run", nn_verdicts)
         for ab in ablations:
             touched = _touched_controllers(ab["set"], types)
             names = [n for n in paper_types if n in touched] if touched is not None else ftsmc
-            s += _against_table1(ab["controllers"], names, roles,
-                                 f"the ablation {ab['name']} ({_set_text(ab['set'])})", nn_verdicts)
+            found = _against_table1(ab["controllers"], names, roles, None, nn_verdicts)
+            if found:
+                items.append(f"- Ablation {ab['name']} ({_set_text(ab['set'])}): " + " ".join(found))
     else:
         s += _against_table1(ctrl, ftsmc[:1], roles, "this run", [])
-        s.append("This run's plant is the rigid grasp of math.md: each arm's A = J^-1 W has full rank and the grasp "
+        s.append("This run's plant is the rigid grasp of docs/math.md: each arm's A = J^-1 W has full rank and the grasp "
                  "matrix E is well conditioned, so the controllers track to a fraction of a millimetre once the "
                  "reaching phase is over.")
         contact = [ab for ab in ablations if ab["set"].get("plant.grasp") == "point_contact"]
@@ -129,11 +131,14 @@ def magnitude_lines(record) -> list[str]:
         if not contact:
             s.append("The authors' point-contact plant is run by experiments/paper_authors_model.yaml "
                      "(plant.grasp: point_contact); its report gives the figures on that plant.")
+    verdict = []
     if nn_verdicts:
-        s.append("So the paper's NN-FTSMC column is " + ("reproduced within 1.5x by at least one of these runs."
-                                                          if any(nn_verdicts) else
-                                                          "not reproduced by any of these runs on the authors' plant."))
-    return ["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]
+        verdict = ["So the paper's NN-FTSMC column is " + ("reproduced within 1.5x by at least one of these runs."
+                                                            if any(nn_verdicts) else
+                                                            "not reproduced by any of these runs on the authors' plant."),
+                   ""]
+    return (["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]
+            + (items + [""] if items else []) + verdict)
 
 
 def _set_text(values: dict) -> str:
@@ -182,11 +187,14 @@ def _initial_grasp_condition(plant: dict) -> float | None:
     return float(np.linalg.cond(np.reshape(state.E, (3, 4))))
 
 
-def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str, nn_verdicts: list[bool]) -> list[str]:
+def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str | None,
+                    nn_verdicts: list[bool]) -> list[str]:
     """One sentence per controller of ``names`` comparing its RMSE with the paper's column of its role
     (``roles``: controller -> "ftsmc" | "nn_ftsmc"; a controller without one is an FTSMC): the ratios and
-    whether they are within 1.5x on every axis (appended, for the NN-FTSMC, to ``nn_verdicts``)."""
+    whether they are within 1.5x on every axis (appended, for the NN-FTSMC, to ``nn_verdicts``). Each
+    sentence starts "In <where>" (nothing when ``where`` is None)."""
     out = []
+    lead = f"In {where} " if where else ""
     for name in names:
         kind = roles.get(name, "ftsmc")
         paper, label = TABLE1_RMSE[kind], ROLE_NAMES[kind]
@@ -195,12 +203,13 @@ def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str, nn_ve
             continue
         r = m.get("rmse") or {}
         if m["status"] != "ok" or any(r.get(a) is None for a in AXES):
-            out.append(f"In {where} {name} {m['status']}" + (f" ({m['error']})" if m.get("error") else "") + ".")
+            error = " ".join(str(m.get("error") or "").split())          # an FMU's log may span lines
+            out.append(f"{lead}{name} {m['status']}" + (f" ({error})" if error else "") + ".")
             close = False
         else:
             ratios = [r[a] / paper[a] for a in AXES]
             close = all(1 / 1.5 <= v <= 1.5 for v in ratios)
-            out.append(f"In {where} {name} has RMSE ({', '.join(_num(r[a]) for a in AXES)}) against the paper's "
+            out.append(f"{lead}{name} has RMSE ({', '.join(_num(r[a]) for a in AXES)}) against the paper's "
                        f"{label} ({', '.join(_num(paper[a]) for a in AXES)}): ratios "
                        f"{', '.join(_num(v) for v in ratios)}, " + ("within" if close else "not within")
                        + " 1.5x on every axis.")
