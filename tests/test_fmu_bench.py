@@ -16,6 +16,7 @@ def test_bench_plant_json_line(fmu_path, python_fmu_path, capsys, monkeypatch):
     assert len(lines) == 1
     result = json.loads(lines[0])
     assert {"plant_step_us", "python_fmu_step_us", "python_fmu_overhead", "native_fmpy_step_us",
-            "native_step_us", "native_speed_up", "point_contact_plant_step_us", "point_contact_native_fmpy_step_us"} <= set(result)
+            "native_step_us", "native_speed_up", "point_contact_plant_step_us",
+            "point_contact_native_fmpy_step_us"} <= set(result)
     assert all(result[k] > 0 for k in ("plant_step_us", "python_fmu_step_us", "native_fmpy_step_us", "native_step_us"))
     assert abs(result["python_fmu_overhead"] - (result["python_fmu_step_us"] / result["plant_step_us"] - 1)) < 1e-2

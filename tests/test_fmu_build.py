@@ -101,7 +101,8 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     assert not md.coSimulation.needsExecutionTool
     listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
-    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"] and all(f"sources/{f}" in names for f in listed)
+    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"]
+    assert all(f"sources/{f}" in names for f in listed)
     library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
     ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
     needed = {line.split()[0] for line in ldd.splitlines() if "=>" in line}

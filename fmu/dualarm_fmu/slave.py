@@ -65,7 +65,8 @@ START_VALUES = _start_values()  # by value reference; dualarm_fmu.build writes t
 
 
 class DualArmPlant(Fmi2Slave):
-    """Two planar 3R arms carrying one object (rigid grasp or point contacts); inputs held between communication points."""
+    """Two planar 3R arms carrying one object (rigid grasp or point contacts); inputs held between
+    communication points."""
 
     author = "dualarm project"
     description = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "

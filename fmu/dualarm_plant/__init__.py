@@ -1,7 +1,7 @@
-"""Physics of two planar 3-DOF arms rigidly carrying one object (numpy only).
+"""Physics of two planar 3-DOF arms carrying one object, by rigid grasps or point contacts (numpy only).
 
-Importable without pythonfmu or fmpy: the FMU wraps :class:`Plant`, and the
-controllers reuse :class:`ClosedChain` and :class:`PlanarArms` with nominal parameters.
+Importable without pythonfmu or fmpy: the FMU wraps :class:`Plant`, and the controllers reuse
+:class:`ClosedChain` (or :class:`PointContactChain`) and :class:`PlanarArms` with nominal parameters.
 """
 
 from .arm import PlanarArms
@@ -15,6 +15,7 @@ from .rigid_object import RigidObject
 
 __all__ = [
     "ChainTerms", "ClosedChain", "ContactState", "Grasp", "InitialState", "IntegratorSettings", "NonFiniteError",
-    "PlanarArms", "Plant", "PlantConfig", "PlantOutputs", "PlantState", "PlantError", "PlantParams", "PointContactChain", "RigidObject", "SingularPoseError",
+    "PlanarArms", "Plant", "PlantConfig", "PlantOutputs", "PlantState", "PlantError", "PlantParams",
+    "PointContactChain", "RigidObject", "SingularPoseError",
     "UnreachablePoseError", "grasp_matrix", "grasp_pseudoinverse", "internal_wrench", "point_maps",
 ]

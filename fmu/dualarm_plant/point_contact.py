@@ -232,8 +232,8 @@ class PointContactChain:
             C = coriolis_matrix(dyn, dphi1, dphi2, dphi3)
             G = gravity_torques(dyn)
             HB = _mat3_vec(H, *B)
-            arms.append(ContactArm(c1, s1, c2, s2, c3, s3, sin_q2, J, Y, (jb0, jb1, jb2), B, v, (d1, d2, d3), beta, dY, JT, H, C, G,
-                                   HB))
+            arms.append(ContactArm(c1, s1, c2, s2, c3, s3, sin_q2, J, Y, (jb0, jb1, jb2), B, v, (d1, d2, d3), beta,
+                                   dY, JT, H, C, G, HB))
         t1, t2 = arms
         E = (c, s, -c, s,
              s, -c, -s, -c,

@@ -130,7 +130,8 @@ class NativeChain:
         self._evaluate, self._zddot = getattr(lib, f"da_{kind}_evaluate"), getattr(lib, f"da_{kind}_zddot")
         self._joint_rates = getattr(lib, f"da_{kind}_joint_rates")
         self._reference_torques = getattr(lib, f"da_{kind}_reference_torques")
-        self._contact_torques, self._wrenches = getattr(lib, f"da_{kind}_contact_torques"), getattr(lib, f"da_{kind}_wrenches")
+        self._contact_torques = getattr(lib, f"da_{kind}_contact_torques")
+        self._wrenches = getattr(lib, f"da_{kind}_wrenches")
         self._condition = getattr(checked, f"da_{kind}_condition")
         self._model = () if self.point_contact else (self._chain,)   # the rigid products take the chain too
         self._in = (ctypes.c_double * 18)()           # inputs: two object-space vectors, 6 torques, 6 joint angles

@@ -119,8 +119,8 @@ def magnitude_lines(record) -> list[str]:
                 items.append(f"- Ablation {ab['name']} ({_set_text(ab['set'])}): " + " ".join(found))
     else:
         s += _against_table1(ctrl, ftsmc[:1], roles, "this run", [])
-        s.append("This run's plant is the rigid grasp of docs/math.md: each arm's A = J^-1 W has full rank and the grasp "
-                 "matrix E is well conditioned, so the controllers track to a fraction of a millimetre once the "
+        s.append("This run's plant is the rigid grasp of docs/math.md: each arm's A = J^-1 W has full rank and the "
+                 "grasp matrix E is well conditioned, so the controllers track to a fraction of a millimetre once the "
                  "reaching phase is over.")
         contact = [ab for ab in ablations if ab["set"].get("plant.grasp") == "point_contact"]
         for ab in contact:
@@ -133,10 +133,9 @@ def magnitude_lines(record) -> list[str]:
                      "(plant.grasp: point_contact); its report gives the figures on that plant.")
     verdict = []
     if nn_verdicts:
-        verdict = ["So the paper's NN-FTSMC column is " + ("reproduced within 1.5x by at least one of these runs."
-                                                            if any(nn_verdicts) else
-                                                            "not reproduced by any of these runs on the authors' plant."),
-                   ""]
+        verdict = ["So the paper's NN-FTSMC column is "
+                   + ("reproduced within 1.5x by at least one of these runs." if any(nn_verdicts)
+                      else "not reproduced by any of these runs on the authors' plant."), ""]
     return (["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]
             + (items + [""] if items else []) + verdict)
 
