@@ -48,46 +48,55 @@ def test_the_search_file_is_what_its_plan_command_writes():
         "regenerate: python -m dualarm.benchmarks.rbf_search plan"
     runs = expand_files([ROOT / "experiments" / "rbf_search.yaml"])
     cases = [rbf_search.TUNING, *rbf_search.HELDOUT_CASES]
-    settings = 1 + 1 + len(rbf_search.INPUT_FAMILIES) * len(rbf_search.WIDTH_FACTORS) * len(rbf_search.LAYOUTS) * 2
+    settings = 1 + len(rbf_search.INPUT_FAMILIES) * len(rbf_search.WIDTH_FACTORS) * len(rbf_search.LAYOUTS) * 2
     assert len(runs) == len(cases) * settings
-    by_case = {r.params["case"]: r.config for r in runs if r.config.controllers[0].name == "ftsmc_integral"}
+    assert all([c.name for c in r.config.controllers] == ["ftsmc_integral", "nn"] for r in runs)
     heldout_runs = {r.params["case"]: r.config for r in expand_files([ROOT / "experiments" / "heldout.yaml"])}
-    for case in rbf_search.HELDOUT_CASES:      # the same conditions as the held-out batch's
-        a, b = by_case[case], heldout_runs[case]
+    first = {r.params["case"]: r.config for r in runs if r.params["description"] == rbf_search.PAPER_LAYER}
+    for case in set(rbf_search.HELDOUT_CASES) & set(heldout_runs):      # the held-out batch's conditions
+        a, b = first[case], heldout_runs[case]
         for section in ("uncertainty", "disturbance", "trajectory", "timing", "plant", "seed"):
             assert getattr(a, section) == getattr(b, section), (case, section)
+        assert a.controllers[0] == b.controllers[1], "the held-out file's ftsmc_integral"
+    assert first[rbf_search.TUNING].controllers[1].settings == heldout_runs["noise_s1"].controllers[2].settings, \
+        "the paper's layer under the robust law is nn_ftsmc_robust as shipped"
 
 
-def _fake_batch(out: Path, runs: list[tuple[str, str, str, dict | None, dict | None]]) -> None:
+def _fake_batch(out: Path, runs: list[tuple[str, str, tuple, tuple, dict | None]]) -> None:
+    """runs: (case, setting, (network status, rmse), (ftsmc_integral status, rmse), network analysis)."""
     rows = []
-    for i, (case, name, status, rmse, networks) in enumerate(runs):
+    for i, (case, setting, net, base, networks) in enumerate(runs):
         rid = f"r{i}"
         (out / "runs" / rid).mkdir(parents=True)
-        metrics = {"controllers": {name: {"status": status, "rmse": rmse, "window": {"rmse": rmse}}},
-                   "networks": {name: networks} if networks else {}}
+        controllers = {name: {"status": status, "rmse": rmse, "window": {"rmse": rmse}}
+                       for name, (status, rmse) in (("ftsmc_integral", base), ("nn", net))}
+        metrics = {"controllers": controllers, "networks": {"nn": networks} if networks else {}}
         (out / "runs" / rid / "metrics.json").write_text(json.dumps(metrics))
-        rows.append({"run_id": rid, "sweep:case": case, "start_off_path": False})
+        rows.append({"run_id": rid, "sweep:case": case, "sweep:description": setting, "start_off_path": False})
     pd.DataFrame(rows).to_csv(out / "summary.csv", index=False)
 
 
 def test_search_table_ratios_and_state_dependence(tmp_path, monkeypatch):
     monkeypatch.setattr(rbf_search, "HELDOUT_CASES", ("a", "b"))
     one = {"x": 1.0, "y": 1.0, "theta": 1.0}
+    ok = ("ok", one)
     nets = {"arm": {"off_axis_energy": 0.3, "learned_variation": 0.4},
             "object": {"off_axis_energy": 0.1, "learned_variation": 0.2}}
+    flat = {k: {"off_axis_energy": 0.0, "learned_variation": 0.0} for k in ("arm", "object")}
     _fake_batch(tmp_path, [
-        *[(c, "ftsmc_integral", "ok", one, None) for c in ("tuning", "a", "b")],
-        ("tuning", "local", "ok", {"x": 0.5, "y": 0.9, "theta": 0.8}, nets),
-        ("a", "local", "ok", {"x": 0.5, "y": 0.5, "theta": 0.5}, nets),
-        ("b", "local", "diverged", None, None),
-        ("tuning", "flat", "ok", one, {k: {"off_axis_energy": 0.0, "learned_variation": 0.0} for k in ("arm", "object")}),
-        ("a", "flat", "ok", {"x": 1.2, "y": 1.0, "theta": 1.0}, None),
-        ("b", "flat", "ok", {"x": 0.9, "y": 0.9, "theta": 0.9}, None)])
+        ("tuning", "local", ("ok", {"x": 0.5, "y": 0.9, "theta": 0.8}), ok, nets),
+        ("a", "local", ("ok", {"x": 0.5, "y": 0.5, "theta": 0.5}), ok, nets),
+        ("b", "local", ("diverged", None), ok, None),
+        ("tuning", "flat", ok, ok, flat),
+        ("a", "flat", ("ok", {"x": 1.2, "y": 1.0, "theta": 1.0}), ok, flat),
+        ("b", "flat", ("ok", {"x": 0.9, "y": 0.9, "theta": 0.9}), ("oscillating", one), flat)])
     rows = {r["setting"]: r for r in rbf_search.table_rows(tmp_path)}
     assert rows["local"]["ratio"]["tuning"] == pytest.approx(0.9), "the worst axis"
     assert math.isnan(rows["local"]["ratio"]["b"]) and rows["local"]["status"]["b"] == "diverged"
-    assert rows["local"]["beats_on"] == 1 and rows["flat"]["beats_on"] == 1
+    assert rows["flat"]["status"]["b"] == "ftsmc_integral oscillating" and math.isnan(rows["flat"]["ratio"]["b"])
+    assert rows["local"]["beats_on"] == 1 and rows["flat"]["beats_on"] == 0
     assert rows["local"]["off_axis_energy"] == 0.3 and rows["local"]["learned_variation"] == 0.4
     text = rbf_search.markdown(list(rows.values()))
     assert text.index("| local |") < text.index("| flat |"), "sorted by the tuning case's ratio"
     assert "1 learned a state-dependent term" in text and "0 beat ftsmc_integral on every axis of all 2" in text
+    assert "largest gain over ftsmc_integral on any held-out case: 50 % on the worst axis (local, a)" in text
