@@ -29,7 +29,7 @@ def test_bench_loop_json_line(fmu_path, tmp_path, capsys, monkeypatch):
     lines = capsys.readouterr().out.splitlines()
     assert len(lines) == 1
     result = json.loads(lines[0])
-    assert set(result["controllers"]) == {"ftsmc", "nn_ftsmc"}          # the main controllers, no ablation
+    assert set(result["controllers"]) == {"ftsmc", "nn_ftsmc", "ftsmc_integral"}   # the main controllers, no ablation
     steps = result["steps"]
     assert steps == 125 and result["simulated_s"] == pytest.approx(0.1)
     assert result["fmu_backend"] == "native"                          # the default FMU (fmu_path)

@@ -50,6 +50,7 @@ from dualarm_plant import ClosedChain
 
 from .config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment
 from .controllers import NNFTSMC, Controller, Measurement, Reference
+from .replay import columns, recorded_inputs
 from .trajectory import QuinticPath
 
 #: Most feature values kept per network for the analysis (samples x nodes): 4e6 floats, 32 MB.
@@ -62,11 +63,6 @@ NETWORK_NAMES = ("arm", "object")
 def has_networks(spec: ControllerSpec) -> bool:
     """True if the controller is an NN-FTSMC (the paper's, the robust variant, or a user's subclass)."""
     return issubclass(spec.cls, NNFTSMC)
-
-
-def _block(header: Sequence[str], data: np.ndarray, name: str, size: int) -> np.ndarray:
-    first = list(header).index(f"{name}[1]")
-    return data[:, first:first + size]
 
 
 def _controller(config: ExperimentConfig, spec: ControllerSpec) -> Controller:
@@ -97,25 +93,20 @@ def analyse(config: ExperimentConfig, spec: ControllerSpec, header: Sequence[str
     if not has_networks(spec):
         return None
     ctrl = _controller(config, spec)
-    tau = _block(header, data, "tau", 6)
+    tau = columns(header, data, "tau", 6)
     rows = int(np.flatnonzero(np.all(np.isfinite(tau), axis=1)).max() + 1) if np.isfinite(tau).any() else 0
     if rows == 0:
         return None
-    t = data[:rows, list(header).index("t")]
-    z, dz, q, dq = (_block(header, data, n, m)[:rows] for n, m in (("z", 3), ("dz", 3), ("q", 6), ("dq", 6)))
-    z_d, dz_d, ddz_d = QuinticPath(config.trajectory).evaluate(t)
+    times, measurements, references = recorded_inputs(config, header, data, rows)
     nodes = max(net.weights.shape[0] for net in ctrl.networks)
     count = max(2, min(MAX_SAMPLES, MAX_FEATURE_VALUES // nodes, rows))
     sampled = set(np.unique(np.linspace(0, rows - 1, count).round().astype(int)).tolist())
     features: list[tuple[np.ndarray, ...]] = []
     deviation = 0.0
-    times = t.tolist()
     for k in range(rows):
-        meas = Measurement(z[k], dz[k], q[k], dq[k])
-        ref = Reference(z_d[k], dz_d[k], ddz_d[k])
         if k in sampled:
-            features.append(ctrl.network_features(meas, ref))
-        deviation = max(deviation, float(np.max(np.abs(ctrl.step(times[k], meas, ref) - tau[k]))))
+            features.append(ctrl.network_features(measurements[k], references[k]))
+        deviation = max(deviation, float(np.max(np.abs(ctrl.step(times[k], measurements[k], references[k]) - tau[k]))))
     scale = float(np.max(np.abs(tau[:rows])))
     out: dict[str, Any] = {"samples": len(features), "replay_deviation": deviation / scale if scale > 0 else deviation}
     gains = np.array([ctrl.integral_gains(f) for f in features])          # (samples, 2)

@@ -234,7 +234,7 @@ def measure(repeats: int = 2000) -> dict:
     result: dict[str, Any] = {"repeats": repeats, "load_average_1min": round(os.getloadavg()[0], 2),
                               "model_us": {"terms": _us(terms_s), "products": _us(products_s)},
                               "controllers_us": {}}
-    for name in ("ftsmc", "nn_ftsmc", "computed_torque"):
+    for name in ("ftsmc", "ftsmc_integral", "nn_ftsmc", "computed_torque"):
         whole, own = _time_steps(CONTROLLERS[name], nominal, 1e-3, repeats)
         result["controllers_us"][name] = {"step": _us(whole), "own": _us(own)}
     return result

@@ -27,12 +27,11 @@ import time
 from pathlib import Path
 from typing import Any
 
-import numpy as np
 
 from ..config import ControllerSpec, ExperimentConfig, load_experiment
-from ..controllers import Measurement, Reference
 from ..experiment import ControllerRun, _Grid, simulate
 from ..fmi import PlantFMU
+from ..replay import columns, recorded_inputs
 from dualarm_fmu.build import build_fmu, build_info
 
 PAPER_TABLE1 = Path(__file__).resolve().parents[3] / "experiments" / "paper_table1.yaml"
@@ -86,7 +85,7 @@ def measure(repeats: int = 5, experiment: Path = PAPER_TABLE1) -> dict[str, Any]
                 cpus[spec.name].append(time.process_time() - start_cpu)
                 status[spec.name] = run.metrics["status"]
                 fmu_cpus[spec.name].append(_fmu_alone(fmu, run, config, grid))
-                controller_cpus[spec.name].append(_controller_alone(spec, run, config, grid))
+                controller_cpus[spec.name].append(_controller_alone(spec, run, config))
     controllers = {}
     for name, seconds in walls.items():
         controllers[name] = {
@@ -114,15 +113,9 @@ def _parts(total: list[float], fmu: list[float], controller: list[float], steps:
             "loop": round(statistics.median(total) / steps * 1e6 - fmu_us - controller_us, 2)}
 
 
-def _columns(run: ControllerRun, name: str, size: int) -> np.ndarray:
-    """Columns ``name[1..size]`` of a run's timeseries, (rows, size)."""
-    first = run.header.index(f"{name}[1]")
-    return np.ascontiguousarray(run.data[:, first:first + size])
-
-
 def _fmu_alone(fmu: PlantFMU, run: ControllerRun, config: ExperimentConfig, grid: _Grid) -> float:
     """CPU seconds of the FMU's part of a run: initialize, then every step and read with the run's torques."""
-    tau, h = _columns(run, "tau", 6), config.timing.control_period
+    tau, h = columns(run.header, run.data, "tau", 6), config.timing.control_period
     times = grid.t.tolist()
     start = time.process_time()
     fmu.initialize(grid.parameters)
@@ -133,16 +126,13 @@ def _fmu_alone(fmu: PlantFMU, run: ControllerRun, config: ExperimentConfig, grid
     return time.process_time() - start
 
 
-def _controller_alone(spec: ControllerSpec, run: ControllerRun, config: ExperimentConfig, grid: _Grid) -> float:
+def _controller_alone(spec: ControllerSpec, run: ControllerRun, config: ExperimentConfig) -> float:
     """CPU seconds of the controller's part of a run: a fresh controller stepped through the run's measurements."""
-    z, dz, q, dq = (_columns(run, name, size) for name, size in (("z", 3), ("dz", 3), ("q", 6), ("dq", 6)))
-    measurements = [Measurement(z[k], dz[k], q[k], dq[k]) for k in range(len(z))]
-    references = [Reference(grid.z_d[k], grid.dz_d[k], grid.ddz_d[k]) for k in range(len(z))]
-    times = grid.t.tolist()
+    times, measurements, references = recorded_inputs(config, run.header, run.data)
     start = time.process_time()
     controller = spec.cls(spec.settings, config.nominal_params(), config.timing.control_period)
     controller.reset()
-    for k in range(len(z)):
+    for k in range(len(times)):
         controller.step(times[k], measurements[k], references[k])
         controller.diagnostics()
     return time.process_time() - start
