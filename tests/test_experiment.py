@@ -80,6 +80,7 @@ def test_the_networks_are_analysed_and_compared_with_integral_action(short_run):
     rmse = metrics["controllers"]["nn_ftsmc"]["rmse"]
     assert f"| nn_ftsmc | ftsmc_integral | {rmse['x']:.4g}, {rmse['y']:.4g}, {rmse['theta']:.4g} vs " in section
     assert "integral_gain 1.92e+05, integral_gain_0 1.98e+05, forward_euler, gate None" in section
+    assert "Relative to integral action the networks lower the RMSE by " in section
 
 
 def test_timeseries_columns_grid_and_signals(short_run):

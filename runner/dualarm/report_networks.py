@@ -65,14 +65,17 @@ def network_lines(record) -> list[str]:
               "measurements; largest torque difference of the replay, relative: "
               + ", ".join(f"{n} {_num(f.get('replay_deviation'), 2)}" for n, f in analysed.items()) + ".", ""]
     integral = [n for n, c in specs.items() if c.get("type") == INTEGRAL_TYPE and n in ctrl]
-    rows = []
+    rows, gaps = [], []
     for name in integral:
         for label, m in [(f"{n}", ctrl[n]) for n in analysed if n in ctrl] + _constant_feature_rows(record, analysed):
             if m["status"] != "ok" or ctrl[name]["status"] != "ok":
-                rows.append(f"| {label} | {name} | {m['status']} | - |")
+                rows.append(f"| {label} | {name} | {m['status']} vs {ctrl[name]['status']} | - |")
                 continue
             rows.append(f"| {label} | {name} | " + ", ".join(_num(m["rmse"][a]) for a in AXES) + " vs "
                         + ", ".join(_num(ctrl[name]["rmse"][a]) for a in AXES) + f" | {_better(m['rmse'], ctrl[name]['rmse'])} |")
+            if label in analysed:
+                gaps += [(100.0 * (ctrl[name]["rmse"][a] - m["rmse"][a]) / ctrl[name]["rmse"][a], label, a)
+                         for a in AXES if ctrl[name]["rmse"][a]]
     if rows:
         settings = "; ".join(f"{n}: integral_gain {_num(specs[n].get('integral_gain'))}, integral_gain_0 "
                              f"{_num(specs[n].get('integral_gain_0'))}, {specs[n].get('discretisation')}, gate "
@@ -80,7 +83,14 @@ def network_lines(record) -> list[str]:
         lines += ["Against integral action (" + settings + "):", "",
                   "| network controller | integral controller | RMSE x, y, theta (m, m, rad): network vs integral "
                   "| network lower by (%: x, y, theta) |", "|---|---|---|---|"] + rows
-        lines += ["", "Negative: the network controller's RMSE is higher than integral action's.", ""]
+        lines += ["", "Negative: the network controller's RMSE is higher than integral action's."]
+        if gaps:
+            best, worst = max(gaps), min(gaps)
+            lines += ["", f"Relative to integral action the networks lower the RMSE by {worst[0]:+.3g} % ({worst[1]}, "
+                      f"{worst[2]}) to {best[0]:+.3g} % ({best[1]}, {best[2]}) (negative: higher)"
+                      + (": at these settings they are integral action." if max(abs(best[0]), abs(worst[0])) < 1.0
+                         else ".")]
+        lines.append("")
     return lines
 
 
