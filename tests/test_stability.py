@@ -1,4 +1,4 @@
-"""The stability predictor against simulation, the oscillation criterion, window metrics and the robust NN-FTSMC."""
+"""The stability predictor against simulation, oscillation in a run, window metrics and the robust NN-FTSMC."""
 
 import json
 
@@ -10,7 +10,6 @@ from dualarm.config import validate
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import window_metrics
-from dualarm.oscillation import detect
 from dualarm.stability import predict
 
 LAYERS_1 = {"boundary_layer": 1.0, "boundary_layer_0": 1.0}
@@ -31,23 +30,12 @@ def _run(config, i=0):
     return simulate(InProcessPlant(), config.controllers[i], config).metrics
 
 
-# ----------------------------------------------------------------------------- oscillation criterion
-def test_oscillation_criterion_on_synthetic_torques():
-    h = 1e-3
-    t = np.arange(0, 2.0, h)
-    smooth = 20.0 * np.sin(2 * np.pi * 1.5 * t)[:, None] * np.ones(6)
-    assert detect(t, smooth, 0.5, 0.1) is None                   # second difference ~ 20 (2 pi 1.5 h)^2 = 1.8e-3
-    cycle = smooth + np.where(t >= 1.2, 0.5 * (-1.0) ** np.arange(len(t)), 0.0)[:, None]
-    found = detect(t, cycle, 0.5, 0.1)
-    assert found is not None and found.rms == pytest.approx(2.0, rel=0.01)   # |+-0.5 alternation| second diff = 2
-    assert 1.2 <= found.onset <= 1.2 + 0.06                      # within the 50 ms onset window
-
-
+# ----------------------------------------------------------------------------- oscillation in a run
 def test_known_limit_cycle_is_oscillating_and_a_smooth_run_is_ok():
     """FTSMC with layers 0.1 at 1 ms chatters (issue 8: ~158 N m); at 0.8 ms it is smooth."""
     cycle = _run(_config([("ftsmc", "ftsmc", {})], period=1e-3))
     assert cycle["status"] == "oscillating" and cycle["t_oscillation"] is not None
-    assert "RMS second difference" in cycle["error"]
+    assert "period-2 alternation" in cycle["error"] and cycle["torque_check"]["largest_excess"] > 0.5
     smooth = _run(_config([("ftsmc", "ftsmc", {})], period=0.8e-3, duration=1.0))
     assert smooth["status"] == "ok" and smooth["t_oscillation"] is None
 

@@ -20,9 +20,12 @@ pose), an ``ArithmeticError`` in the controller, or ``|z_d - z|`` past ``diverge
 stops that controller at t_k; its status becomes "diverged" with the cause and ``t_end``, its
 partial timeseries is kept, and the other controllers still run.
 
-Oscillation: a run that reaches the end inside the bound but whose torques chatter over its last
-``divergence.oscillation_window`` seconds (``dualarm.oscillation``) gets status "oscillating", with
-the cause and the onset ``t_oscillation``; like "diverged" it is not ok (exit 1 for a main run).
+Torque check (``dualarm.oscillation``): a run that reaches the end inside the bound but sits in a
+limit cycle anywhere after ``divergence.start_transient`` gets status "oscillating", with the cause
+and the onset ``t_oscillation``; one whose torque passes ``divergence.max_torque_factor`` x the
+torque the path needs (``dualarm.torque_need``) gets "diverged" (physically absurd) with its cause;
+neither is ok (exit 1 for a main run). Every controller's ``torque_check`` entry records the
+criterion's numbers (limit cycles, largest excess, peak torque ratio, the need).
 
 Metrics are computed over the whole run and over ``metrics.window`` (``window`` in each controller's
 metrics, ``improvement_pct_window`` beside ``improvement_pct``).
@@ -58,12 +61,14 @@ from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
-from dualarm.oscillation import detect
+from dualarm.oscillation import check
 from dualarm.stability import predictions, unstable_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
 from dualarm.timeseries_columns import BASE_COLUMNS
+from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
+from dualarm_plant import ClosedChain
 from dualarm_plant.flat import flatten
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -126,14 +131,18 @@ class _Grid:
     ddz_d: np.ndarray
     tau_d: np.ndarray
     parameters: dict
+    need: TorqueNeed
 
     @classmethod
     def of(cls, config: ExperimentConfig) -> "_Grid":
         h, K = config.timing.control_period, config.timing.steps
         t = T0 + np.arange(K + 1) * h
-        z_d, dz_d, ddz_d = QuinticPath(config.trajectory).evaluate(t)
+        path = QuinticPath(config.trajectory)
+        z_d, dz_d, ddz_d = path.evaluate(t)
         tau_d = make_disturbance(config.disturbance, config.seed).evaluate(t)
-        return cls(t=t, z_d=z_d, dz_d=dz_d, ddz_d=ddz_d, tau_d=tau_d, parameters=flatten(config.plant_config()))
+        plant = config.plant_config()
+        need = torque_need(ClosedChain(plant.params), path, config.timing.duration, tau_d)
+        return cls(t=t, z_d=z_d, dz_d=dz_d, ddz_d=ddz_d, tau_d=tau_d, parameters=flatten(plant), need=need)
 
 
 # One BLAS thread in the time loop: its vectors are small, and on a busy machine OpenBLAS threads
@@ -256,13 +265,17 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     with warnings.catch_warnings():   # no torque sample (failed at its first step): NaN, written as null
         warnings.simplefilter("ignore", RuntimeWarning)
         scored = controller_metrics(e[finite], tau[has_tau], F_int[finite]) if finite.any() else NO_METRICS
-    t_oscillation = None
+    t_oscillation, torque_check = None, None
     if status == "ok":
-        osc = detect(t[:n], tau, config.divergence.oscillation_window, config.divergence.max_torque_second_difference)
-        if osc is not None:
-            status, error, t_oscillation = "oscillating", osc.cause, osc.onset
+        d = config.divergence
+        found = check(t[:n], tau, tau_d[:n], grid.need, d.start_transient, d.limit_cycle_amplitude, d.max_torque_factor)
+        torque_check = found.as_json()
+        if found.status != "ok":
+            status, error = found.status, found.cause
+            t_oscillation = found.onset if found.status == "oscillating" else None
     metrics = {"status": status, "error": error, "t_end": float(t[max(k_end, 0)]), "t_oscillation": t_oscillation,
-               **scored, "window": window_metrics(t[:n][finite], e[finite], config.metrics.window)}
+               **scored, "window": window_metrics(t[:n][finite], e[finite], config.metrics.window),
+               "torque_check": torque_check}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
                          seconds=time.perf_counter() - started)
 

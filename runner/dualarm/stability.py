@@ -46,6 +46,7 @@ from dualarm_plant import ClosedChain, Plant, PlantState
 from .config import ControllerSpec, ExperimentConfig
 from .controllers import Controller, Measurement, Reference
 from .native_model import NativePlant, stepping_plant
+from .torque_need import path_torque
 from .trajectory import QuinticPath
 
 #: Poses along the path the loop is linearised at (fractions of the path's duration).
@@ -116,12 +117,6 @@ class _Loop:
         J = _forward(lambda v: f(x + v[:6], tau + v[6:]), np.concatenate([steps, np.full(6, STEP_TAU)]))
         return J[:, :6], J[:, 6:]
 
-    def _operating_torque(self, z: np.ndarray, dz: np.ndarray, ddz: np.ndarray) -> np.ndarray:
-        """The torque (6,) with which the plant itself follows the path at (z, dz, ddz): its inverse dynamics."""
-        chain = self.chain
-        terms = chain.terms(z, dz)
-        return (chain.reference_torques(terms, dz, ddz) + chain.contact_torques(terms, chain.body.wrench(ddz))).reshape(6)
-
     def _measurement(self, x: np.ndarray) -> Measurement:
         terms = self.chain.terms(x[:3], x[3:])
         return Measurement(z=x[:3].copy(), dz=x[3:].copy(), q=terms.q.reshape(6), dq=terms.dq.reshape(6))
@@ -167,7 +162,7 @@ class _Loop:
         if h not in self._plant_cache:
             plant = stepping_plant(self.plant_config)
             self._plant_cache[h] = [
-                self._plant_jacobians(plant, t, np.concatenate([z, dz]), self._operating_torque(z, dz, ddz), h)
+                self._plant_jacobians(plant, t, np.concatenate([z, dz]), path_torque(self.chain, z, dz, ddz), h)
                 for t, (z, dz, ddz) in zip(self.times, self.references)]
         return self._plant_cache[h]
 

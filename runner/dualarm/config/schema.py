@@ -153,11 +153,16 @@ class DivergenceSection(_Model):
 
     max_abs_error: _vector(3, "positive", "m, m, rad") = Field(
         (0.1, 0.1, 0.5), description="bound on |z_d - z| per axis (m, m, rad)")
-    oscillation_window: Positive = Field(
-        0.5, description="s; the oscillation criterion looks at the torques over the run's last this many seconds")
-    max_torque_second_difference: Positive = Field(
-        0.1, description="N m; a run whose torques' RMS second difference over the last oscillation_window "
-                         "exceeds this is 'oscillating' (smooth runs: < 0.002; limit cycles: 0.7 to 1e5)")
+    start_transient: Positive = Field(
+        0.5, description="s; the torque check (dualarm.oscillation) skips the run's first this many seconds "
+                         "(weights from zero, a reaching phase)")
+    limit_cycle_amplitude: Positive = Field(
+        0.05, description="a run is 'oscillating' where its torques move, above 15 Hz and beyond 3 x the "
+                          "disturbance there, by more than this x the torque the path needs (RMS per joint; "
+                          "smooth runs of the labelled set: < 0.003, limit cycles: > 0.5)")
+    max_torque_factor: Positive = Field(
+        10.0, description="a torque past this x the torque the path needs (the plant's inverse dynamics plus "
+                          "the disturbance's peak), after start_transient, is physically absurd: never 'ok'")
 
 
 class MetricsSection(_Model):
