@@ -100,3 +100,40 @@ def test_torque_need_is_the_inverse_dynamics_peak_plus_the_disturbance():
     assert need.total == pytest.approx(need.path + 2.5)
     at_rest = path_torque(chain, z[0], np.zeros(3), np.zeros(3))
     assert need.path >= np.abs(at_rest).max()                                 # holding the object at the start
+
+
+# ----------------------------------------------------------------------------- the labelled set
+#: Cheap cases of the labelled set (about 4 s through the FMU in all), one or more of each main kind:
+#: issue 14's mid-run limit cycle and its 60 Hz ripple and noise counter-examples among them.
+CHEAP_CASES = ("issue_out_and_back_1.65ms", "ftsmc_layers_0.1_1ms", "map_ftsmc_2ms_mass_1.6",
+               "issue_ripple_1.5Hz_60Hz_1.35ms", "issue_noise_50Hz_seed1", "heavy_object")
+
+
+def test_labelled_set_loads_and_every_case_is_a_valid_experiment():
+    from dualarm.benchmarks.oscillation import load_cases
+
+    cases = load_cases()
+    assert len(cases) >= 60 and {c.split for c in cases} == {"tuning", "held_out"}
+    assert {c.label for c in cases} == {"smooth", "oscillating"}
+    for case in cases:
+        config = case.config()
+        assert case.controller in [s.name for s in config.controllers], case.name
+    assert set(CHEAP_CASES) <= {c.name for c in cases}
+
+
+def test_cheap_labelled_cases_get_their_labels(fmu_path):
+    from dualarm.benchmarks.oscillation import load_cases, measure, run_case
+    from dualarm.fmi import PlantFMU
+
+    cases = [c for c in load_cases() if c.name in CHEAP_CASES]
+    with PlantFMU(fmu_path) as fmu:
+        results = [run_case(c, fmu) for c in cases]
+    for r in results:
+        assert r.verdict == r.case.label, (r.case.name, r.cause)
+        assert r.status == ("ok" if r.case.label == "smooth" else "oscillating"), r.case.name
+    cycle = next(r for r in results if r.case.name == "issue_out_and_back_1.65ms")
+    (start, end), = cycle.limit_cycles                       # mid-run: it starts and it stops
+    assert 2.0 < start < 3.5 and 7.0 < end < 8.5 and cycle.peak_ratio > 1e3
+    summary = measure(results=results)
+    assert summary["absurd_not_ok"].split(" of ")[0] == summary["absurd_not_ok"].split(" of ")[1]
+    assert summary["wrong"] == []

@@ -74,7 +74,7 @@ def build_parser() -> argparse.ArgumentParser:
                    help="native (C, the default when a C compiler exists) or python (pythonfmu)")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"])
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")

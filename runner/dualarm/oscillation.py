@@ -77,9 +77,11 @@ class WindowExcess:
     high_share: np.ndarray
 
 
-def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: float) -> WindowExcess:
+def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: float,
+                  gain: float = DISTURBANCE_GAIN) -> WindowExcess:
     """Steps 1-3 of the criterion on torques ``tau`` and disturbance ``tau_d`` (K, 6), N m, at instants
-    ``t`` (K,) s (a uniform grid), over windows that start at ``start`` s or later."""
+    ``t`` (K,) s (a uniform grid), over windows that start at ``start`` s or later; ``gain``: the disturbance
+    allowance G."""
     empty = WindowExcess(*(np.empty(0) for _ in range(4)))
     if len(t) < 2:
         return empty
@@ -109,7 +111,7 @@ def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: floa
             x = x - np.einsum("nk,mkj->mnj", basis, np.einsum("nk,mnj->mkj", basis, x))
             return np.sum(np.abs(np.fft.rfft(hann[None, :, None] * x, axis=1)) ** 2, axis=2)    # (m, F)
 
-        excess = np.where(band, np.maximum(0.0, power(tau) - DISTURBANCE_GAIN ** 2 * power(tau_d)), 0.0) * weight
+        excess = np.where(band, np.maximum(0.0, power(tau) - gain ** 2 * power(tau_d)), 0.0) * weight
         total = excess.sum(axis=1)
         rms.append(np.sqrt(total * scale))
         peak_f.append(np.where(total > 0.0, freq[np.argmax(excess, axis=1)], np.nan))

@@ -157,9 +157,10 @@ class DivergenceSection(_Model):
         0.5, description="s; the torque check (dualarm.oscillation) skips the run's first this many seconds "
                          "(weights from zero, a reaching phase)")
     limit_cycle_amplitude: Positive = Field(
-        0.05, description="a run is 'oscillating' where its torques move, above 15 Hz and beyond 3 x the "
+        0.17, description="a run is 'oscillating' where its torques move, above 15 Hz and beyond 3 x the "
                           "disturbance there, by more than this x the torque the path needs (RMS per joint; "
-                          "smooth runs of the labelled set: < 0.003, limit cycles: > 0.5)")
+                          "the labelled set's smooth runs: <= 0.042, its limit cycles: >= 0.52; "
+                          "dualarm bench oscillation)")
     max_torque_factor: Positive = Field(
         10.0, description="a torque past this x the torque the path needs (the plant's inverse dynamics plus "
                           "the disturbance's peak), after start_transient, is physically absurd: never 'ok'")
