@@ -44,10 +44,11 @@ def test_zip_partner_is_not_an_axis_and_seeds_are_pooled():
     cells = {(c["point"]["timing.control_period"], c["point"]["uncertainty.mass_factor"]): c
              for c in cell_map.cells(frame, ["base", "nn"])}
     assert len(cells) == 4
-    assert cells[(1e-3, 1.0)]["controllers"]["nn"] == {"status": "ok", "predicted": True, "improvement": 91.0}
+    assert cells[(1e-3, 1.0)]["controllers"]["nn"] == {"status": "ok", "predicted": True, "improvement": 91.0,
+                                                       "radii": (), "in_range": None}
     assert cells[(2e-3, 1.0)]["controllers"]["nn"]["improvement"] == 96.0          # window, off the path
     assert cells[(1e-3, 2.0)]["controllers"]["nn"] == {"status": "oscillating", "predicted": False,
-                                                       "improvement": None}
+                                                       "improvement": None, "radii": (), "in_range": None}
     assert cells[(2e-3, 2.0)]["controllers"]["nn"]["status"] == "error"
     assert cells[(2e-3, 2.0)]["controllers"]["base"]["status"] == "diverged"
 
@@ -61,7 +62,27 @@ def test_summary_counts_and_agreement():
     assert nn["least_improvement_pct"] == 91.0
     assert nn["predictor_agrees"] == "3 of 3"                                       # the errored cell has none
     table = "\n".join(cell_map.markdown(cell_map.cells(_frame(), ["base", "nn"])))
-    assert "| nn | 2 | 1 | 0 | 1 | 2 of 3 | 91.0 | 3 of 3 |" in table
+    assert "| nn | 2 | 1 | 0 | 1 | 2 of 3 | 91.0 | 3 of 3 | - | - |" in table
+
+
+def test_repeated_predictions_and_the_model_s_range_are_counted():
+    """Cells that differ only in the start repeat one prediction (same spectral radius); the off-path cells are
+    outside the model's range, and agreement is counted over the others too."""
+    rows = []
+    for period, radius in ((1e-3, 0.9), (2e-3, 1.2)):
+        for off in (False, True):
+            status = "ok" if radius < 1 or off else "diverged"      # off the path, unstable: ok (the model is wrong)
+            row = _row(period, 1.0, 0, off, {"base": "ok", "nn": status}, {"base": "stable", "nn":
+                       "stable" if radius < 1 else "unstable"}, (95, 95, 95), (95, 95, 95))
+            row["sweep:plant.initial.z"] = str([0.562, 1.417, 0.0] if off else [0.54, 1.4, 0.0])
+            row["nn.predicted_radius"], row["nn.prediction_in_range"] = radius, not off
+            row["base.predicted_radius"], row["base.prediction_in_range"] = 0.5, not off
+            rows.append(row)
+    s = cell_map.summary(cell_map.cells(pd.DataFrame(rows), ["base", "nn"]))
+    nn = s["controllers"]["nn"]
+    assert s["keys_not_in_prediction"] == ["plant.initial.z"]
+    assert (nn["predictor_agrees"], nn["distinct_predictions"], nn["agrees_where_model_holds"]) == ("3 of 4", 2, "2 of 2")
+    assert s["controllers"]["base"]["distinct_predictions"] == 1
 
 
 def test_heatmaps_label_every_cell():

@@ -72,7 +72,61 @@ def test_stability_cli_prints_one_json_line(tmp_path, capsys):
     out = capsys.readouterr().out.strip().splitlines()
     assert len(out) == 1
     entry = json.loads(out[0])["controllers"]["f"]
-    assert set(entry) == {"spectral_radius", "stable", "max_period_s", "max_gain"} and entry["max_gain"] is None
+    assert {"spectral_radius", "stable", "max_period_s", "max_gain", "slowest_mode", "notes", "in_range"} <= set(entry)
+    assert entry["max_gain"] is None and entry["notes"] == [] and entry["in_range"] is True
+    assert entry["slowest_mode"]["description"].startswith("stable, halving in")
+
+
+def test_slowest_mode_doubling_time_is_the_simulated_growth(fmu_path):
+    """The paper's NN-FTSMC just past its largest stable gain (221.9 at 0.8 ms): Gamma = 226 is predicted
+    'unstable, doubling in 0.18 s' at about 116 Hz; the simulated torques' 100-135 Hz content doubles as fast."""
+    from dualarm.fmi import PlantFMU
+
+    G = {"Gamma": 226.0, "Gamma_0": 226.0}
+    config = _config([("nn", "nn_ftsmc", G)], duration=3.5)
+    verdict = predict(config, config.controllers[0])
+    assert not verdict.stable and 1.0 < verdict.spectral_radius < 1.01
+    assert verdict.mode.describe().startswith("unstable, doubling in") and 100.0 < verdict.mode.frequency_hz < 135.0
+    with PlantFMU(fmu_path) as fmu:
+        run = simulate(fmu, config.controllers[0], config)
+    col = {c: i for i, c in enumerate(run.header)}
+    t, tau = run.data[:, col["t"]], run.data[:, [col[f"tau[{j}]"] for j in range(1, 7)]]
+
+    def band_amplitude(t0: float, width: float = 0.4) -> float:
+        x = tau[(t >= t0) & (t < t0 + width)]
+        x = (x - x.mean(axis=0)) * np.hanning(len(x))[:, None]
+        f = np.fft.rfftfreq(len(x), t[1] - t[0])
+        return float(np.sqrt(np.sum(np.abs(np.fft.rfft(x, axis=0)[(f > 100) & (f < 135)]) ** 2)))
+
+    simulated = 1.0 * np.log(2.0) / np.log(band_amplitude(3.0) / band_amplitude(2.0))   # after the path, held
+    assert simulated == pytest.approx(verdict.mode.time_s, rel=0.1)         # measured: 0.183 against 0.183
+
+
+def test_off_path_start_is_noted_where_the_model_cannot_speak():
+    """Issue 14: from the paper's offset the paper's NN-FTSMC at 0.8 ms (layers 0.1) diverges although the model
+    says stable (radius 0.99); the verdict now says that the start is outside its range, and dualarm run warns."""
+    from dualarm.stability import predictions, stability_warnings
+
+    config = _config([("nn", "nn_ftsmc", {})], start=OFFSET_START, duration=0.5)
+    verdict = predict(config, config.controllers[0])
+    assert verdict.stable and 0.98 < verdict.spectral_radius < 1.0
+    assert not verdict.in_range and verdict.start_layer_ratio > 100.0          # |s| = 128 x the 0.1 layer
+    assert "27.8 mm off the path" in verdict.notes[0] and "cannot speak" in verdict.notes[0]
+    assert _run(config)["status"] == "diverged"
+    warnings = stability_warnings(predictions(config))
+    assert len(warnings) == 1 and warnings[0].startswith("nn: the prediction (stable) may not hold: the start is")
+    on_path = _config([("nn", "nn_ftsmc", {})], duration=0.5)
+    assert predict(on_path, on_path.controllers[0]).in_range and stability_warnings(predictions(on_path)) == []
+
+
+def test_large_disturbance_is_noted():
+    """The linear model's response to 20 x the authors' disturbance takes FTSMC's sliding variables past their
+    0.1 layers (1.9 x; simulated: 3.2 x); at x 1 it stays inside (0.23 x; simulated 0.21 x)."""
+    small, large = (_config([("f", "ftsmc", {})], scale=k, duration=3.0) for k in (1.0, 20.0))
+    v_small, v_large = (predict(c, c.controllers[0]) for c in (small, large))
+    assert v_small.in_range and 0.15 < v_small.disturbance_layer_ratio < 0.3
+    assert not v_large.in_range and v_large.disturbance_layer_ratio > 1.0
+    assert "the disturbance is large for the model" in v_large.notes[0]
 
 
 # ----------------------------------------------------------------------------- window metrics

@@ -62,7 +62,7 @@ from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
 from dualarm.oscillation import check
-from dualarm.stability import predictions, unstable_warnings
+from dualarm.stability import predictions, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
 from dualarm.timeseries_columns import BASE_COLUMNS
@@ -456,7 +456,7 @@ def cli_run(args: Any) -> int:
     except OutDirError as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
-    for line in unstable_warnings(result.metrics["stability"]):
+    for line in stability_warnings(result.metrics["stability"]):
         print(f"warning: {line}", file=sys.stderr)
     if args.json:
         files = sorted(str(p) for p in result.out_dir.rglob("*") if p.is_file())

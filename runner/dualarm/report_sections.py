@@ -49,19 +49,26 @@ def stability_lines(record) -> list[str]:
     lines = ["### Predicted stability (`dualarm stability`)", "",
              "Linearised sampled-data model of each loop at poses along the path (plant one-period map, "
              "controller step and adaptation, by finite differences); stable when the spectral radius < 1.", "",
-             "| controller | spectral radius | predicted | simulated | largest stable period (ms) | largest stable gain |",
-             "|---|---|---|---|---|---|"]
+             "| controller | spectral radius | predicted | slowest mode | simulated | largest stable period (ms) "
+             "| largest stable gain |",
+             "|---|---|---|---|---|---|---|"]
     for name, p in predicted.items():
         status = record.metrics["controllers"].get(name, {}).get("status", "-")
         if "error" in p:
-            lines.append(f"| {name} | - | not predicted: {p['error']} | {status} | - | - |")
+            lines.append(f"| {name} | - | not predicted: {p['error']} | - | {status} | - | - |")
             continue
-        lines.append(f"| {name} | {p['spectral_radius']:.4f} | {'stable' if p['stable'] else '**unstable**'} | "
+        mode = (p.get("slowest_mode") or {}).get("description", "-")
+        lines.append(f"| {name} | {p['spectral_radius']:.6g} | {'stable' if p['stable'] else '**unstable**'} | {mode} | "
                      f"{status} | {_num(p['max_period_s'] * 1e3 if p['max_period_s'] else None)} | "
                      f"{_num(p['max_gain'])} |")
     unstable = [n for n, p in predicted.items() if "error" not in p and not p["stable"]]
     if unstable:
         lines += ["", f"**Warning**: {', '.join(unstable)} predicted unstable at this control period."]
+    outside = [(n, note) for n, p in predicted.items() if "error" not in p and p.get("in_range") is False
+               for note in p.get("notes", [])]
+    if outside:
+        lines += ["", "**Where the model cannot speak** (it is linearised on the path, inside the boundary layers):", ""]
+        lines += [f"- {n}: {note}" for n, note in outside]
     return lines + [""]
 
 

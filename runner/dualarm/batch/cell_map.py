@@ -16,7 +16,11 @@ draws it (``summary.md``, ``plots/<experiment>_map_status.png`` and ``..._map_im
   whole run for a run that starts on its path and over the metrics window (``metrics.window``) for one
   that starts off it (the reaching phase from the initial error dominates its whole-run RMSE). None
   where the controller or the baseline is not ok.
-- Agreement: a cell agrees when "predicted stable" equals "simulated ok" (cells with a prediction).
+- Agreement: a cell agrees when "predicted stable" equals "simulated ok" (cells with a prediction); counted
+  over all cells, over the distinct predictions (cells whose runs got the same spectral radius repeat one
+  prediction: the keys the model does not see, such as the start and the disturbance, are named) and over
+  the cells where the model holds (every run ``in_range``: on the path or a start inside the boundary
+  layers, no disturbance past them; ``dualarm stability``'s notes say why not).
 - Heatmap axes: the two independent swept keys with the most values (x the first; a key whose value
   follows from an earlier one, such as a ``zip`` partner, is left out); one panel per combination of
   the other keys' values, one row of panels per controller.
@@ -66,6 +70,16 @@ def _status(row: pd.Series, name: str) -> str:
     return value if value in STATUSES else "error"
 
 
+def _radius(row: pd.Series, name: str) -> float | None:
+    value = row.get(f"{name}.predicted_radius")
+    return float(value) if value is not None and np.isfinite(value) else None
+
+
+def _in_range(row: pd.Series, name: str) -> bool | None:
+    value = row.get(f"{name}.prediction_in_range")
+    return None if value is None or (isinstance(value, float) and np.isnan(value)) else bool(value)
+
+
 def _improvement(row: pd.Series, name: str) -> float | None:
     window = "_window" if bool(row.get("start_off_path")) else ""
     values = [row.get(f"{name}.improvement_pct{window}.{a}") for a in AXES]
@@ -75,7 +89,9 @@ def _improvement(row: pd.Series, name: str) -> float | None:
 
 def cells(frame: pd.DataFrame, controllers: Sequence[str]) -> list[dict[str, Any]]:
     """One dict per sweep point: ``point`` (key -> value), ``baseline``, and per controller ``status``,
-    ``predicted`` (True / False / None) and ``improvement`` (%, None where not ok)."""
+    ``predicted`` (True / False / None), ``improvement`` (%, None where not ok), ``radii`` (the runs' predicted
+    spectral radii, sorted) and ``in_range`` (True if every run stays where the model holds, False if one does
+    not, None if not known)."""
     keys = independent_keys(frame)
     groups = frame.groupby([f"sweep:{k}" for k in keys], sort=False) if keys else [((), frame)]
     out = []
@@ -87,11 +103,14 @@ def cells(frame: pd.DataFrame, controllers: Sequence[str]) -> list[dict[str, Any
             statuses = [_status(row, name) for _, row in group.iterrows()]
             predicted = [row.get(f"{name}.predicted") for _, row in group.iterrows()]
             imps = [_improvement(row, name) for _, row in group.iterrows()]
+            ranges = [_in_range(row, name) for _, row in group.iterrows()]
             status = max(statuses, key=STATUSES.index)
             entry["controllers"][name] = {
                 "status": status,
                 "predicted": False if "unstable" in predicted else (True if "stable" in predicted else None),
-                "improvement": None if None in imps or status != "ok" else min(imps)}
+                "improvement": None if None in imps or status != "ok" else min(imps),
+                "radii": tuple(sorted({r for r in (_radius(row, name) for _, row in group.iterrows()) if r is not None})),
+                "in_range": False if False in ranges else (True if ranges and None not in ranges else None)}
         out.append(entry)
     return out
 
@@ -109,13 +128,41 @@ def summary(map_cells: Sequence[dict]) -> dict[str, Any]:
         imps = [c["controllers"][name]["improvement"] for c in held if c["controllers"][name]["improvement"] is not None]
         predicted = [c for c in of if c["predicted"] is not None]
         agree = [c for c in predicted if c["predicted"] == (c["status"] == "ok")]
+        held_in = [c for c in predicted if c["in_range"]]
+        distinct = {c["radii"] for c in predicted if c["radii"]}
         result["controllers"][name] = {
             "ok": sum(c["status"] == "ok" for c in of),
             **{s: sum(c["status"] == s for c in of) for s in STATUSES[1:]},
             "ok_where_baseline_ok": f"{len(held)} of {len(base_ok)}",
             "least_improvement_pct": min(imps) if imps else None,
-            "predictor_agrees": f"{len(agree)} of {len(predicted)}" if predicted else None}
+            "predictor_agrees": f"{len(agree)} of {len(predicted)}" if predicted else None,
+            "distinct_predictions": len(distinct) if distinct else None,
+            "agrees_where_model_holds": (f"{sum(c['predicted'] == (c['status'] == 'ok') for c in held_in)} of "
+                                         f"{len(held_in)}") if any(c["in_range"] is not None for c in predicted) else None}
+    result["keys_not_in_prediction"] = keys_not_in_prediction(map_cells)
     return result
+
+
+def keys_not_in_prediction(map_cells: Sequence[dict]) -> list[str]:
+    """The swept keys that no controller's predicted spectral radius depends on: grouping the cells by all the
+    other keys, the radii are the same within every group (cells without radii are left out)."""
+    if not map_cells:
+        return []
+    keys = list(map_cells[0]["point"])
+    names = list(map_cells[0]["controllers"])
+    out = []
+    for key in keys:
+        groups: dict = {}
+        for c in map_cells:
+            rest = tuple((k, json.dumps(v, sort_keys=True, default=str)) for k, v in c["point"].items() if k != key)
+            groups.setdefault(rest, []).append(c)
+        values = {json.dumps(c["point"][key], sort_keys=True, default=str) for c in map_cells}
+        same = all(len({c["controllers"][n]["radii"] for c in group if c["controllers"][n]["radii"]}) <= 1
+                   for group in groups.values() for n in names)
+        seen = any(c["controllers"][n]["radii"] for c in map_cells for n in names)
+        if len(values) > 1 and same and seen:
+            out.append(key)
+    return out
 
 
 def markdown(map_cells: Sequence[dict]) -> list[str]:
@@ -123,12 +170,19 @@ def markdown(map_cells: Sequence[dict]) -> list[str]:
     s = summary(map_cells)
     lines = [f"{s['cells']} cells (sweep points).", "",
              "| controller | cells ok | oscillating | diverged | error | ok where the baseline is ok "
-             "| least improvement where both are ok (%) | predictor agrees with simulation |",
-             "|---|---:|---:|---:|---:|---|---:|---|"]
+             "| least improvement where both are ok (%) | predictor agrees with simulation | distinct predictions "
+             "| agrees where the model holds |",
+             "|---|---:|---:|---:|---:|---|---:|---|---:|---|"]
     for name, c in s["controllers"].items():
         least = "-" if c["least_improvement_pct"] is None else f"{c['least_improvement_pct']:.1f}"
         lines.append(f"| {name} | {c['ok']} | {c['oscillating']} | {c['diverged']} | {c['error']} "
-                     f"| {c['ok_where_baseline_ok']} | {least} | {c['predictor_agrees'] or '-'} |")
+                     f"| {c['ok_where_baseline_ok']} | {least} | {c['predictor_agrees'] or '-'} "
+                     f"| {c['distinct_predictions'] or '-'} | {c['agrees_where_model_holds'] or '-'} |")
+    if s["keys_not_in_prediction"]:
+        lines += ["", f"The prediction does not depend on {' and '.join(s['keys_not_in_prediction'])}: cells that differ "
+                  "only there repeat one prediction (distinct predictions above). The model holds where a run starts "
+                  "on its path (or with its sliding variables inside their boundary layers) and no disturbance takes "
+                  "them out (`dualarm stability` notes)."]
     return lines
 
 
@@ -162,7 +216,8 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
                 i = values[yk].index(c["point"][yk]) if yk else 0
                 j = values[xk].index(c["point"][xk])
                 ctrl = c["controllers"][name]
-                pred = {True: "pred S", False: "pred U", None: "pred ?"}[ctrl["predicted"]]
+                pred = {True: "pred S", False: "pred U", None: "pred ?"}[ctrl["predicted"]] + (
+                    "*" if ctrl.get("in_range") is False else "")
                 if field == "status":
                     grid[i, j] = STATUSES.index(ctrl["status"])
                     text[i][j] = f"{ctrl['status'][:3]}\n{pred}"
@@ -188,7 +243,7 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
             where = ", ".join(f"{key} = {_label(v)}" for key, v in zip(rest, combo))
             ax.set_title(name + (f"\n{where}" if where else ""), fontsize=7)
     what = ("status: green ok, orange oscillating, red diverged, grey error; pred S/U/? = predicted stable/"
-            "unstable/no prediction" if field == "status" else
+            "unstable/no prediction, * = outside the model's range" if field == "status" else
             "least improvement over the baseline, % (over the metrics window for runs that start off the path; "
             "grey: the baseline itself, or it or the controller not ok, the status named)")
     fig.suptitle(f"{title}: {what}", fontsize=8)

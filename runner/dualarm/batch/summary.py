@@ -117,8 +117,10 @@ def _metric_cells(metrics: dict) -> dict[str, Any]:
 
 
 def _window_and_prediction_cells(metrics: dict) -> dict[str, Any]:
-    """``baseline``, ``<controller>.window_rmse.<axis>`` and ``<controller>.predicted`` ("stable",
-    "unstable", or None without a verdict) of one run's metrics."""
+    """``baseline``, ``<controller>.window_rmse.<axis>``, ``<controller>.predicted`` ("stable", "unstable", or
+    None without a verdict), ``<controller>.predicted_radius`` (its spectral radius) and
+    ``<controller>.prediction_in_range`` (the run stays where the model holds; None if not known) of one run's
+    metrics."""
     cells: dict[str, Any] = {"baseline": metrics.get("baseline")}
     predicted = metrics.get("stability") or {}
     for name, m in metrics["controllers"].items():
@@ -127,6 +129,8 @@ def _window_and_prediction_cells(metrics: dict) -> dict[str, Any]:
             cells[f"{name}.window_rmse.{axis}"] = window.get(axis)
         verdict = predicted.get(name) or {}
         cells[f"{name}.predicted"] = None if "stable" not in verdict else ("stable" if verdict["stable"] else "unstable")
+        cells[f"{name}.predicted_radius"] = verdict.get("spectral_radius")
+        cells[f"{name}.prediction_in_range"] = verdict.get("in_range")
     return cells
 
 
