@@ -31,10 +31,13 @@ phase), for the joint torques ``tau_k`` and the disturbance ``tau_d,k`` (K, 6) o
 Nothing here is an absolute torque: amplitudes are fractions of the run's own need, the disturbance
 allowance a ratio; :data:`WINDOW`, :data:`HOP` and :data:`LOW_FREQUENCY` are times and a frequency of
 the paths (a quintic segment of 0.5 s or longer has no torque content above 15 Hz worth the name).
-The constants were chosen on the tuning half of the labelled set (``dualarm bench oscillation``,
-:mod:`dualarm.benchmarks.oscillation`), which reports the detector's confusion tables on that half
-and on the held-out one. A run too short for one window after the start transient gets the torque
-check only.
+``limit_cycle_amplitude`` (0.17) is the geometric mean of the largest excess of a smooth run and the
+smallest of an oscillating one on the tuning half of the labelled set; G, the window and the band
+were fixed while the criterion was designed, and G >= 2 gives the tuning half the same separation
+(``dualarm bench oscillation``, :mod:`dualarm.benchmarks.oscillation`, which prints the confusion
+tables on both halves). A run too short for one window after the start transient gets the torque
+check only. An oscillation is found once its excess reaches the limit: a slowly growing one later than
+the eye sees it, and one whose frequencies the disturbance also has (G x its power) not at all.
 """
 
 from __future__ import annotations
@@ -196,7 +199,7 @@ def check(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, need: TorqueNeed, s
         f_nyquist = 0.5 / float(t[1] - t[0])
         kind = (f"period-2 alternation (largest excess at {w.frequency[k]:.4g} Hz, Nyquist {f_nyquist:.4g} Hz)"
                 if w.high_share[k] > 0.5 else f"oscillation at {w.frequency[k]:.4g} Hz (Nyquist {f_nyquist:.4g} Hz)")
-        spans = ", ".join(f"{a:.4g}-{b:.4g} s" for a, b in cycles[:5]) + (", ..." if len(cycles) > 5 else "")
+        spans = ", ".join(f"{a:.3g}-{b:.3g} s" for a, b in cycles[:5]) + (", ..." if len(cycles) > 5 else "")
         return TorqueCheck(status="oscillating", onset=cycles[0][0], limit_cycles=cycles, **base, cause=(
             f"torque limit cycle, {kind}, at {spans}: torque motion not explained by the disturbance up to "
             f"{w.rms[k]:.3g} N m RMS = {ratio[k]:.3g} x the need (limit {limit_cycle_amplitude:g}); {peak_text}"))

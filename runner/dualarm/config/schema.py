@@ -159,8 +159,8 @@ class DivergenceSection(_Model):
     limit_cycle_amplitude: Positive = Field(
         0.17, description="a run is 'oscillating' where its torques move, above 15 Hz and beyond 3 x the "
                           "disturbance there, by more than this x the torque the path needs (RMS per joint; "
-                          "the labelled set's smooth runs: <= 0.042, its limit cycles: >= 0.52; "
-                          "dualarm bench oscillation)")
+                          "the labelled set's smooth runs: <= 0.042, its limit cycles: >= 0.52 but one small "
+                          "growing oscillation at 0.003; dualarm bench oscillation)")
     max_torque_factor: Positive = Field(
         10.0, description="a torque past this x the torque the path needs (the plant's inverse dynamics plus "
                           "the disturbance's peak), after start_transient, is physically absurd: never 'ok'")
