@@ -427,8 +427,7 @@ def _notes(start_offset: tuple[float, float], start_ratio: float | None, dist_ra
             notes.append(f"{where}: the model is linearised on the path and does not cover the reaching phase")
         elif start_ratio > 1.0:
             notes.append(f"{where}: the first step's sliding variables are {start_ratio:.3g} x their boundary layers, "
-                         "outside the linear range of the model, which cannot speak for the reaching phase (a loop "
-                         "it calls stable may diverge there)")
+                         "outside the linear range of the model, which cannot speak for the reaching phase")
         else:
             notes.append(f"{where}, inside the linear range (first step's |s| at {start_ratio:.2g} x the layers)")
     if dist_ratio is not None and dist_ratio > 1.0:
