@@ -10,6 +10,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAs
 
 from dualarm.controllers import CONTROLLERS, Controller, controller_class
 from dualarm.disturbance import DisturbanceSettings
+from dualarm.paper import TABLES, match_controllers
 from dualarm.plot_names import PLOT_NAMES
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
@@ -32,6 +33,9 @@ class InitialSection(_Model):
 
     z: _vector(3, unit="m, m, rad") = Field(_I.z, description="object pose x, y (m), theta (rad)")
     dz: _vector(3, unit="m/s, m/s, rad/s") = Field(_I.dz, description="object velocity")
+    q: _vector(6, unit="rad") | None = Field(
+        None, description="point contact only: joint angles at t = 0 (arm 1 joints 1-3, then arm 2), states of "
+                          "their own; null places the hands at their grasp points at z (inverse kinematics)")
 
 
 class PlantSection(_Model):
@@ -48,8 +52,20 @@ class PlantSection(_Model):
     hand_angles: _vector(2, unit="rad") = Field(_P.hand_angles, description="rad, phi_Ei = theta + alpha_i")
     object_mass: PhysicalPositive = Field(_P.object_mass, description="kg")
     object_inertia: PhysicalPositive = Field(_P.object_inertia, description="kg m^2, about the centre of mass")
-    object_size: _vector(2, "positive", "m") = Field(_P.object_size, description="m, width and height (drawing only)")
+    object_size: _vector(2, "positive", "m") = Field(_P.object_size,
+                                                     description="m, width and height (drawing; the width is the "
+                                                                 "point contact's L)")
     gravity: _number("non-negative", PHYSICAL_BOUND) = Field(_P.gravity, description="m/s^2, along -y")
+    grasp: Literal["rigid", "point_contact"] = Field(
+        _P.grasp, description="rigid: each hand welded to its grasp point (math.md); point_contact: the authors' "
+                              "Simulink model, each hand held along the object's normal only, joint angles "
+                              "integrated (the FMU's structural parameter grasp)")
+    point_contact_E: Literal["corrected", "printed"] = Field(
+        _P.point_contact_E, description="point contact: E(3,4) = -L/2 (corrected, their F_force.m) or +L/2 "
+                                        "(printed, their plant and controller)")
+    point_contact_Y2: Literal["corrected", "printed"] = Field(
+        _P.point_contact_Y2, description="point contact: Y2 with cos(theta) (corrected) or sin(theta) (printed, "
+                                         "their Y2_position.m)")
     initial: InitialSection = InitialSection()
     max_condition: Positive = Field(_S.max_condition,
                                     description="largest arm Jacobian condition number the plant (and the path "
@@ -181,6 +197,40 @@ class MetricsSection(_Model):
         return self
 
 
+class PaperSection(_Model):
+    """What the report compares this run with (``dualarm.paper``): ``paper: table1`` or the mapping form.
+
+    ``table1`` is the paper's Table 1 (RMSE and improvement of FTSMC and NN-FTSMC) and its Figs. 2-5;
+    its FTSMC is the file's controller of type ``ftsmc`` and its NN-FTSMC the one of type ``nn_ftsmc``,
+    or the controllers the mapping names (of those types).
+    """
+
+    table: Literal[TABLES] = Field(description="the paper's results to compare with: table1 (Table 1, Figs. 2-5)")
+    ftsmc: Name | None = Field(None, description="the controller (type ftsmc) standing for the paper's FTSMC; "
+                                                 "default: the file's one controller of type ftsmc")
+    nn_ftsmc: Name | None = Field(None, description="the controller (type nn_ftsmc) standing for the paper's "
+                                                    "NN-FTSMC; default: the file's one controller of type nn_ftsmc")
+
+    @model_validator(mode="before")
+    @classmethod
+    def _from_shorthand(cls, x: Any) -> Any:
+        if isinstance(x, str):
+            if x not in TABLES:
+                raise _expected(f"{' or '.join(TABLES)}, a mapping (table, ftsmc, nn_ftsmc) or null")
+            return {"table": x}
+        return x
+
+    @model_serializer(mode="wrap")
+    def _shorthand(self, handler: Any) -> Any:
+        out = handler(self)
+        return out["table"] if out["ftsmc"] is None and out["nn_ftsmc"] is None else out
+
+
+PaperKey = Annotated[PaperSection | None,
+                     WithJsonSchema({"anyOf": [{"enum": list(TABLES)},
+                                               PaperSection.model_json_schema(mode="validation"), {"type": "null"}]})]
+
+
 class Ablation(_Model):
     """A variant of the experiment: the same file with these overrides, every controller re-run."""
 
@@ -307,12 +357,23 @@ class ExperimentConfig(_Model):
     metrics: MetricsSection = MetricsSection()
     ablations: tuple[Ablation, ...] = ()
     sweep: SweepSection | None = None
+    paper: PaperKey = Field(None, description="compare the report with the paper: table1 (its Table 1 and Figs. "
+                                              "2-5), or null (default: a report of this file's controllers only)")
 
     @property
     def baseline_name(self) -> str | None:
         """The baseline controller's name, or None if the config has none."""
         names = [c.name for c in self.controllers]
         return self.baseline if self.baseline in names else None
+
+    @property
+    def paper_controllers(self) -> dict[str, str]:
+        """The paper's role ("ftsmc", "nn_ftsmc") -> the name of the controller standing for it (empty without
+        ``paper``); :func:`dualarm.paper.match_controllers` on the validated file."""
+        if self.paper is None:
+            return {}
+        return match_controllers({"ftsmc": self.paper.ftsmc, "nn_ftsmc": self.paper.nn_ftsmc},
+                                 [(c.name, c.type) for c in self.controllers])[0]
 
     def nominal_params(self) -> PlantParams:
         """The controller's nominal parameters."""
@@ -321,7 +382,8 @@ class ExperimentConfig(_Model):
     def plant_config(self) -> PlantConfig:
         """What the FMU is initialised with: perturbed parameters, initial state, integrator."""
         return PlantConfig(params=self.uncertainty.perturb(self.nominal_params(), self.seed),
-                           initial=InitialState(z=self.plant.initial.z, dz=self.plant.initial.dz),
+                           initial=InitialState(z=self.plant.initial.z, dz=self.plant.initial.dz,
+                                                q=self.plant.initial.q),
                            integrator=IntegratorSettings(step=self.timing.plant_step,
                                                          max_condition=self.plant.max_condition))
 
