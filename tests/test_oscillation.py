@@ -80,6 +80,21 @@ def test_absurd_torque_is_never_ok():
     assert found.peak_ratio > 10.0 and found.limit_cycles == ()
 
 
+def test_torque_spike_is_not_a_limit_cycle_but_an_absurd_one_is_not_ok():
+    """A 3-step impulse (a plant passing near a singular pose) puts broadband power in the windows around it:
+    recorded as a spike, not a limit cycle; ok when small, diverged (physically absurd) when it passes
+    10 x the need."""
+    impulse = np.zeros_like(SMOOTH)
+    impulse[1500:1503] = [[100.0], [-200.0], [100.0]]
+    small = _check(SMOOTH + impulse)
+    assert small.status == "ok" and small.limit_cycles == () and len(small.spikes) == 1
+    assert small.spikes[0][0] <= 1.5 <= small.spikes[0][1] and small.largest_excess < 1e-3
+    large = _check(SMOOTH + 100.0 * impulse)
+    assert large.status == "diverged" and "a spike at" in large.cause and large.limit_cycles == ()
+    cycle = _check(SMOOTH + 100.0 * impulse + np.where(T >= 2.0, 2.0 * (-1.0) ** np.arange(len(T)), 0.0)[:, None])
+    assert cycle.status == "oscillating" and cycle.limit_cycles[0][0] > 1.8     # the alternation, not the spike
+
+
 def test_run_shorter_than_one_window_gets_the_torque_check_only():
     t = np.arange(0.0, 0.6, H)
     tau = SMOOTH[: len(t)] + 5.0 * (-1.0) ** np.arange(len(t))[:, None]
@@ -92,7 +107,7 @@ def test_torque_need_is_the_inverse_dynamics_peak_plus_the_disturbance():
     chain = ClosedChain(config.plant_config().params)
     path = QuinticPath(config.trajectory)
     tau_d = np.full((10, 6), -2.5)
-    need = torque_need(chain, path, config.timing.duration, tau_d)
+    need = torque_need(config.plant_config(), path, config.timing.duration, tau_d)
     t = np.linspace(0.0, path.duration, 2001)
     z, dz, ddz = path.evaluate(t)
     dense = max(np.abs(path_torque(chain, z[i], dz[i], ddz[i])).max() for i in range(0, len(t), 4))

@@ -87,3 +87,16 @@ def test_the_module_has_no_port_figures():
     source = open("runner/dualarm/report_sections.py", encoding="utf-8").read()
     assert "PORT_" not in source and "0.0124" not in source and "0.0506" not in source
     assert yaml.safe_load(open("experiments/paper_authors_model.yaml"))["plant"]["grasp"] == "point_contact"
+
+
+def test_a_run_that_ran_to_its_end_but_is_not_ok_keeps_its_ratios_and_says_why():
+    """The authors' plant passes near a singular E: its FTSMC runs to the end with a torque spike past 10 x
+    the need, so the torque check calls it diverged; the section still gives its ratios, and the status."""
+    metrics = _metrics({"ftsmc": (0.0096, 0.0109, 0.0562), "nn_ftsmc": (0.5, 0.5, 0.5),
+                        "ftsmc_authors_code": (0.025, 0.034, 0.072)}, {"ftsmc": "diverged", "nn_ftsmc": "diverged"})
+    metrics["controllers"]["ftsmc"]["error"] = "physically absurd torque from t = 0.598 s"
+    metrics["controllers"]["ftsmc"]["torque_check"] = {"limit_cycles": [], "spikes": [[0.6, 0.7]]}
+    text = _text(_record("experiments/paper_authors_model.yaml", metrics))
+    assert ("In this run ftsmc has RMSE (0.0096, 0.0109, 0.0562)" in text
+            and "within 1.5x on every axis; it ran to the end but is diverged: physically absurd torque" in text)
+    assert "In this run nn_ftsmc diverged (tracking error past the bound" in text     # stopped: no ratios

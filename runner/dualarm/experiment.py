@@ -68,7 +68,6 @@ from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_co
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
-from dualarm_plant import ClosedChain
 from dualarm_plant.flat import flatten
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
@@ -141,7 +140,7 @@ class _Grid:
         z_d, dz_d, ddz_d = path.evaluate(t)
         tau_d = make_disturbance(config.disturbance, config.seed).evaluate(t)
         plant = config.plant_config()
-        need = torque_need(ClosedChain(plant.params), path, config.timing.duration, tau_d)
+        need = torque_need(plant, path, config.timing.duration, tau_d)
         return cls(t=t, z_d=z_d, dz_d=dz_d, ddz_d=ddz_d, tau_d=tau_d, parameters=flatten(plant), need=need)
 
 

@@ -24,6 +24,9 @@ phase), for the joint torques ``tau_k`` and the disturbance ``tau_d,k`` (K, 6) o
    the disturbance's peak). Runs of such windows are the limit cycles: the run is ``oscillating``; the
    cause names their stretches (window centres), the frequency of the largest excess (and "period-2
    alternation" when most of it lies above half the Nyquist frequency), its amplitude and the peak torque;
+   A stretch whose every window holds at least :data:`SPIKE_SHARE` of its torques' second-difference energy
+   in :data:`SPIKE_SAMPLES` of its samples is a torque spike (an impulse, e.g. a plant passing near a
+   singular pose), not a limit cycle: it is recorded as a spike;
 5. whatever the spectra say, a torque after the start transient above ``divergence.max_torque_factor``
    x the need is physically absurd: such a run is never ``ok`` (``diverged`` if no limit cycle was
    found).
@@ -56,6 +59,12 @@ HOP = 0.05
 LOW_FREQUENCY = 15.0
 #: How far the torque may exceed the disturbance at one frequency and still be its rejection.
 DISTURBANCE_GAIN = 3.0
+#: A stretch is a spike when every window of it holds this share of its second-difference energy in
+#: its SPIKE_SAMPLES most energetic samples (an impulse: ~1; limit cycles of the labelled set: at most 0.27
+#: in their least concentrated window, an alternation 0.05).
+SPIKE_SHARE = 0.9
+#: The share of a window's samples the spike test looks at (10 ms of a 0.2 s window).
+SPIKE_SAMPLES = 0.05
 #: N m, the need below which a run is taken to need this much (a run with no gravity, motion or disturbance).
 MIN_NEED = 1e-6
 #: Windows analysed together (bounds the working memory on long runs: 256 x window x 6 floats x 4).
@@ -72,12 +81,15 @@ class WindowExcess:
     rms : (M,) N m, the excess as an RMS torque per joint
     frequency : (M,) Hz, the frequency of the largest excess in each window (NaN where there is none)
     high_share : (M,) the share of each window's excess above half the Nyquist frequency
+    concentration : (M,) the share of each window's torque second-difference energy in its
+        :data:`SPIKE_SAMPLES` most energetic samples (1 for an impulse)
     """
 
     t: np.ndarray
     rms: np.ndarray
     frequency: np.ndarray
     high_share: np.ndarray
+    concentration: np.ndarray
 
 
 def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: float,
@@ -85,7 +97,7 @@ def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: floa
     """Steps 1-3 of the criterion on torques ``tau`` and disturbance ``tau_d`` (K, 6), N m, at instants
     ``t`` (K,) s (a uniform grid), over windows that start at ``start`` s or later; ``gain``: the disturbance
     allowance G."""
-    empty = WindowExcess(*(np.empty(0) for _ in range(4)))
+    empty = WindowExcess(*(np.empty(0) for _ in range(5)))
     if len(t) < 2:
         return empty
     h = float(t[1] - t[0])
@@ -105,7 +117,8 @@ def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: floa
     weight = np.where((freq == 0.0) | ((n % 2 == 0) & (np.arange(len(freq)) == len(freq) - 1)), 1.0, 2.0)
     scale = 1.0 / (tau.shape[1] * n * float(hann @ hann))
     high = freq >= 0.25 / h
-    rms, peak_f, share = [], [], []
+    top = max(1, int(SPIKE_SAMPLES * (n - 2)))
+    rms, peak_f, share, concentration = [], [], [], []
     for chunk in np.array_split(starts, max(1, -(-len(starts) // CHUNK))):
         index = chunk[:, None] + np.arange(n)[None, :]             # (m, n)
 
@@ -118,10 +131,14 @@ def window_excess(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, start: floa
         total = excess.sum(axis=1)
         rms.append(np.sqrt(total * scale))
         peak_f.append(np.where(total > 0.0, freq[np.argmax(excess, axis=1)], np.nan))
+        x = tau[index]
+        d2 = np.sum(np.square(x[:, 2:] - 2.0 * x[:, 1:-1] + x[:, :-2]), axis=2)       # (m, n - 2)
+        energy = d2.sum(axis=1)
         with np.errstate(invalid="ignore", divide="ignore"):
             share.append(np.where(total > 0.0, excess[:, high].sum(axis=1) / total, 0.0))
+            concentration.append(np.where(energy > 0.0, np.sort(d2, axis=1)[:, -top:].sum(axis=1) / energy, 0.0))
     return WindowExcess(t=t[starts] + 0.5 * (n - 1) * h, rms=np.concatenate(rms), frequency=np.concatenate(peak_f),
-                        high_share=np.concatenate(share))
+                        high_share=np.concatenate(share), concentration=np.concatenate(concentration))
 
 
 @dataclass(frozen=True)
@@ -134,7 +151,9 @@ class TorqueCheck:
     cause : one line for metrics.json's ``error`` (None when ok)
     onset : s, the first limit cycle's start (window centre), or the first absurd torque; None when ok
     limit_cycles : ((t0, t1), ...) s, the stretches of windows in a limit cycle (window centres)
-    largest_excess : the largest window excess over the need (the criterion's number; 0 without windows)
+    spikes : ((t0, t1), ...) s, the stretches whose excess is a torque spike, not a limit cycle
+    largest_excess : the largest window excess over the need outside the spikes (the criterion's number; 0
+        without windows)
     peak_ratio : the largest |tau| after the start transient over the need (NaN if no sample is left)
     need : N m, the run's torque need
     """
@@ -143,6 +162,7 @@ class TorqueCheck:
     cause: str | None
     onset: float | None
     limit_cycles: tuple[tuple[float, float], ...] = field(default=())
+    spikes: tuple[tuple[float, float], ...] = field(default=())
     largest_excess: float = 0.0
     peak_ratio: float = float("nan")
     need: float = float("nan")
@@ -150,21 +170,21 @@ class TorqueCheck:
     def as_json(self) -> dict:
         """``metrics.json``'s ``torque_check`` entry of a controller."""
         return {"limit_cycles": [[round(a, 6), round(b, 6)] for a, b in self.limit_cycles],
+                "spikes": [[round(a, 6), round(b, 6)] for a, b in self.spikes],
                 "largest_excess": float(f"{self.largest_excess:.4g}"), "peak_torque_ratio": float(f"{self.peak_ratio:.4g}"),
                 "torque_need": float(f"{self.need:.4g}")}
 
 
-def _stretches(t: np.ndarray, flagged: np.ndarray) -> tuple[tuple[float, float], ...]:
-    """(first, last) window centres of each run of consecutive flagged windows."""
+def _stretches(flagged: np.ndarray) -> list[tuple[int, int]]:
+    """(first, last) window indices of each run of consecutive flagged windows."""
     out, begin = [], None
     for i, f in enumerate(flagged):
         if f and begin is None:
             begin = i
         if begin is not None and (not f or i == len(flagged) - 1):
-            last = i if f else i - 1
-            out.append((float(t[begin]), float(t[last])))
+            out.append((begin, i if f else i - 1))
             begin = None
-    return tuple(out)
+    return out
 
 
 def check(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, need: TorqueNeed, start_transient: float,
@@ -189,13 +209,21 @@ def check(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, need: TorqueNeed, s
     late = t >= start - 1e-9 * (t[1] - t[0] if len(t) > 1 else 1.0)
     peak = float(np.max(np.abs(tau[late]))) if late.any() else float("nan")
     peak_ratio = peak / scale
-    largest = float(ratio.max()) if len(ratio) else 0.0
     absurd = peak_ratio > max_torque_factor
-    base = dict(largest_excess=largest, peak_ratio=peak_ratio, need=scale)
     peak_text = f"peak |tau| {peak:.3g} N m = {peak_ratio:.3g} x the need {need.describe()}"
-    if flagged.any():
-        cycles = _stretches(w.t, flagged)
-        k = int(np.argmax(ratio))
+    stretches = _stretches(flagged)
+    spike = [bool(np.all(w.concentration[a : b + 1] >= SPIKE_SHARE)) for a, b in stretches]
+    spikes = tuple((float(w.t[a]), float(w.t[b])) for (a, b), s in zip(stretches, spike) if s)
+    in_spike = np.zeros_like(flagged)
+    for (a, b), s in zip(stretches, spike):
+        in_spike[a : b + 1] = s
+    cyclic = flagged & ~in_spike
+    rest = ratio[~in_spike]
+    base = dict(largest_excess=float(rest.max()) if len(rest) else 0.0, peak_ratio=peak_ratio, need=scale,
+                spikes=spikes)
+    if cyclic.any():
+        cycles = tuple((float(w.t[a]), float(w.t[b])) for (a, b), s in zip(stretches, spike) if not s)
+        k = int(np.argmax(np.where(cyclic, ratio, -np.inf)))
         f_nyquist = 0.5 / float(t[1] - t[0])
         kind = (f"period-2 alternation (largest excess at {w.frequency[k]:.4g} Hz, Nyquist {f_nyquist:.4g} Hz)"
                 if w.high_share[k] > 0.5 else f"oscillation at {w.frequency[k]:.4g} Hz (Nyquist {f_nyquist:.4g} Hz)")
@@ -205,6 +233,7 @@ def check(t: np.ndarray, tau: np.ndarray, tau_d: np.ndarray, need: TorqueNeed, s
             f"{w.rms[k]:.3g} N m RMS = {ratio[k]:.3g} x the need (limit {limit_cycle_amplitude:g}); {peak_text}"))
     if absurd:
         first = float(t[late][np.argmax(np.max(np.abs(tau[late]), axis=1) > max_torque_factor * scale)])
+        kind = f" (a spike at {spikes[0][0]:.3g}-{spikes[0][1]:.3g} s)" if spikes else ""
         return TorqueCheck(status="diverged", onset=first, **base, cause=(
-            f"physically absurd torque from t = {first:.4g} s: {peak_text} (limit {max_torque_factor:g} x)"))
+            f"physically absurd torque from t = {first:.4g} s{kind}: {peak_text} (limit {max_torque_factor:g} x)"))
     return TorqueCheck(status="ok", cause=None, onset=None, **base)

@@ -208,8 +208,9 @@ def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str | None
         if m is None:
             continue
         r = m.get("rmse") or {}
-        if m["status"] != "ok" or any(r.get(a) is None for a in AXES):
-            error = " ".join(str(m.get("error") or "").split())          # an FMU's log may span lines
+        error = " ".join(str(m.get("error") or "").split())              # an FMU's log may span lines
+        finished = m["status"] == "ok" or m.get("torque_check") is not None   # ran to the end (torque check)
+        if not finished or any(r.get(a) is None for a in AXES):
             out.append(f"{lead}{name} {m['status']}" + (f" ({error})" if error else "") + ".")
             close = False
         else:
@@ -218,7 +219,8 @@ def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str | None
             out.append(f"{lead}{name} has RMSE ({', '.join(_num(r[a]) for a in AXES)}) against the paper's "
                        f"{label} ({', '.join(_num(paper[a]) for a in AXES)}): ratios "
                        f"{', '.join(_num(v) for v in ratios)}, " + ("within" if close else "not within")
-                       + " 1.5x on every axis.")
+                       + " 1.5x on every axis"
+                       + (f"; it ran to the end but is {m['status']}: {error}." if m["status"] != "ok" else "."))
         if kind == "nn_ftsmc":
             nn_verdicts.append(close)
     return out

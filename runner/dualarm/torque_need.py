@@ -6,6 +6,13 @@ plant's own (perturbed) parameters. :func:`torque_need` takes its largest joint 
 path and adds the largest joint magnitude of the disturbance ``tau_d`` (a controller that rejects it
 applies about its opposite): the scale, in N m, against which the oscillation check
 (:mod:`dualarm.oscillation`) measures a limit cycle's amplitude and calls a torque physically absurd.
+
+For the authors' point-contact grasp (``plant.grasp: point_contact``) the rigid grasp's inverse dynamics of
+the same parameters stands in: the point contact's least-norm contact forces ``E^+`` are singular with
+the hands at their grasp points (``E E^T`` of condition 1e17 at the paper's start pose), so its own
+inverse dynamics gives no usable scale; the two plants carry the same arms and object, and the rigid
+grasp's need (about 32 N m on the paper's path against a point-contact run's 37-150 N m after its start)
+is the torque scale of the task.
 """
 
 from __future__ import annotations
@@ -14,7 +21,7 @@ from dataclasses import dataclass
 
 import numpy as np
 
-from dualarm_plant import ClosedChain
+from dualarm_plant import ClosedChain, PlantConfig
 
 from .trajectory import QuinticPath
 
@@ -53,14 +60,15 @@ class TorqueNeed:
         return f"{self.total:.3g} N m (path {self.path:.3g} + disturbance {self.disturbance:.3g})"
 
 
-def torque_need(chain: ClosedChain, path: QuinticPath, duration: float, tau_d: np.ndarray) -> TorqueNeed:
-    """The :class:`TorqueNeed` of a run: ``chain`` of the plant's (perturbed) parameters, its ``path``, the
+def torque_need(plant: PlantConfig, path: QuinticPath, duration: float, tau_d: np.ndarray) -> TorqueNeed:
+    """The :class:`TorqueNeed` of a run: its ``plant`` (perturbed parameters, initial state), its ``path``, the
     run's ``duration`` (s) and disturbance samples ``tau_d`` (K, 6), N m."""
     starts = np.concatenate([[0.0], np.cumsum(path.settings.durations)])
     end = min(duration, float(starts[-1]))
     times = np.unique(np.concatenate([np.linspace(a, b, SAMPLES_PER_SEGMENT + 1) for a, b in zip(starts[:-1], starts[1:])]))
     times = np.append(times[times < end], end)
     z, dz, ddz = path.evaluate(times)
+    chain = ClosedChain(plant.params)          # the rigid grasp's, for the point contact too (module docstring)
     peak = max(float(np.max(np.abs(path_torque(chain, z[i], dz[i], ddz[i])))) for i in range(len(times)))
     disturbance = float(np.max(np.abs(tau_d))) if len(tau_d) else 0.0
     return TorqueNeed(path=peak, disturbance=disturbance)

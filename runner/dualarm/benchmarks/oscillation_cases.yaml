@@ -267,6 +267,13 @@ cases:
      file: stability_map.yaml, controller: nn_ftsmc,
      set: {timing.control_period: 0.3e-3, timing.plant_step: 0.3e-3, uncertainty.mass_factor: 1.0,
            plant.initial.z: [0.562, 1.417, 0.0], disturbance.scale: 5.0}}
+  # ------------------------------------------------------------------ torque spikes (the authors' point-contact plant)
+  - {name: authors_plant_ftsmc, kind: torque spike, split: held_out, label: smooth, zoom: 0.62,
+     seen: "smooth but for spikes of 2e5 N m at 0.04 s and 2.8e4 N m for 3 ms at 0.625 s, where the plant's E passes near singular",
+     file: paper_authors_model.yaml, controller: ftsmc, set: {}}
+  - {name: authors_plant_ftsmc_authors_code, kind: torque spike, split: held_out, label: smooth, zoom: 0.62,
+     seen: "smooth but for spikes at 0.04 s and 0.625 s (4.2e4 N m), as the FTSMC's",
+     file: paper_authors_model.yaml, controller: ftsmc_authors_code, set: {}}
   # ------------------------------------------------------------------ smooth runs in the paper's and the map's conditions
   - {name: paper_table1_ftsmc, kind: smooth, split: tuning, label: smooth, zoom: 2.0,
      seen: "smooth",
