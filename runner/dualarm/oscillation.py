@@ -3,7 +3,7 @@
 A loop past its stability limit whose growth is stopped by a saturation (the sliding-mode terms'
 boundary layers) or by a bounded adaptation does not diverge: it sits in a limit cycle, often a
 period-2 alternation of the torques at the Nyquist frequency (FTSMC past its period), sometimes a
-slower self-excited oscillation (the paper's NN-FTSMC past its gain limit: 40-70 Hz). A controller
+slower self-excited oscillation (the paper's NN-FTSMC past its gain limit: 30-70 Hz). A controller
 that rejects a high-frequency disturbance moves its torques too, but at the disturbance's
 frequencies and with about its amplitude. The check tells the two apart by asking how much of the
 torques' motion the disturbance does not explain, measured against what the arms need.
@@ -23,7 +23,7 @@ phase), for the joint torques ``tau_k`` and the disturbance ``tau_d,k`` (K, 6) o
    run's torque need (:mod:`dualarm.torque_need`: the plant's inverse dynamics along the path plus
    the disturbance's peak). Runs of such windows are the limit cycles: the run is ``oscillating``; the
    cause names their stretches (window centres), the frequency of the largest excess (and "period-2
-   alternation" when most of it lies above half the Nyquist frequency), its amplitude and the peak torque;
+   alternation" when most of it lies above half the Nyquist frequency), its amplitude and the peak torque.
    A stretch whose every window holds at least :data:`SPIKE_SHARE` of its torques' second-difference energy
    in :data:`SPIKE_SAMPLES` of its samples is a torque spike (an impulse, e.g. a plant passing near a
    singular pose), not a limit cycle: it is recorded as a spike;
@@ -60,8 +60,8 @@ LOW_FREQUENCY = 15.0
 #: How far the torque may exceed the disturbance at one frequency and still be its rejection.
 DISTURBANCE_GAIN = 3.0
 #: A stretch is a spike when every window of it holds this share of its second-difference energy in
-#: its SPIKE_SAMPLES most energetic samples (an impulse: ~1; limit cycles of the labelled set: at most 0.27
-#: in their least concentrated window, an alternation 0.05).
+#: its SPIKE_SAMPLES most energetic samples (an impulse: ~1; the limit cycles seen while designing the check:
+#: at most 0.27 in their least concentrated window; a steady alternation 0.05).
 SPIKE_SHARE = 0.9
 #: The share of a window's samples the spike test looks at (10 ms of a 0.2 s window).
 SPIKE_SAMPLES = 0.05
