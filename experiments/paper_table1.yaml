@@ -14,9 +14,10 @@ description: >-
   Gamma = 200 NN-FTSMC oscillates (its adaptive integral gain scales with Gamma N h); the
   ablations show 1 ms, and 1 ms with Gamma = 100. The plant's RK4 step equals the period.
   ftsmc_integral is FTSMC plus integral action on s and s_0 at the networks' own integral gain
-  (Gamma ||phi||^2 at the first step, the rule of dualarm.network_analysis) and timing: it tells what the
-  networks add over integral action; the constant_features ablation holds the networks' features at
-  their first value (the networks then are that integral term).
+  (Gamma ||phi||^2 at the first step, the rule of dualarm.network_analysis, in every ablation that
+  changes the networks too) and timing: it tells what the networks add over integral action; the
+  constant_features ablation holds the networks' features at their first value (the networks then are
+  that integral term).
 seed: 1
 uncertainty:
   mass_factor: 1.3
@@ -91,9 +92,10 @@ ablations:
           controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0,
           controllers.ftsmc_integral.integral_gain: 9.61e+4, controllers.ftsmc_integral.integral_gain_0: 9.89e+4}
   - name: normalised_features
-    set: {controllers.nn_ftsmc.rbf.normalised: true}
+    set: {controllers.nn_ftsmc.rbf.normalised: true,
+          controllers.ftsmc_integral.integral_gain: 0.2, controllers.ftsmc_integral.integral_gain_0: 0.2}
   - name: exponent_7_5
-    set: {controllers.ftsmc.exponent: 1.4, controllers.nn_ftsmc.exponent: 1.4}
+    set: {controllers.ftsmc.exponent: 1.4, controllers.nn_ftsmc.exponent: 1.4, controllers.ftsmc_integral.exponent: 1.4}
   - name: Gamma_100
     set: {controllers.nn_ftsmc.Gamma: 100.0, controllers.nn_ftsmc.Gamma_0: 100.0,
           controllers.ftsmc_integral.integral_gain: 9.61e+4, controllers.ftsmc_integral.integral_gain_0: 9.89e+4}

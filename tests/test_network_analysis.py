@@ -1,6 +1,7 @@
 """What the networks do along a run: feature motion, integral gain, learned function (by replay), the matched gain
 rule of ftsmc_integral, and the report's section."""
 
+import json
 from pathlib import Path
 
 import numpy as np
@@ -77,11 +78,19 @@ def test_ftsmc_integral_in_paper_table1_has_the_matched_gains():
     assert (integral.integral_gain, integral.integral_gain_0) == (float(f"{k:.3g}"), float(f"{k_0:.3g}"))
     assert integral.discretisation == "forward_euler" and integral.gate is None, "the paper's networks' timing"
     raw = yaml.safe_load(PAPER.read_text())
-    for ab in raw["ablations"]:
-        if "controllers.nn_ftsmc.Gamma" in ab["set"]:
-            scaled = load_experiment(PAPER, [f"controllers.nn_ftsmc.Gamma={ab['set']['controllers.nn_ftsmc.Gamma']}",
-                                             f"controllers.nn_ftsmc.Gamma_0={ab['set']['controllers.nn_ftsmc.Gamma_0']}"])
-            k, k_0 = matched_gains(scaled, scaled.controllers[1])
-            assert (ab["set"]["controllers.ftsmc_integral.integral_gain"],
-                    ab["set"]["controllers.ftsmc_integral.integral_gain_0"]) == (float(f"{k:.3g}"), float(f"{k_0:.3g}")), \
-                f"ablation {ab['name']}: the integral follows Gamma"
+    matched = 0
+    for ab in raw["ablations"]:          # an ablation that changes the networks gives the integral the rule's gains
+        changes = {k: v for k, v in ab["set"].items() if k.startswith("controllers.nn_ftsmc.")}
+        if not changes or changes.keys() == {"controllers.nn_ftsmc.constant_features"}:
+            continue
+        scaled = load_experiment(PAPER, [f"{k}={json.dumps(v)}" for k, v in changes.items()])
+        k, k_0 = matched_gains(scaled, scaled.controllers[1])
+        expected = {"controllers.ftsmc_integral.integral_gain": float(f"{k:.3g}"),
+                    "controllers.ftsmc_integral.integral_gain_0": float(f"{k_0:.3g}")}
+        if "controllers.nn_ftsmc.exponent" in changes:   # not the networks: the FTSMC part, the same for both
+            expected = {"controllers.ftsmc_integral.exponent": changes["controllers.nn_ftsmc.exponent"]}
+        elif changes.keys() == {"controllers.nn_ftsmc.object_wrench"}:
+            continue                                     # the nominal-model term, not the integral
+        assert {key: ab["set"].get(key) for key in expected} == expected, f"ablation {ab['name']}"
+        matched += 1
+    assert matched == 4, "Gamma_100 (twice), normalised_features, exponent_7_5"
