@@ -72,7 +72,7 @@ def test_the_networks_are_analysed_and_compared_with_integral_action(short_run):
     metrics = json.loads((out / "metrics.json").read_text())
     assert set(metrics["networks"]) == {"nn_ftsmc"}, "only the network controller is analysed"
     nn = metrics["networks"]["nn_ftsmc"]
-    assert nn["replay_deviation"] == 0.0 and nn["samples"] == 251
+    assert nn["samples"] == 251, "every step of a 0.2 s run"
     assert nn["arm"]["feature_change"] < 0.01 and nn["object"]["min_cosine"] > 0.99999
     report = (out / "report.md").read_text()
     section = report[report.index("### What the networks add"):]

@@ -18,13 +18,14 @@ ROOT = Path(__file__).resolve().parents[1]
 PAPER = ROOT / "experiments" / "paper_table1.yaml"
 
 
-def _run(controller: dict, duration: float = 0.6, period: float = 1e-3):
+def _run(controller: dict, duration: float = 0.6, period: float = 1e-3, replayed: bool = False):
+    """The analysis of a short run, from the controller the run left (or a replay of the run)."""
     config = validate({"name": "analysis", "controllers": [controller], "baseline": None,
                        "timing": {"duration": duration, "control_period": period, "plant_step": period},
                        "outputs": {"plots": [], "animation": False}}, "test")
     run = simulate(InProcessPlant(), config.controllers[0], config)
     assert run.metrics["status"] == "ok", run.metrics["error"]
-    return analyse(config, config.controllers[0], run.header, run.data)
+    return analyse(config, config.controllers[0], run.header, run.data, None if replayed else run.controller)
 
 
 def test_feature_motion_of_known_matrices():
@@ -38,9 +39,10 @@ def test_feature_motion_of_known_matrices():
     assert learned_variation(np.array([[1.0], [-1.0]])) == pytest.approx(1.0)
 
 
-def test_the_papers_networks_hardly_move_and_the_replay_is_exact():
+def test_the_papers_networks_hardly_move_and_a_replay_gives_the_same_figures():
     a = _run({"name": "nn", "type": "nn_ftsmc"}, period=0.8e-3)          # paper_table1's loop
-    assert a["replay_deviation"] == 0.0, "the controller stepped on the recorded measurements gives their torques"
+    assert _run({"name": "nn", "type": "nn_ftsmc"}, period=0.8e-3, replayed=True) == a, \
+        "the controller stepped again on the recorded measurements ends with the run's weights"
     for net in ("arm", "object"):
         f = a[net]
         assert f["feature_change"] < 0.01 and f["min_cosine"] > 0.99999 and f["off_axis_energy"] < 1e-5, f

@@ -112,13 +112,15 @@ def run_status(statuses: Iterable[str]) -> str:
 
 @dataclass
 class ControllerRun:
-    """One controller's simulated run: the timeseries table and its metrics."""
+    """One controller's simulated run: the timeseries table, its metrics, and the controller as the run left it
+    (its final weights and integrals; None if it could not be set up)."""
 
     name: str
     header: list[str]
     data: np.ndarray
     metrics: dict
     seconds: float
+    controller: Any = None
 
 
 @dataclass(frozen=True)
@@ -181,6 +183,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     tau = np.full((K + 1, 6), np.nan)
     status, error, k_end, reported = "ok", None, K, 0
     signals: dict[str, int] = {}
+    controller = None
     try:
         controller = spec.cls(spec.settings, nominal, h)
         controller.reset()
@@ -277,7 +280,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                **scored, "window": window_metrics(t[:n][finite], e[finite], config.metrics.window),
                "torque_check": torque_check}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
-                         seconds=time.perf_counter() - started)
+                         seconds=time.perf_counter() - started, controller=controller)
 
 
 #: The metrics of a controller that has no finite sample (it failed before or at its first step).

@@ -23,11 +23,11 @@ and per network (arm, object), over the run's control steps (sampled evenly, at 
   much the learned function varies over the run's states relative to its size (0: a constant, what
   an integral term gives).
 
-The final weights come from replaying the run: the controller is rebuilt from the config and stepped
-on the recorded measurements and the reference (its step is deterministic), and ``replay_deviation``
-records the largest difference between the replayed and the recorded torques (0 when replayed from the
-run's own arrays). :func:`run_experiment <dualarm.experiment.run_experiment>` stores the result in
-``metrics.json`` under ``networks``; the report's section "What the networks add" shows it.
+The final weights are those of the controller the run left (``ControllerRun.controller``); without it the
+controller is rebuilt from the config and stepped on the recorded measurements and the reference
+(:mod:`dualarm.replay`: its step is deterministic, so this repeats the run). :func:`run_experiment
+<dualarm.experiment.run_experiment>` stores the result in ``metrics.json`` under ``networks``; the report's
+section "What the networks add" shows it.
 
 :func:`matched_gains` is ``ftsmc_integral``'s gain rule: the integral gains of a network controller at
 the first control step of a file (its start state and the reference there), i.e. the gains of its
@@ -55,8 +55,8 @@ from .trajectory import QuinticPath
 
 #: Most feature values kept per network for the analysis (samples x nodes): 4e6 floats, 32 MB.
 MAX_FEATURE_VALUES = 4_000_000
-#: Most steps sampled per run (evenly spaced).
-MAX_SAMPLES = 2000
+#: Most steps sampled per run (evenly spaced): every 3 ms of the paper's 3 s run.
+MAX_SAMPLES = 1000
 NETWORK_NAMES = ("arm", "object")
 
 
@@ -72,9 +72,10 @@ def _controller(config: ExperimentConfig, spec: ControllerSpec) -> Controller:
 
 
 # One BLAS thread, as the time loop (dualarm.experiment.simulate): on a busy machine OpenBLAS threads spin-waiting
-# for each other made the replay and the feature products 20x slower.
+# for each other made the feature products 20x slower.
 @threadpool_limits.wrap(limits=1, user_api="blas")
-def analyse(config: ExperimentConfig, spec: ControllerSpec, header: Sequence[str], data: np.ndarray) -> dict | None:
+def analyse(config: ExperimentConfig, spec: ControllerSpec, header: Sequence[str], data: np.ndarray,
+            controller: Controller | None) -> dict | None:
     """The network analysis of one controller's recorded run (module docstring), or None if it has no networks
     or no step that gave a torque.
 
@@ -84,34 +85,33 @@ def analyse(config: ExperimentConfig, spec: ControllerSpec, header: Sequence[str
     spec : the controller's entry in it
     header, data : its timeseries (``dualarm.experiment.ControllerRun``: columns ``t``, ``z``, ``dz``, ``q``,
         ``dq``, ``tau``, one row per control step)
+    controller : the controller as the run left it (its final weights); None: it is rebuilt and replayed on the
+        recorded inputs (:mod:`dualarm.replay`), which repeats the run
 
     Returns
     -------
-    ``{"samples", "replay_deviation", "arm": {...}, "object": {...}}`` with the figures of the module
-    docstring per network
+    ``{"samples", "arm": {...}, "object": {...}}`` with the figures of the module docstring per network
     """
     if not has_networks(spec):
         return None
-    ctrl = _controller(config, spec)
     tau = columns(header, data, "tau", 6)
     rows = int(np.flatnonzero(np.all(np.isfinite(tau), axis=1)).max() + 1) if np.isfinite(tau).any() else 0
     if rows == 0:
         return None
     times, measurements, references = recorded_inputs(config, header, data, rows)
-    nodes = max(net.weights.shape[0] for net in ctrl.networks)
+    if controller is None:
+        controller = _controller(config, spec)
+        for k in range(rows):
+            controller.step(times[k], measurements[k], references[k])
+    nodes = max(net.weights.shape[0] for net in controller.networks)
     count = max(2, min(MAX_SAMPLES, MAX_FEATURE_VALUES // nodes, rows))
-    sampled = set(np.unique(np.linspace(0, rows - 1, count).round().astype(int)).tolist())
-    features: list[tuple[np.ndarray, ...]] = []
-    deviation = 0.0
-    for k in range(rows):
-        if k in sampled:
-            features.append(ctrl.network_features(measurements[k], references[k]))
-        deviation = max(deviation, float(np.max(np.abs(ctrl.step(times[k], measurements[k], references[k]) - tau[k]))))
-    scale = float(np.max(np.abs(tau[:rows])))
-    out: dict[str, Any] = {"samples": len(features), "replay_deviation": deviation / scale if scale > 0 else deviation}
-    gains = np.array([ctrl.integral_gains(f) for f in features])          # (samples, 2)
-    for i, (name, net) in enumerate(zip(NETWORK_NAMES, ctrl.networks)):
-        phi = np.array([f[i] for f in features])                          # (samples, N)
+    sampled = np.unique(np.linspace(0, rows - 1, count).round().astype(int)).tolist()
+    # the features each sampled step used (held ones for constant_features: the controller has stepped)
+    features = [controller.network_features(measurements[k], references[k]) for k in sampled]
+    out: dict[str, Any] = {"samples": len(features)}
+    gains = np.array([controller.integral_gains(f) for f in features])          # (samples, 2)
+    for i, (name, net) in enumerate(zip(NETWORK_NAMES, controller.networks)):
+        phi = np.array([f[i] for f in features])                                 # (samples, N)
         out[name] = {**feature_motion(phi), "integral_gain": [float(gains[:, i].min()), float(gains[:, i].max())],
                      "learned_variation": learned_variation(phi @ net.weights)}
     return out
@@ -142,13 +142,14 @@ def learned_variation(y: np.ndarray) -> float:
 
 
 def analyse_runs(config: ExperimentConfig, runs: Mapping[str, Any]) -> dict[str, dict]:
-    """:func:`analyse` of every network controller of a run: name -> figures (``runs``: name -> ControllerRun)."""
+    """:func:`analyse` of every network controller of a run: name -> figures (``runs``: name -> ControllerRun, with
+    the controller the run left)."""
     out = {}
     for spec in config.controllers:
         run = runs.get(spec.name)
         if run is None or not has_networks(spec):
             continue
-        result = analyse(config, spec, run.header, run.data)
+        result = analyse(config, spec, run.header, run.data, getattr(run, "controller", None))
         if result is not None:
             out[spec.name] = result
     return out

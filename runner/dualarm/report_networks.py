@@ -61,9 +61,8 @@ def network_lines(record) -> list[str]:
             lines.append(f"| {name} | {net} | {inputs} | {_pct(100 * f.get('feature_change', 0.0))} | "
                          f"{f.get('min_cosine', float('nan')):.7f} | {_num(f.get('off_axis_energy'), 2)} | "
                          f"{_gain(f.get('integral_gain'))} | {_pct(100 * f.get('learned_variation', 0.0))} |")
-    lines += ["", "Integral gain: N m per rad/s per s (arm), N per m/s per s (object). Replayed from the recorded "
-              "measurements; largest torque difference of the replay, relative: "
-              + ", ".join(f"{n} {_num(f.get('replay_deviation'), 2)}" for n, f in analysed.items()) + ".", ""]
+    lines += ["", "Integral gain: N m per rad/s per s (arm), N per m/s per s (object); "
+              + ", ".join(f"{n}: {f.get('samples')} steps sampled" for n, f in analysed.items()) + ".", ""]
     integral = [n for n, c in specs.items() if c.get("type") == INTEGRAL_TYPE and n in ctrl]
     rows, gaps = [], []
     for name in integral:
