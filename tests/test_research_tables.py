@@ -100,3 +100,14 @@ def test_search_table_ratios_and_state_dependence(tmp_path, monkeypatch):
     assert text.index("| local |") < text.index("| flat |"), "sorted by the tuning case's ratio"
     assert "1 learned a state-dependent term" in text and "0 beat ftsmc_integral on every axis of all 2" in text
     assert "largest gain over ftsmc_integral on any held-out case: 50 % on the worst axis (local, a)" in text
+
+
+def test_brief_keeps_per_family_and_width_the_setting_best_on_the_tuning_case():
+    def row(name: str, tuning: float) -> dict:
+        return {"setting": name, "ratio": {"tuning": tuning}}
+    rows = [row("paper_layer", 1.0), row("state, width 1 x range, diagonal", 0.99),
+            row("state, width 1 x range, random, normalised", 0.98), row("state, width 3 x range, random", 1.0),
+            row("error, width 1 x range, diagonal", math.nan), row("error, width 1 x range, random", math.nan)]
+    assert [r["setting"] for r in rbf_search.brief(rows)] == [
+        "paper_layer", "state, width 1 x range, random, normalised", "state, width 3 x range, random",
+        "error, width 1 x range, diagonal"]

@@ -21,11 +21,13 @@ Two commands:
   ``k_I = 2e4`` times its sliding variable whatever the basis, so a setting differs from ``ftsmc_integral``
   only by what the features add), on the tuning case and on held-out cases of ``experiments/heldout.yaml``
   (:data:`HELDOUT_CASES`); ``ftsmc_integral`` runs on the same cases.
-- ``python -m dualarm.benchmarks.rbf_search table OUT`` prints the evidence from the batch
+- ``python -m dualarm.benchmarks.rbf_search table OUT [--brief]`` prints the evidence from the batch
   (``dualarm batch experiments/rbf_search.yaml --jobs 2 --out OUT``): per setting, its RMSE against
   ``ftsmc_integral`` on the tuning case and on each held-out case, and whether what it learned depends
   on the state (the features' energy off one constant vector, the learned function's variation over
-  the run's states, from :mod:`dualarm.network_analysis`).
+  the run's states, from :mod:`dualarm.network_analysis`). ``--brief`` keeps, per input family and width,
+  the setting best on the tuning case (what tuning on it would choose); the verdict below either table
+  is over every setting.
 """
 
 from __future__ import annotations
@@ -209,15 +211,30 @@ def _fmt(v: float) -> str:
     return "-" if v is None or (isinstance(v, float) and not math.isfinite(v)) else f"{v:.3g}"
 
 
-def markdown(rows: list[dict]) -> str:
-    """The search table: one row per setting, sorted by its tuning-case ratio."""
+def brief(rows: list[dict]) -> list[dict]:
+    """Per input family and width factor, the setting (layout, normalisation) best on the tuning case: the
+    choice a user tuning on that case would make; the paper's layer first."""
+    groups: dict[str, list[dict]] = {}
+    for s in rows:
+        groups.setdefault(",".join(s["setting"].split(",")[:2]), []).append(s)      # "family, width f x range"
+
+    def tuned(s: dict) -> float:
+        v = s["ratio"].get(TUNING, math.nan)
+        return v if math.isfinite(v) else math.inf
+
+    return [min(g, key=tuned) for g in groups.values()]
+
+
+def markdown(rows: list[dict], sort: bool = True) -> str:
+    """The search table: one row per setting, sorted by its tuning-case ratio (``sort``) or as given."""
     cases = [TUNING, *HELDOUT_CASES]
     head = (["setting"] + [f"{c} RMSE / ftsmc_integral" for c in cases]
             + ["held-out cases better than ftsmc_integral", "features' energy off one constant vector (max)",
                "learned function's variation (max)"])
     lines = ["| " + " | ".join(head) + " |", "|" + "---|" * len(head)]
-    for s in sorted(rows, key=lambda s: (math.isnan(s["ratio"].get(TUNING, math.nan)),
-                                          s["ratio"].get(TUNING, math.nan))):
+    ordered = sorted(rows, key=lambda s: (math.isnan(s["ratio"].get(TUNING, math.nan)),
+                                          s["ratio"].get(TUNING, math.nan))) if sort else rows
+    for s in ordered:
         cells = [s["setting"]]
         for c in cases:
             st = s["status"].get(c, "not run")
@@ -264,6 +281,8 @@ def main(argv: list[str] | None = None) -> int:
     p.add_argument("--out", type=Path, default=PLAN)
     t = sub.add_parser("table", help="the search table from a batch of it")
     t.add_argument("out", type=Path)
+    t.add_argument("--brief", action="store_true",
+                   help="per input family and width, only the setting best on the tuning case")
     t.add_argument("--json", action="store_true")
     args = parser.parse_args(argv)
     if args.what == "plan":
@@ -278,7 +297,11 @@ def main(argv: list[str] | None = None) -> int:
         print(f"python -m dualarm.benchmarks.rbf_search: {args.out / 'summary.csv'}: no batch summary", file=sys.stderr)
         return 2
     rows = table_rows(args.out)
-    print(json.dumps(rows, default=str) if args.json else markdown(rows))
+    if args.brief:
+        shown = brief(rows)
+        text = markdown(shown, sort=False).split("\n\n")[0] + "\n\n" + verdict(rows)
+    print(json.dumps(brief(rows) if args.brief else rows, default=str) if args.json else
+          (text if args.brief else markdown(rows)))
     return 0
 
 
