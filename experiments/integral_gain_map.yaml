@@ -31,6 +31,7 @@ metrics:
 outputs:
   plots: []
   animation: false
+  stability: false     # the rule needs the simulated statuses only
 sweep:
   zip:
     - {timing.control_period: [0.5e-3, 0.8e-3, 1.0e-3, 1.5e-3, 2.0e-3],
