@@ -10,7 +10,7 @@ description: >-
   (`python -m dualarm.benchmarks.controllers evidence` reproduces the table): exponent m/n = 5/3, K2 = 5, K3 = 50, boundary layers 0.1 (K2 = K3 = 0
   makes NN-FTSMC unstable), object wrench = nominal model + network (network alone, eq. 8 as
   printed with W0hat(0) = 0, is unstable at 0.8 ms), features not normalised (normalising
-  removes the improvement). Control period 0.8 ms instead of the authors' 1 ms: at 1 ms with
+  removes the improvement: it takes the networks' integral gain Gamma ||phi||^2 from 1.9e5 to 0.2). Control period 0.8 ms instead of the authors' 1 ms: at 1 ms with
   Gamma = 200 NN-FTSMC oscillates (its adaptive integral gain scales with Gamma N h); the
   ablations show 1 ms, and 1 ms with Gamma = 100. The plant's RK4 step equals the period.
   ftsmc_integral is FTSMC plus integral action on s and s_0 at the networks' own integral gain

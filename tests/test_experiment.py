@@ -206,7 +206,8 @@ def test_a_run_without_a_baseline_controller_is_written_and_reported(tmp_path, u
     out = tmp_path / "no_baseline"
     code = main(["run", str(PAPER), "--out", str(out), "--set", "timing.duration=0.05", "--set", "ablations=[]",
                  "--set", "outputs.animation=false", "--set", "outputs.plots=[]",
-                 "--set", "controllers=[{name: robust, type: nn_ftsmc_robust}]", "--set", "baseline=null"])
+                 "--set", "controllers=[{name: robust, type: nn_ftsmc_robust}]", "--set", "baseline=null",
+                 "--set", "paper=null"])
     assert code == 0
     metrics = json.loads((out / "metrics.json").read_text())
     assert metrics["baseline"] is None
