@@ -16,6 +16,10 @@ Python and numpy from its host (fmu/README.md). pythonfmu's builder imports the 
 Both: the model description comes from :mod:`dualarm_fmu.model_description`; the GUID is a hash of the
 sources, stored in full in ``resources/dualarm_build.json`` with the backend; the zip has fixed
 timestamps and sorted members, so identical sources give identical FMU bytes (with the same compiler).
+``platforms`` (``dualarm build-fmu --platforms all|LIST``): the native FMU with a library for each listed
+platform folder, cross-compiled by zig (:mod:`dualarm_fmu.cross_build`); without it, the host's C
+compiler builds this machine's library only (the fast everyday build).
+
 A build takes a lock beside its output, writes a sibling temporary file and renames it into place.
 An existing FMU is rebuilt when its source hash differs or when it is damaged (bad CRC, missing
 member: :func:`fmu_problem`).
@@ -41,11 +45,11 @@ import zipfile
 import zlib
 from importlib import metadata
 from pathlib import Path
-from typing import Iterator
+from typing import Iterator, Sequence
 
 import dualarm_plant
 
-from dualarm_fmu import model_description, native_build, slave
+from dualarm_fmu import cross_build, model_description, native_build, slave
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
 SLAVE_FILE = Path(slave.__file__)
@@ -78,9 +82,10 @@ def platform_folder() -> tuple[str, str]:
     return "linux64", ".so"
 
 
-def default_path(backend: str = "native") -> Path:
-    """Where ``build_fmu`` puts the FMU of ``backend`` when no path is given."""
-    return native_build.cache_dir() / "fmu" / f"DualArmPlant-{backend}.fmu"
+def default_path(backend: str = "native", platforms: Sequence[str] | None = None) -> Path:
+    """Where ``build_fmu`` puts the FMU of ``backend`` (cross-built for ``platforms``) when no path is given."""
+    cross = f"-{'+'.join(platforms)}" if platforms else ""
+    return native_build.cache_dir() / "fmu" / f"DualArmPlant-{backend}{cross}.fmu"
 
 
 def default_backend() -> str:
@@ -92,9 +97,13 @@ def default_backend() -> str:
     return "python"
 
 
-def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native") -> str:
-    """SHA-256 of everything that determines the FMU of ``backend`` (its GUID is derived from it)."""
+def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native", platforms: Sequence[str] | None = None) -> str:
+    """SHA-256 of everything that determines the FMU of ``backend`` (its GUID is derived from it); with
+    ``platforms``, also the folders, the cross-builder and zig's version."""
     h = hashlib.sha256(f"backend={backend}\0".encode())
+    if platforms:
+        h.update(f"platforms={','.join(platforms)}\0zig={cross_build.zig_version()}\0".encode())
+        h.update(Path(cross_build.__file__).read_bytes())
     files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*.py"))
              if "__pycache__" not in p.parts]
     files += [("model_description.py", Path(model_description.__file__)), ("build.py", Path(__file__))]
@@ -153,14 +162,22 @@ def fmu_problem(path: Path) -> str | None:
         return f"no build record {BUILD_INFO}"
     expected = {"modelDescription.xml", BUILD_INFO}
     if info.get("backend", "python") == "native":
-        folder, suffix = platform_folder()
-        expected |= {f"binaries/{folder}/DualArmPlant{suffix}", *(f"sources/{n}" for n in NATIVE_SOURCES)}
+        if isinstance(info.get("platforms"), dict):   # cross-built: every folder it names
+            table = cross_build.platforms()
+            unknown = sorted(set(info["platforms"]) - set(table))
+            if unknown:
+                return f"build record names unknown platforms {unknown}"
+            libraries = [f"{folder}/DualArmPlant{table[folder].suffix}" for folder in info["platforms"]]
+        else:
+            folder, suffix = platform_folder()
+            libraries = [f"{folder}/DualArmPlant{suffix}"]
+        expected |= {*(f"binaries/{name}" for name in libraries), *(f"sources/{n}" for n in NATIVE_SOURCES)}
     missing = sorted(expected - names)
     return f"members missing: {missing}" if missing else None
 
 
 def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | None = None,
-              plant_dir: Path = PLANT_DIR) -> Path:
+              plant_dir: Path = PLANT_DIR, platforms: Sequence[str] | None = None) -> Path:
     """Build the FMU at ``out`` unless it is intact and was built from the current sources.
 
     Parameters
@@ -174,6 +191,9 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     plant_dir : Path
         The plant package folder the python backend ships (default: the installed ``dualarm_plant``);
         the native backend always builds the installed package's C sources and tables.
+    platforms : sequence of str, optional
+        ``binaries/`` folders to cross-build with zig (:data:`dualarm_fmu.cross_build.PLATFORMS`, e.g.
+        ``("linux64", "win64", "darwin64")``); native backend only. Default: this machine's, by its C compiler.
 
     Returns
     -------
@@ -185,13 +205,19 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     FMUBuildError
         If the backend cannot build (no compiler for ``native``, a compiler or pythonfmu failure).
     """
-    backend = backend or default_backend()
+    platforms = _check_platforms(platforms)
+    backend = backend or ("native" if platforms else default_backend())
     if backend not in BACKENDS:
         raise ValueError(f"unknown FMU backend {backend!r}; known: {', '.join(BACKENDS)}")
     if backend == "native" and Path(plant_dir) != PLANT_DIR:
         raise ValueError("plant_dir is for the python backend; the native one builds the installed dualarm_plant")
-    out = Path(out) if out is not None else default_path(backend)
-    digest = source_sha256(plant_dir, backend)
+    if platforms and backend != "native":
+        raise ValueError("platforms are for the native backend (the python FMU borrows its host's Python)")
+    out = Path(out) if out is not None else default_path(backend, platforms)
+    try:
+        digest = source_sha256(plant_dir, backend, platforms)
+    except cross_build.CrossBuildError as exc:
+        raise FMUBuildError(str(exc)) from None
     out.parent.mkdir(parents=True, exist_ok=True)
     with _lock(out):
         if not force and built_source_sha256(out) == digest and fmu_problem(out) is None:
@@ -200,16 +226,30 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
             stage = Path(tmp, "stage")
             stage.mkdir()
             if backend == "native":
-                _stage_native(stage, digest)
+                _stage_native(stage, digest, platforms)
             else:
                 _stage_python(stage, Path(tmp), digest, plant_dir)
             info = {"source_sha256": digest, "backend": backend, "dualarm": metadata.version("dualarm")}
+            if platforms:
+                table = cross_build.platforms()
+                info["platforms"] = {folder: " ".join(table[folder].targets) for folder in platforms}
+                info["zig"] = cross_build.zig_version()
             (stage / BUILD_INFO).parent.mkdir(exist_ok=True)
             (stage / BUILD_INFO).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
             partial = Path(tmp, out.name)
             _write_zip(stage, partial)
             os.replace(partial, out)
     return out
+
+
+def _check_platforms(platforms: Sequence[str] | None) -> tuple[str, ...] | None:
+    """``platforms`` in table order, or None for the host build; ValueError naming unknown folders."""
+    if platforms is None:
+        return None
+    if isinstance(platforms, str):
+        raise TypeError("platforms is a sequence of folder names; parse 'all' or a list with "
+                        "dualarm_fmu.cross_build.parse_platforms")
+    return cross_build.parse_platforms(",".join(platforms))
 
 
 @contextlib.contextmanager
@@ -234,8 +274,9 @@ def _write_zip(stage: Path, dest: Path) -> None:
             z.writestr(info, path.read_bytes(), compresslevel=9)
 
 
-def _stage_native(stage: Path, digest: str) -> None:
-    """sources/ (C files, config.h, FMI headers), binaries/<platform>/, modelDescription.xml."""
+def _stage_native(stage: Path, digest: str, platforms: tuple[str, ...] | None = None) -> None:
+    """sources/ (C files, config.h, FMI headers), binaries/<platform>/ (this machine's, or each of
+    ``platforms`` cross-built), modelDescription.xml."""
     sources = stage / "sources"
     sources.mkdir()
     for name in (*NATIVE_SOURCES, *NATIVE_HEADERS):
@@ -243,6 +284,19 @@ def _stage_native(stage: Path, digest: str) -> None:
     for name in FMI_HEADERS:
         shutil.copyfile(_fmi_headers_dir() / name, sources / name)
     (sources / "config.h").write_text(model_description.config_header(digest))
+    if platforms:
+        try:
+            cross_build.build_libraries(platforms, NATIVE_SOURCES, sources, stage / "binaries", "DualArmPlant")
+        except cross_build.CrossBuildError as exc:
+            raise FMUBuildError(str(exc)) from None
+    else:
+        _compile_host_library(stage, sources)
+    (stage / "modelDescription.xml").write_bytes(model_description.native_model_description(
+        digest, metadata.version("dualarm"), [*NATIVE_SOURCES]))
+
+
+def _compile_host_library(stage: Path, sources: Path) -> None:
+    """binaries/<this platform>/DualArmPlant.<suffix> by the host's C compiler."""
     folder, suffix = platform_folder()
     library = stage / "binaries" / folder / f"DualArmPlant{suffix}"
     try:
@@ -251,8 +305,6 @@ def _stage_native(stage: Path, digest: str) -> None:
         raise FMUBuildError(str(exc)) from None
     if warnings.strip():
         raise FMUBuildError(f"the C compiler warned (the FMU's C must compile cleanly):\n{warnings}")
-    (stage / "modelDescription.xml").write_bytes(model_description.native_model_description(
-        digest, metadata.version("dualarm"), [*NATIVE_SOURCES]))
 
 
 def _stage_python(stage: Path, tmp: Path, digest: str, plant_dir: Path) -> None:
@@ -309,18 +361,26 @@ def variables_markdown() -> str:
 
 
 def cli_build_fmu(args: argparse.Namespace) -> int:
-    """``dualarm build-fmu [--out PATH] [--force] [--backend native|python]``: build if needed, print the
-    path, backend and the file's SHA-256."""
+    """``dualarm build-fmu [--out PATH] [--force] [--backend native|python] [--platforms all|LIST]``: build if
+    needed, print the path, backend (and platforms) and the file's SHA-256."""
     try:
-        backend = args.backend or default_backend()
-        out = Path(args.out) if args.out else default_path(backend)
-        fresh = (not args.force and built_source_sha256(out) == source_sha256(backend=backend)
+        platforms = cross_build.parse_platforms(args.platforms) if args.platforms else None
+        if platforms and args.backend == "python":
+            raise ValueError("--platforms is for the native backend (the python FMU borrows its host's Python)")
+    except ValueError as exc:
+        print(f"build-fmu: --platforms: {exc}", file=sys.stderr)
+        return 2
+    try:
+        backend = args.backend or ("native" if platforms else default_backend())
+        out = Path(args.out) if args.out else default_path(backend, platforms)
+        fresh = (not args.force and built_source_sha256(out) == source_sha256(backend=backend, platforms=platforms)
                  and fmu_problem(out) is None)
-        build_fmu(out, force=args.force, backend=backend)
-    except FMUBuildError as exc:
+        build_fmu(out, force=args.force, backend=backend, platforms=platforms)
+    except (FMUBuildError, cross_build.CrossBuildError) as exc:
         print(f"build-fmu: {exc}", file=sys.stderr)
         return 1
-    print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}; sha256 {fmu_sha256(out)})")
+    where = f"; platforms {', '.join(platforms)}" if platforms else ""
+    print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}{where}; sha256 {fmu_sha256(out)})")
     return 0
 
 

@@ -18,7 +18,7 @@ import shutil
 import subprocess
 import tempfile
 from pathlib import Path
-from typing import Sequence
+from typing import Mapping, Sequence
 
 #: The plant's C sources: the equations (dualarm_model.c/.h) and the FMI layer (fmi2_functions.c).
 NATIVE_DIR = Path(__file__).parent / "native"
@@ -59,27 +59,31 @@ def require_compiler() -> list[str]:
 
 
 def compile_shared(sources: Sequence[Path | str], out: Path, include_dirs: Sequence[Path] = (),
-                   defines: Sequence[str] = (), cwd: Path | None = None) -> str:
+                   defines: Sequence[str] = (), cwd: Path | None = None, *, compiler: Sequence[str] | None = None,
+                   flags: Sequence[str] = (), env: Mapping[str, str] | None = None) -> str:
     """Compile C ``sources`` into the shared library ``out`` (written atomically); returns the compiler's warnings.
 
     With ``cwd``, the compiler runs there and ``sources`` are names relative to it: no absolute path
     reaches the library, so the same sources give the same bytes wherever they are built.
+    ``compiler`` (default :func:`require_compiler`), ``flags`` (after :data:`CFLAGS`) and ``env`` are for
+    cross-compilers (:mod:`dualarm_fmu.cross_build`); files the compiler writes beside ``out`` (import
+    libraries, debug databases) are discarded.
 
     Raises
     ------
     NativeBuildError
         If there is no compiler or it fails.
     """
-    compiler = require_compiler()
+    compiler = list(compiler) if compiler is not None else require_compiler()
     out = Path(out)
     out.parent.mkdir(parents=True, exist_ok=True)
     # The linker creates the file with the umask's permissions; a private sibling folder keeps a
     # partial library from ever standing at ``out``, and concurrent builds from sharing a file.
     with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
         partial = Path(tmp, out.name).resolve()
-        cmd = [*compiler, *CFLAGS, *(f"-I{d}" for d in include_dirs), *(f"-D{d}" for d in defines), "-shared",
-               *map(str, sources), "-o", str(partial), "-lm"]
-        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd)
+        cmd = [*compiler, *CFLAGS, *flags, *(f"-I{d}" for d in include_dirs), *(f"-D{d}" for d in defines),
+               "-shared", *map(str, sources), "-o", str(partial), "-lm"]
+        proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env)
         if proc.returncode != 0:
             raise NativeBuildError(f"the C compiler failed ({shlex.join(cmd)}):\n{proc.stdout}{proc.stderr}")
         os.replace(partial, out)

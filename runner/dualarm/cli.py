@@ -72,6 +72,10 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--force", action="store_true", help="rebuild even if the sources did not change")
     p.add_argument("--backend", choices=["native", "python"],
                    help="native (C, the default when a C compiler exists) or python (pythonfmu)")
+    p.add_argument("--platforms", metavar="all|LIST",
+                   help="cross-build the native FMU with zig (pip install 'dualarm[cross]') for these binaries/ "
+                        "folders: all, or a comma-separated list of linux64, win64, darwin64 (default: this "
+                        "machine's only, by its C compiler)")
 
     p = add("bench")
     p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability"])
