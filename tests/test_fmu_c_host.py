@@ -19,14 +19,12 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from dualarm_plant import flat
-from fmpy import extract, read_model_description
+from fmu_host_io import SOURCE, Unpacked, host_numbers, host_stdin
 
 from dualarm.fmi import PlantFMU
 
 H = 1e-3
 STEPS = 40
-SOURCE = Path(__file__).parent / "c_host" / "fmu_host.c"
 
 
 @pytest.fixture(scope="module")
@@ -43,42 +41,17 @@ def host(tmp_path_factory) -> Path:
     return out
 
 
-class Unpacked:
-    """An FMU extracted once: its library, GUID, resources folder and value references."""
-
-    def __init__(self, fmu_path: Path, folder: Path) -> None:
-        md = read_model_description(str(fmu_path))
-        self.refs = {v.name: v.valueReference for v in md.modelVariables}
-        self.root = Path(extract(str(fmu_path), unzipdir=str(folder)))
-        self.library = self.root / "binaries" / "linux64" / f"{md.coSimulation.modelIdentifier}.so"
-        self.guid = md.guid
-        self.resources = self.root / "resources"
-
-
 @pytest.fixture(scope="module")
 def native(fmu_path, tmp_path_factory) -> Unpacked:
     return Unpacked(fmu_path, tmp_path_factory.mktemp("native"))
-
-
-def _stdin(fmu: Unpacked, tau: np.ndarray) -> str:
-    inputs = [s.name for sig in flat.INPUTS for s in sig.scalars()]
-    outputs = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
-    u = [repr(float(x)) for x in [*tau, *np.zeros(6)]]
-    return " ".join(map(str, [STEPS, repr(H), len(inputs), *(fmu.refs[n] for n in inputs), *u, len(outputs),
-                              *(fmu.refs[n] for n in outputs), fmu.refs["gravity"]]))
 
 
 def _run(host: Path, fmu: Unpacked, scenario: str, tau: np.ndarray, uri: str | None = None, env_i: bool = True,
          env: dict[str, str] | None = None) -> subprocess.CompletedProcess:
     uri = fmu.resources.as_uri() if uri is None else uri
     prefix = ["env", "-i"] if env_i else []
-    return subprocess.run([*prefix, str(host), str(fmu.library), fmu.guid, uri, scenario], input=_stdin(fmu, tau),
-                          env=env, capture_output=True, text=True, timeout=300)
-
-
-def _numbers(proc: subprocess.CompletedProcess) -> np.ndarray:
-    assert proc.returncode == 0, f"exit {proc.returncode}: {proc.stderr[-2000:]}"
-    return np.array([float(line) for line in proc.stdout.split()])
+    return subprocess.run([*prefix, str(host), str(fmu.library), fmu.guid, uri, scenario],
+                          input=host_stdin(fmu, tau, STEPS, H), env=env, capture_output=True, text=True, timeout=300)
 
 
 def _fmpy(fmu_path: Path, tau: np.ndarray, steps: int, parameters: dict[str, float] | None = None) -> np.ndarray:
@@ -91,20 +64,20 @@ def _fmpy(fmu_path: Path, tau: np.ndarray, steps: int, parameters: dict[str, flo
 
 def test_native_fmu_in_an_empty_environment_agrees_with_fmpy(host, native, fmu_path, holding_torque):
     tau = holding_torque + 0.5
-    got = _numbers(_run(host, native, "step", tau))
+    got = host_numbers(_run(host, native, "step", tau))
     np.testing.assert_array_equal(got, _fmpy(fmu_path, tau, STEPS), err_msg="C host (env -i) vs fmpy")
 
 
 @pytest.mark.parametrize("form", ["file:///", "file:/", "file://localhost/", "NULL"])
 def test_every_resource_uri_form_is_accepted(host, native, fmu_path, holding_torque, form):
     uri = "NULL" if form == "NULL" else form + native.resources.as_posix().lstrip("/")
-    got = _numbers(_run(host, native, "step", holding_torque, uri=uri))
+    got = host_numbers(_run(host, native, "step", holding_torque, uri=uri))
     np.testing.assert_array_equal(got, _fmpy(fmu_path, holding_torque, STEPS))
 
 
 def test_two_instances_are_independent(host, native, fmu_path, holding_torque):
     tau = holding_torque + 0.5
-    got = _numbers(_run(host, native, "two", tau)).reshape(2, -1)
+    got = host_numbers(_run(host, native, "two", tau)).reshape(2, -1)
     np.testing.assert_array_equal(got[0], _fmpy(fmu_path, tau, STEPS), err_msg="instance a (gravity 9.81)")
     np.testing.assert_array_equal(got[1], _fmpy(fmu_path, tau, STEPS, {"gravity": 3.0}), err_msg="b (gravity 3)")
     assert not np.array_equal(got[0], got[1])
@@ -114,7 +87,7 @@ def test_two_instances_are_independent(host, native, fmu_path, holding_torque):
 def test_reset_state_round_trip_and_reload_continue_bit_identically(host, native, fmu_path, holding_torque,
                                                                      scenario):
     tau = holding_torque + 0.5
-    got = _numbers(_run(host, native, scenario, tau))
+    got = host_numbers(_run(host, native, scenario, tau))
     np.testing.assert_array_equal(got, _fmpy(fmu_path, tau, STEPS), err_msg=scenario)
 
 
@@ -123,12 +96,12 @@ def test_thousand_instantiate_free_cycles_do_not_grow(host, native, holding_torq
 
     The bound, 64 kB over 900 cycles (71 bytes a cycle), is far below one leaked Instance (about
     3.5 kB) per cycle; the pythonfmu FMU grew by about 34 kB a cycle."""
-    after_100, after_1000 = _numbers(_run(host, native, "cycles", holding_torque))
+    after_100, after_1000 = host_numbers(_run(host, native, "cycles", holding_torque))
     assert after_100 > 0 and after_1000 - after_100 <= 64, (after_100, after_1000)
 
 
 def test_errors_reach_the_logger_with_logging_off(host, native, holding_torque):
-    ok, discard, error = _numbers(_run(host, native, "nolog", holding_torque))
+    ok, discard, error = host_numbers(_run(host, native, "nolog", holding_torque))
     assert (ok, discard, error) == (0, 1, 1), "debug messages stay quiet; the discard and the GUID error do not"
 
 
@@ -162,6 +135,6 @@ def test_native_fmu_is_clean_under_valgrind(host, native, holding_torque, scenar
     valgrind = ["valgrind", "--error-exitcode=99", "--leak-check=full", "--errors-for-leak-kinds=definite", "-q"]
     uri = native.resources.as_uri()
     proc = subprocess.run([shutil.which("valgrind"), *valgrind[1:], str(host), str(native.library), native.guid, uri,
-                           scenario], input=_stdin(native, holding_torque), env={}, capture_output=True, text=True,
-                          timeout=600)
+                           scenario], input=host_stdin(native, holding_torque, STEPS, H), env={}, capture_output=True,
+                          text=True, timeout=600)
     assert proc.returncode == 0, proc.stderr[-4000:]

@@ -381,6 +381,12 @@ def cli_build_fmu(args: argparse.Namespace) -> int:
         return 1
     where = f"; platforms {', '.join(platforms)}" if platforms else ""
     print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}{where}; sha256 {fmu_sha256(out)})")
+    if platforms:
+        with zipfile.ZipFile(out) as z:
+            for item in sorted(z.infolist(), key=lambda i: i.filename):
+                if item.filename.startswith("binaries/"):
+                    digest = hashlib.sha256(z.read(item)).hexdigest()
+                    print(f"  {item.filename}  {item.file_size} bytes, sha256 {digest}")
     return 0
 
 

@@ -22,9 +22,9 @@ Reproducible: identical sources and zig version give identical bytes, on any mac
 - Mach-O: ``-install_name @rpath/DualArmPlant.dylib``: without it the install name is the output's
   (temporary, absolute) path, and the UUID, a hash of the image, changes with it. The arm64 slice carries
   the ad-hoc code signature that Apple silicon requires (zig's linker writes it; page hashes only).
-- zig's global cache (the C libraries and CRT it builds once per target: the first Windows build takes
-  about 100 s) lives in ``<cache>/zig``; each build compiles the sources afresh in its own local cache,
-  so a build is never a copy of an earlier one's objects.
+- zig's global cache (the C libraries and CRT it builds once per target and flags: the first Windows
+  build takes about 100 s of CPU) is ``$ZIG_GLOBAL_CACHE_DIR``, else ``<cache>/zig``; each build compiles
+  the sources afresh in its own local cache, so a build is never a copy of an earlier one's objects.
 """
 
 from __future__ import annotations
@@ -126,6 +126,14 @@ def zig_version() -> str:
     return proc.stdout.strip()
 
 
+def zig_environment(local_cache: Path) -> dict[str, str]:
+    """The environment zig runs in: its global cache ``$ZIG_GLOBAL_CACHE_DIR``, else ``<cache>/zig`` (made
+    here), and ``local_cache`` for the objects of this compile."""
+    cache = Path(os.environ.get("ZIG_GLOBAL_CACHE_DIR") or native_build.cache_dir() / "zig")
+    cache.mkdir(parents=True, exist_ok=True)
+    return {**os.environ, "ZIG_GLOBAL_CACHE_DIR": str(cache), "ZIG_LOCAL_CACHE_DIR": str(local_cache)}
+
+
 def target_flags(target: str, library: str) -> tuple[str, ...]:
     """The flags after CFLAGS for one zig target, building ``library`` (its file name)."""
     darwin = tuple(f.format(library=library) for f in DARWIN_FLAGS) if "-macos" in target else ()
@@ -141,15 +149,13 @@ def build_libraries(folders: Sequence[str], sources: Sequence[str], cwd: Path, d
     """
     table = platforms(fmi)
     jobs = [(table[f], target) for f in folders for target in table[f].targets]
-    cache = native_build.cache_dir() / "zig"
-    cache.mkdir(parents=True, exist_ok=True)
     compiler = [*zig_command(), "cc"]
     with tempfile.TemporaryDirectory(prefix="dualarm-cross-") as tmp:
         def compile_one(job: tuple[Platform, str]) -> Path:
             platform, target = job
             library = f"{name}{platform.suffix}"
             out = Path(tmp, target, library)
-            env = {**os.environ, "ZIG_GLOBAL_CACHE_DIR": str(cache), "ZIG_LOCAL_CACHE_DIR": str(Path(tmp, target, "cache"))}
+            env = zig_environment(Path(tmp, target, "cache"))
             try:
                 warnings = native_build.compile_shared(sources, out, cwd=cwd, compiler=[*compiler, "-target", target],
                                                        flags=target_flags(target, library), env=env)

@@ -24,6 +24,10 @@ from dualarm_plant import Plant, PlantConfig, PlantError, flat
 MODEL_NAME = "DualArmPlant"
 DESCRIPTION = ("Dual-arm closed-chain plant: two planar 3R arms rigidly grasping one object, "
                "fixed-step RK4 between communication points")
+#: How to build sources/ (a comment in SourceFiles; FMI 2.0 has no element for compiler flags or libraries).
+BUILD_NOTE = (" Compile these C99 files into a shared library named DualArmPlant with -ffp-contract=off (for the "
+              "exact agreement with the Python reference), and link the C maths library where it is separate "
+              "(-lm on Linux): the equations call sin, cos, acos, atan2 and sqrt. ")
 #: Log categories of the native FMU (fmi2_functions.c logs under these; a test checks).
 LOG_CATEGORIES = {
     "logCalls": "Debug messages (only with logging on).",
@@ -158,6 +162,7 @@ def native_model_description(source_sha256: str, version: str, source_files: lis
         "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
         "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
     files = ET.SubElement(cs, "SourceFiles")
+    files.append(ET.Comment(BUILD_NOTE))
     for name in source_files:
         ET.SubElement(files, "File", name=name)
     root.append(unit_definitions())

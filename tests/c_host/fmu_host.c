@@ -2,6 +2,7 @@
  *
  * usage: fmu_host LIBRARY GUID RESOURCE_URI SCENARIO < inputs
  * inputs (whitespace separated): steps h n_in vr_in[n_in] u[n_in] n_out vr_out[n_out] vr_gravity
+ * The same source builds for Windows (LoadLibrary in place of dlopen).
  * Scenarios print outputs as %.17g lines and exit 0 on success, non-zero (with a message) otherwise:
  *   step      instantiate, initialize, `steps` steps with inputs u, print the outputs
  *   two       two instances (the second with gravity 3) stepped alternately; print both outputs
@@ -12,7 +13,15 @@
  *   reload    step, free, dlclose, dlopen again, step: print the outputs of the second load
  *   nolog     loggingOn = false: a wrong GUID and a NaN step must still reach the logger; print their counts
  */
+#ifdef _WIN32   /* cross-built for Windows and run under wine (test_fmu_platforms.py) */
+#include <windows.h>
+#define dlopen(path, flags) ((void *)LoadLibraryA(path))
+#define dlsym(lib, name) ((void *)GetProcAddress((HMODULE)(lib), name))
+#define dlclose(lib) (!FreeLibrary((HMODULE)(lib)))
+static const char *dlerror(void) { return "LoadLibraryA failed"; }
+#else
 #include <dlfcn.h>
+#endif
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
