@@ -10,10 +10,11 @@ from typing import Any
 
 import numpy as np
 
+from dualarm.disturbance import DisturbanceSettings, describe
 from dualarm.metrics import AXES
 
 _UNITS = {"x": "m", "y": "m", "theta": "rad"}
-#: The port of the authors' point-contact model (``shared/design/authors-model.md``): FTSMC RMSE.
+#: The port of the authors' point-contact model (``docs/authors-model.md``): FTSMC RMSE.
 PORT_FTSMC_RMSE = {"x": 0.0124, "y": 0.0129, "theta": 0.0506}
 
 
@@ -66,15 +67,16 @@ def stability_lines(record) -> list[str]:
 
 
 def magnitude_lines(record) -> list[str]:
-    """Why this run's errors are what they are next to the paper's Table 1, with this run's numbers."""
+    """Why this run's errors are what they are next to the paper's Table 1, with this run's numbers (placed by
+    ``render_markdown`` only for a run compared with the paper)."""
     cfg = record.config
     ctrl = record.metrics["controllers"]
     start = np.asarray(cfg.get("plant", {}).get("initial", {}).get("z", [0.54, 1.4, 0.0]), dtype=float)
     path0 = np.asarray(cfg.get("trajectory", {}).get("waypoints", [[0.54, 1.4, 0.0]])[0], dtype=float)
     offset = start - path0
-    dist = cfg.get("disturbance", {})
-    ftsmc = next((n for n, m in ctrl.items() if m["status"] == "ok" and
-                  any(c["name"] == n and c.get("type") == "ftsmc" for c in cfg.get("controllers", []))), None)
+    dist = cfg.get("disturbance") or {}
+    ftsmc = record.paper.get("ftsmc")   # the controller standing for the paper's FTSMC (config `paper`)
+    ftsmc = ftsmc if ftsmc is not None and ctrl[ftsmc]["status"] == "ok" else None
     peak = None
     frame = next((f for f in record.runs.values() if len(f)), None)   # a controller that errored at once has no rows
     if frame is not None:
@@ -89,9 +91,9 @@ def magnitude_lines(record) -> list[str]:
         s.append("This run starts on the path, while the paper's Figs. 3-4 start about 2 cm off it in x and y: "
                  "here there is no reaching phase, and the errors are only what the disturbance, the model error "
                  "and the sampling leave.")
-    s.append(f"Its disturbance is the authors' signals x {_num(dist.get('scale', 1.0))}"
+    s.append(f"Its disturbance is {describe(DisturbanceSettings.model_validate(dist))}"
              + (f" (peak {_num(peak)} N m)" if peak is not None else "")
-             + "; the paper's Fig. 2 peaks near 20 N m, i.e. x 5.")
+             + "; the paper's Fig. 2 peaks near 20 N m (kind paper_fig2: 5 d1, 5 d2, 10 d3).")
     if ftsmc:
         r, w = ctrl[ftsmc]["rmse"], (ctrl[ftsmc].get("window") or {}).get("rmse") or {}
         s.append(f"{ftsmc} ends with RMSE ({', '.join(_num(r[a]) for a in AXES)}) over the whole run"
@@ -104,7 +106,7 @@ def magnitude_lines(record) -> list[str]:
              "nearly singular (condition number 7.8e4), which with their object-inertia formula gives the "
              "~0.05 rad theta error. A port of their model with the 2 cm offset and Fig. 2's disturbance gives "
              f"FTSMC RMSE ({', '.join(_num(PORT_FTSMC_RMSE[a]) for a in AXES)}), within 1.3x of Table 1. "
-             "Our rigid grasp (math.md) has a full-rank A and a well-conditioned E, so the same controllers "
+             "Our rigid grasp (`docs/math.md`) has a full-rank A and a well-conditioned E, so the same controllers "
              "track to a fraction of a millimetre once the reaching phase is over "
-             "(`shared/design/authors-model.md`).")
+             "(`docs/authors-model.md`).")
     return ["### Why the magnitudes differ from the paper's", "", " ".join(s), ""]
