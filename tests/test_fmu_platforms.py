@@ -42,11 +42,14 @@ H = 1e-3
 STEPS = 40
 #: Another platform's build differs from x86_64 Linux only in its libm (sin, cos, acos, atan2, each within an
 #: ulp or two of exact in any libm in use) and not in the arithmetic (IEEE doubles, -ffp-contract=off: no fused
-#: multiply-add anywhere). Ulp-level differences grown over 40 RK4 steps of this smooth plant stay far below
-#: 1e-12 relative; a wrong build (other flags, other sources, a broken loader) is off by many orders more.
+#: multiply-add anywhere). Ulp-level differences grown over 1 s of motion stay far below 1e-12 relative
+#: (measured: wine's 5e-15 over "1 s", qemu's none); a wrong build (other flags or sources, a broken loader)
+#: is off by many orders more.
 RTOL = 1e-12
-#: Scenarios of tests/c_host/fmu_host.c that run on any platform ("cycles" reads Linux's /proc).
-SCENARIOS = ("step", "two", "reset", "state", "reload", "nolog")
+#: Runs of tests/c_host/fmu_host.c that work on any platform ("cycles" reads Linux's /proc): name -> (scenario,
+#: steps of 1 ms, torque offset from holding, N m). "1 s": the object moves about 0.4 m and 2.2 rad.
+RUNS = {**{s: (s, STEPS, 0.5) for s in ("step", "two", "reset", "state", "reload", "nolog")},
+        "1 s": ("step", 1000, 0.5)}
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
 
 
@@ -89,18 +92,21 @@ def host(tmp_path_factory) -> Path:
     return out
 
 
-def _host_run(command: list[str], fmu: Unpacked, library: str, scenario: str, tau: np.ndarray,
+def _host_run(command: list[str], fmu: Unpacked, library: str, run: str, holding_torque: np.ndarray,
               env: dict[str, str] | None = None) -> np.ndarray:
-    proc = subprocess.run([*command, library, fmu.guid, "NULL", scenario], input=host_stdin(fmu, tau, STEPS, H),
-                          env=env or {}, capture_output=True, text=True, timeout=300)
+    """One of :data:`RUNS` by the host ``command`` on ``library`` (a path as that host names it)."""
+    scenario, steps, offset = RUNS[run]
+    proc = subprocess.run([*command, library, fmu.guid, "NULL", scenario],
+                          input=host_stdin(fmu, holding_torque + offset, steps, H), env=env or {},
+                          capture_output=True, text=True, timeout=300)
     return host_numbers(proc)
 
 
 @pytest.fixture(scope="module")
 def x86_64_results(host, unpacked, holding_torque) -> dict[str, np.ndarray]:
-    """Every portable scenario run by the host here on the cross-built linux64 library (empty environment)."""
+    """Every run of :data:`RUNS` by the host here on the cross-built linux64 library (empty environment)."""
     fmu = unpacked["linux64"]
-    return {s: _host_run([str(host)], fmu, str(fmu.library), s, holding_torque + 0.5) for s in SCENARIOS}
+    return {run: _host_run([str(host)], fmu, str(fmu.library), run, holding_torque) for run in RUNS}
 
 
 # --- the build -------------------------------------------------------------------------------------------------
@@ -208,6 +214,7 @@ def test_linux64_library_agrees_with_the_host_compilers_fmu(x86_64_results, fmu_
             fmu.step(k * H, H, tau, np.zeros(6))
         expected = fmu.read()
     np.testing.assert_allclose(x86_64_results["step"], expected, rtol=RTOL, atol=RTOL)
+    assert abs(x86_64_results["1 s"][0] - x86_64_results["step"][0]) > 0.1, "1 s: the object moves (x, m)"
 
 
 # --- win64 (PE) ------------------------------------------------------------------------------------------------
@@ -252,13 +259,13 @@ def windows_host(tmp_path_factory) -> Path:
     return _zig_host("x86_64-windows-gnu", tmp_path_factory.mktemp("windows_host") / "fmu_host.exe")
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("run", RUNS)
 def test_win64_dll_runs_under_wine_and_agrees_with_x86_64_linux(wine, windows_host, unpacked, x86_64_results,
-                                                                holding_torque, scenario):
+                                                                holding_torque, run):
     exe, env = wine
     dll = "Z:" + str(unpacked["win64"].library).replace("/", "\\")
-    got = _host_run([exe, str(windows_host)], unpacked["win64"], dll, scenario, holding_torque + 0.5, env=env)
-    np.testing.assert_allclose(got, x86_64_results[scenario], rtol=RTOL, atol=RTOL, err_msg=f"wine: {scenario}")
+    got = _host_run([exe, str(windows_host)], unpacked["win64"], dll, run, holding_torque, env=env)
+    np.testing.assert_allclose(got, x86_64_results[run], rtol=RTOL, atol=RTOL, err_msg=f"wine: {run}")
 
 
 # --- darwin64 (universal Mach-O: x86_64 + arm64) ---------------------------------------------------------------
@@ -400,8 +407,8 @@ def qemu(tmp_path_factory) -> list[str]:
     return [qemu, "-L", str(AARCH64_SYSROOT), str(host)]
 
 
-@pytest.mark.parametrize("scenario", SCENARIOS)
+@pytest.mark.parametrize("run", RUNS)
 def test_aarch64_linux_library_runs_under_qemu_and_agrees_with_x86_64(qemu, aarch64_library, unpacked,
-                                                                       x86_64_results, holding_torque, scenario):
-    got = _host_run(qemu, unpacked["linux64"], str(aarch64_library), scenario, holding_torque + 0.5)
-    np.testing.assert_allclose(got, x86_64_results[scenario], rtol=RTOL, atol=RTOL, err_msg=f"qemu: {scenario}")
+                                                                       x86_64_results, holding_torque, run):
+    got = _host_run(qemu, unpacked["linux64"], str(aarch64_library), run, holding_torque)
+    np.testing.assert_allclose(got, x86_64_results[run], rtol=RTOL, atol=RTOL, err_msg=f"qemu: {run}")
