@@ -17,6 +17,7 @@ The darwin64 slices cannot run here: their checks are static.
 from __future__ import annotations
 
 import hashlib
+import os
 import re
 import shutil
 import struct
@@ -51,6 +52,16 @@ RTOL = 1e-12
 RUNS = {**{s: (s, STEPS, 0.5) for s in ("step", "two", "reset", "state", "reload", "nolog")},
         "1 s": ("step", 1000, 0.5)}
 FMI_HEADERS = Path(fmpy.__file__).parent / "c-code"
+
+
+@pytest.fixture(scope="module", autouse=True)
+def zig_cache(tmp_path_factory):
+    """zig's cache (~64 MB) in pytest's temporary folder, which pytest prunes, unless $ZIG_GLOBAL_CACHE_DIR
+    names one (a developer's warm cache): this module's first build then starts cold, as on a new machine."""
+    with pytest.MonkeyPatch.context() as mp:
+        if not os.environ.get("ZIG_GLOBAL_CACHE_DIR"):
+            mp.setenv("ZIG_GLOBAL_CACHE_DIR", str(tmp_path_factory.mktemp("zig_cache")))
+        yield
 
 
 @pytest.fixture(scope="module")
