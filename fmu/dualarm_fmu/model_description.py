@@ -28,7 +28,7 @@ DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid g
 #: How to build sources/ (a comment in SourceFiles; FMI 2.0 has no element for compiler flags or libraries).
 BUILD_NOTE = (" Compile these C99 files into a shared library named DualArmPlant with -ffp-contract=off (for the "
               "exact agreement with the Python reference), and link the C maths library where it is separate "
-              "(-lm on Linux): the equations call sin, cos, acos, atan2 and sqrt. ")
+              "(-lm on Linux): the equations call sin, cos, acos, atan2, sqrt and ceil. ")
 #: Log categories of the native FMU (fmi2_functions.c logs under these; a test checks).
 LOG_CATEGORIES = {
     "logCalls": "Debug messages (only with logging on).",
