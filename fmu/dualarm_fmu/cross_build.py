@@ -54,10 +54,6 @@ class Platform:
     targets: tuple[str, ...]  #: zig targets; several are joined into one universal Mach-O
     suffix: str               #: shared-library suffix: .so, .dll, .dylib
 
-    @property
-    def darwin(self) -> bool:
-        return self.suffix == ".dylib"
-
 
 _LINUX_X86_64, _LINUX_AARCH64 = "x86_64-linux-gnu.2.17", "aarch64-linux-gnu.2.17"
 _WINDOWS_X86_64 = "x86_64-windows-gnu"
@@ -86,7 +82,7 @@ FAT_ALIGN = 14
 
 
 class CrossBuildError(RuntimeError):
-    """zig is not installed, a platform is unknown, or a cross-compile failed (the message says which)."""
+    """zig is not installed or does not run, or a cross-compile failed or warned (the message says which)."""
 
 
 def platforms(fmi: int = 2) -> dict[str, Platform]:
