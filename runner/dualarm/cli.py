@@ -78,7 +78,7 @@ def build_parser() -> argparse.ArgumentParser:
                         "machine's only, by its C compiler)")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"])
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")

@@ -49,19 +49,26 @@ def stability_lines(record) -> list[str]:
     lines = ["### Predicted stability (`dualarm stability`)", "",
              "Linearised sampled-data model of each loop at poses along the path (plant one-period map, "
              "controller step and adaptation, by finite differences); stable when the spectral radius < 1.", "",
-             "| controller | spectral radius | predicted | simulated | largest stable period (ms) | largest stable gain |",
-             "|---|---|---|---|---|---|"]
+             "| controller | spectral radius | predicted | slowest mode | simulated | largest stable period (ms) "
+             "| largest stable gain |",
+             "|---|---|---|---|---|---|---|"]
     for name, p in predicted.items():
         status = record.metrics["controllers"].get(name, {}).get("status", "-")
         if "error" in p:
-            lines.append(f"| {name} | - | not predicted: {p['error']} | {status} | - | - |")
+            lines.append(f"| {name} | - | not predicted: {p['error']} | - | {status} | - | - |")
             continue
-        lines.append(f"| {name} | {p['spectral_radius']:.4f} | {'stable' if p['stable'] else '**unstable**'} | "
+        mode = (p.get("slowest_mode") or {}).get("description", "-")
+        lines.append(f"| {name} | {p['spectral_radius']:.6g} | {'stable' if p['stable'] else '**unstable**'} | {mode} | "
                      f"{status} | {_num(p['max_period_s'] * 1e3 if p['max_period_s'] else None)} | "
                      f"{_num(p['max_gain'])} |")
     unstable = [n for n, p in predicted.items() if "error" not in p and not p["stable"]]
     if unstable:
         lines += ["", f"**Warning**: {', '.join(unstable)} predicted unstable at this control period."]
+    outside = [(n, note) for n, p in predicted.items() if "error" not in p and p.get("in_range") is False
+               for note in p.get("notes", [])]
+    if outside:
+        lines += ["", "**Where the model cannot speak** (it is linearised on the path, inside the boundary layers):", ""]
+        lines += [f"- {n}: {note}" for n, note in outside]
     return lines + [""]
 
 
@@ -201,8 +208,9 @@ def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str | None
         if m is None:
             continue
         r = m.get("rmse") or {}
-        if m["status"] != "ok" or any(r.get(a) is None for a in AXES):
-            error = " ".join(str(m.get("error") or "").split())          # an FMU's log may span lines
+        error = " ".join(str(m.get("error") or "").split())              # an FMU's log may span lines
+        finished = m["status"] == "ok" or m.get("torque_check") is not None   # ran to the end (torque check)
+        if not finished or any(r.get(a) is None for a in AXES):
             out.append(f"{lead}{name} {m['status']}" + (f" ({error})" if error else "") + ".")
             close = False
         else:
@@ -211,7 +219,8 @@ def _against_table1(ctrl: dict, names: list[str], roles: dict, where: str | None
             out.append(f"{lead}{name} has RMSE ({', '.join(_num(r[a]) for a in AXES)}) against the paper's "
                        f"{label} ({', '.join(_num(paper[a]) for a in AXES)}): ratios "
                        f"{', '.join(_num(v) for v in ratios)}, " + ("within" if close else "not within")
-                       + " 1.5x on every axis.")
+                       + " 1.5x on every axis"
+                       + (f"; it ran to the end but is {m['status']}: {error}." if m["status"] != "ok" else "."))
         if kind == "nn_ftsmc":
             nn_verdicts.append(close)
     return out
