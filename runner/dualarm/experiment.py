@@ -61,6 +61,7 @@ from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
+from dualarm.network_analysis import analyse_runs
 from dualarm.oscillation import check
 from dualarm.stability import predictions, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
@@ -111,13 +112,15 @@ def run_status(statuses: Iterable[str]) -> str:
 
 @dataclass
 class ControllerRun:
-    """One controller's simulated run: the timeseries table and its metrics."""
+    """One controller's simulated run: the timeseries table, its metrics, and the controller as the run left it
+    (its final weights and integrals; None if it could not be set up)."""
 
     name: str
     header: list[str]
     data: np.ndarray
     metrics: dict
     seconds: float
+    controller: Any = None
 
 
 @dataclass(frozen=True)
@@ -180,6 +183,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     tau = np.full((K + 1, 6), np.nan)
     status, error, k_end, reported = "ok", None, K, 0
     signals: dict[str, int] = {}
+    controller = None
     try:
         controller = spec.cls(spec.settings, nominal, h)
         controller.reset()
@@ -276,7 +280,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                **scored, "window": window_metrics(t[:n][finite], e[finite], config.metrics.window),
                "torque_check": torque_check}
     return ControllerRun(name=spec.name, header=column_names(blocks), data=data, metrics=_finite(metrics),
-                         seconds=time.perf_counter() - started)
+                         seconds=time.perf_counter() - started, controller=controller)
 
 
 #: The metrics of a controller that has no finite sample (it failed before or at its first step).
@@ -377,7 +381,9 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
                    "ablations": ablations,
                    "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                   "stability": predictions(config)}   # the predictor's verdict per controller (0.3-2 s each)
+                   # the predictor's verdict per controller (0.3-2 s each)
+                   "stability": predictions(config) if config.outputs.stability else {},
+                   "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
         write_json(tmp / "versions.json", versions(fmu_path))
         for name, r in runs.items():
