@@ -24,6 +24,16 @@ Both evaluate as one matrix product and one ``exp``: the exponent of centre j is
 :class:`RBFLayer` evaluates the features of several inputs (networks with the same hidden-layer
 settings) in one product: each input's moments fill its own block of rows. Optionally the features
 are normalised, ``phi / sum(phi)`` (the authors' code). Output ``y = W^T phi`` with weights W (N, m).
+
+Shared centres on the diagonal are equally spaced, ``c_j = c_0 + j d``, so the exponent is a quadratic in
+the node index, ``k_0 + k_1 j + k_2 j^2`` with ``k_0 = -||x - c_0 1||^2 / (2 b^2)``, ``k_1 = d (sum(x) - n c_0) / b^2``
+and ``k_2 = -n d^2 / (2 b^2)`` (the last does not depend on x). With ``j = p M + q`` (``M = ceil(sqrt(N))``) the
+features are ``phi_j = exp(k_0 + k_1 q) exp(k_1 M p) exp(k_2 j^2)``: two short ``exp`` of M values, an outer
+product and a product with the stored ``exp(k_2 j^2)``, instead of N exponentials (``np.exp`` of float64 is
+scalar libm on CPUs without AVX-512: ~11 ns a value here, 2 x 1000 a step). Each feature takes a few
+roundings and no recurrence, so it equals the direct ``exp`` to a few ulps (``tests/test_controllers.py``).
+This is used while ``|k_0| + |k_1| (N - 1) + |k_2| (N - 1)^2 <= FACTORED_EXPONENT_BOUND`` (no factor can over-
+or underflow, and the exponent stays above :data:`MIN_EXPONENT`); otherwise the general product and ``exp``.
 """
 
 from __future__ import annotations
@@ -135,6 +145,9 @@ def width_vector(settings: RBFSettings, n: int) -> np.ndarray:
 #: 275 µs with subnormal operands vs 10 µs). The floor keeps every operand normal and changes an
 #: output by less than 1e-100 |W|.
 MIN_EXPONENT = -230.0
+#: Largest total size of the exponent's three terms for the factored evaluation (module docstring): every
+#: partial product stays within exp(+-200), and no feature falls to the floor :data:`MIN_EXPONENT`.
+FACTORED_EXPONENT_BOUND = 200.0
 
 
 class RBFLayer:
@@ -160,6 +173,7 @@ class RBFLayer:
             self._moments = np.zeros((len(n_inputs), 3))
             self._moments[:, 2] = n_inputs
             self._inverse_squares: list[np.ndarray] = []
+            self._factored = _FactoredGaussians(settings.centres, settings.width, N, self.n_inputs)
         else:
             # exponent_j = x . (c_j / b^2) - sum(x^2 / b^2) / 2 - sum(c_j^2 / b^2) / 2, one block of rows per input
             blocks, self._inverse_squares, self._offsets = [], [], []
@@ -182,6 +196,10 @@ class RBFLayer:
             for i, x_i in enumerate(x):
                 moments[i, 0] = sum(x_i)
                 moments[i, 1] = math.hypot(*x_i) ** 2     # x^T x; hypot is one C call, accurate to ~1 ulp
+            if self._factored.evaluate(moments, phi):
+                if self._normalised:
+                    phi /= phi.sum(axis=1, keepdims=True)
+                return phi
         else:
             for i, (x_i, o, w) in enumerate(zip(x, self._offsets, self._inverse_squares)):
                 n = len(x_i)
@@ -193,6 +211,55 @@ class RBFLayer:
         if self._normalised:
             phi /= phi.sum(axis=1, keepdims=True)
         return phi
+
+
+class _FactoredGaussians:
+    """The factored evaluation of shared, equally spaced centres (module docstring), for k inputs at once.
+
+    Parameters
+    ----------
+    centres : (c_0, c_last) of ``linspace(c_0, c_last, N)``
+    width : b
+    nodes : N
+    n_inputs : each input's dimension n_i
+    """
+
+    def __init__(self, centres: tuple[float, float], width: float, nodes: int, n_inputs: tuple[int, ...]) -> None:
+        k, N = len(n_inputs), nodes
+        self.c0, self.inv_b2 = float(centres[0]), 1.0 / width**2
+        self.d = (float(centres[1]) - self.c0) / (N - 1) if N > 1 else 0.0
+        self.n = [float(n) for n in n_inputs]
+        self.M = M = math.isqrt(N - 1) + 1                       # M^2 >= N
+        self.P = P = -(-N // M)                                  # rows of the (P, M) block, P M >= N
+        self.N = N
+        j = np.arange(N, dtype=float)
+        self.k2 = [-n * self.d**2 * self.inv_b2 / 2.0 for n in self.n]
+        self.quadratic = np.exp(np.array(self.k2)[:, None] * (j * j))     # exp(k_2 j^2), (k, N)
+        self.scale = np.concatenate([np.arange(M, dtype=float), np.arange(P, dtype=float) * M])   # [q, p M]
+        self.k0, self.k1 = np.empty((k, 1)), np.empty((k, 1))
+        self.exponents = np.empty((k, M + P))
+        self.block = np.empty((k, P, M))
+        self.largest = [float(N - 1), float(N - 1) ** 2]
+
+    def evaluate(self, moments: np.ndarray, phi: np.ndarray) -> bool:
+        """Write the features into ``phi`` (k, N) from each input's ``[sum(x), x^T x, n]`` (rows of ``moments``);
+        False (``phi`` untouched) when an input's exponent terms pass :data:`FACTORED_EXPONENT_BOUND`."""
+        c0, d, inv_b2 = self.c0, self.d, self.inv_b2
+        j_max, j2_max = self.largest
+        for i, (n, k2) in enumerate(zip(self.n, self.k2)):
+            total, square = moments[i, 0], moments[i, 1]
+            k0 = -(square - 2.0 * c0 * total + n * c0 * c0) * (0.5 * inv_b2)    # -||x - c_0 1||^2 / (2 b^2)
+            k1 = d * (total - n * c0) * inv_b2
+            if abs(k0) + abs(k1) * j_max - k2 * j2_max > FACTORED_EXPONENT_BOUND:
+                return False
+            self.k0[i, 0], self.k1[i, 0] = k0, k1
+        M, block, e = self.M, self.block, self.exponents
+        np.multiply(self.k1, self.scale, out=e)                   # [k_1 q, k_1 M p]
+        e[:, :M] += self.k0
+        np.exp(e, out=e)                                          # [exp(k_0 + k_1 q), exp(k_1 M p)]
+        np.multiply(e[:, M:, None], e[:, None, :M], out=block)
+        np.multiply(block.reshape(len(self.n), -1)[:, :self.N], self.quadratic, out=phi)
+        return True
 
 
 class RBFNetwork:
@@ -234,3 +301,4 @@ class RBFNetwork:
         """``W += gain phi rate^T``, in place: one forward-Euler step of the weight law (rate (m,) per unit
         feature; BLAS forms ``gain * rate_j`` once per column, as the caller would)."""
         self.weights = dger(gain, phi, rate, a=self.weights, overwrite_a=1)
+
