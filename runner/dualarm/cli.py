@@ -58,6 +58,11 @@ def _add_set_option(p: argparse.ArgumentParser) -> None:
                    help="override a config key by dotted path (value parsed as a YAML scalar); repeatable")
 
 
+def _add_quiet_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (by default: a bar on a terminal, one line per stage elsewhere)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = argparse.ArgumentParser(prog="dualarm", description=__doc__.splitlines()[0])
@@ -86,6 +91,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output directory (default: reports/<name>)")
     _add_set_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON line with paths and metrics")
+    _add_quiet_option(p)
 
     p = add("validate")
     p.add_argument("files", type=Path, nargs="+")
@@ -95,6 +101,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("report")
     p.add_argument("dir", type=Path, help="a run directory written by 'dualarm run'")
+    _add_quiet_option(p)
 
     p = add("batch")
     p.add_argument("files", type=Path, nargs="+")
@@ -108,6 +115,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--executor", choices=["process", "dask"], default="process")
     p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+    _add_quiet_option(p)
 
     p = add("stability")
     p.add_argument("file", type=Path)

@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import Executor, Future
 import platform
 import sys
 import time
@@ -59,11 +60,13 @@ from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
 from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
 from dualarm.inprocess_plant import InProcessPlant
-from dualarm.report import write_report
+from dualarm.progress import Progress, progress_mode
+from dualarm.report import draw_figures, write_report
+from dualarm.run_pool import available_cores, executor, worker_fmu
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
-from dualarm.network_analysis import analyse_runs
+from dualarm.network_analysis import analyse
 from dualarm.oscillation import check
-from dualarm.stability import predictions, stability_warnings
+from dualarm.stability import prediction, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
 from dualarm.timeseries_columns import BASE_COLUMNS
@@ -323,18 +326,28 @@ def _shared_key(config: ExperimentConfig) -> str:
                       sort_keys=True)
 
 
-def _run_all(fmu: PlantFMU, config: ExperimentConfig, cache: dict, progress: Any) -> dict[str, ControllerRun]:
-    """Every controller of ``config``; a run whose inputs equal a cached one is taken from ``cache``."""
-    grid = None
-    runs = {}
-    shared = _shared_key(config)
-    for spec in config.controllers:
-        key = (shared, json.dumps({**spec.model_dump(mode="json"), "name": None}, sort_keys=True))
-        if key not in cache:
-            grid = grid or _Grid.of(config)
-            cache[key] = simulate(fmu, spec, config, grid, progress)
-        runs[spec.name] = cache[key]
-    return runs
+#: The grids of the configs simulated last in this process, by :func:`_shared_key` (a run's ablations share some).
+_GRIDS: dict[str, _Grid] = {}
+_GRIDS_KEPT = 4
+
+
+def _grid(config: ExperimentConfig, key: str) -> _Grid:
+    if key not in _GRIDS:
+        while len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        _GRIDS[key] = _Grid.of(config)
+    return _GRIDS[key]
+
+
+def simulate_task(fmu_path: Path, config: ExperimentConfig, spec: ControllerSpec,
+                  analysed: bool) -> tuple[ControllerRun, dict | None]:
+    """One controller run through this process's FMU of ``fmu_path`` (:func:`dualarm.run_pool.worker_fmu`), a task
+    of :func:`run_experiment`; with its network analysis (``dualarm.network_analysis``) when ``analysed``: the
+    analysis needs the controller the run left, which is not sent back (``ControllerRun.controller`` is None)."""
+    run = simulate(worker_fmu(fmu_path), spec, config, _grid(config, _shared_key(config)))
+    found = analyse(config, spec, run.header, run.data, run.controller) if analysed else None
+    run.controller = None
+    return run, found
 
 
 def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
@@ -344,8 +357,13 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
 
 
 def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | None = None,
-                   fmu_path: Path | None = None, progress: bool = False) -> RunResult:
+                   fmu_path: Path | None = None, progress: bool | Progress = False, jobs: int = 1) -> RunResult:
     """Simulate every controller (and every ablation), write the run directory atomically, draw the report.
+
+    The job is split into tasks (:mod:`dualarm.run_pool`): each distinct controller run (an ablation's
+    controller whose inputs equal the main run's, or another variant's, is run once), each controller's
+    stability prediction, each plot and the animation. The plots and the animation are drawn from the
+    timeseries files as soon as the main run's controllers are written, while the ablations still simulate.
 
     Parameters
     ----------
@@ -355,11 +373,14 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         The run directory: created, or replaced as a whole if it is an earlier run folder of ours
         (``dualarm.results.atomic_run_dir``); checked and locked before anything is simulated.
     fmu : PlantFMU, optional
-        An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
+        An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path`` (in each worker).
     fmu_path : Path, optional
         The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
-    progress : bool
-        Show a tqdm progress bar on stderr.
+    progress : bool or Progress
+        The job's progress by stage (:class:`dualarm.progress.Progress`, closed by the caller); True: a bar on
+        stderr, closed here.
+    jobs : int
+        Worker processes for the tasks (``dualarm run``: the cores); 1 runs everything in this process.
 
     Returns
     -------
@@ -372,55 +393,76 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     """
     fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
     variants = ablation_configs(config)
-    total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
-    with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
-        runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
-        controllers = {name: r.metrics for name, r in runs.items()}
-        metrics = {"baseline": config.baseline_name, "controllers": controllers,
-                   "improvement_pct": improvements(controllers, config.baseline_name),
-                   "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
-                   "ablations": ablations,
-                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                   # the predictor's verdict per controller (0.3-2 s each)
-                   "stability": predictions(config) if config.outputs.stability else {},
-                   "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
-        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
-        for name, r in runs.items():
-            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
-        write_json(tmp / "metrics.json", _finite(metrics))
-        write_metrics_csv(tmp / "metrics.csv", metrics)
-        write_report(tmp, simulated=True)
+    shown = progress if isinstance(progress, Progress) else Progress(config.name, "bar" if progress else "quiet")
+    try:
+        with atomic_run_dir(out_dir) as tmp, executor(jobs, fmu, fmu_path) as pool:   # out_dir checked and locked first
+            main, ablation_runs = _submit_simulations(pool, config, variants, fmu_path, shown)
+            stability = {}
+            if config.outputs.stability:   # the predictor's verdict per controller (0.3-2 s each)
+                shown.stage("stability", len(config.controllers))
+                stability = {spec.name: _counted(pool.submit(prediction, config, spec), shown, "stability")
+                             for spec in config.controllers}
+            done = {name: future.result() for name, future in main.items()}
+            runs = {name: run for name, (run, _) in done.items()}
+            controllers = {name: r.metrics for name, r in runs.items()}
+            write_config(tmp / "config.yaml", config.model_dump(mode="json"))
+            write_json(tmp / "versions.json", versions(fmu_path))
+            for name, r in runs.items():
+                write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
+            figures = draw_figures(tmp, controllers, pool, shown)   # while the ablations simulate
+            ablations = []
+            for ab, variant, futures in zip(config.ablations, variants, ablation_runs):
+                vmetrics = {name: future.result()[0].metrics for name, future in futures.items()}
+                ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
+                                  "improvement_pct": improvements(vmetrics, variant.baseline_name),
+                                  "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
+            metrics = {"baseline": config.baseline_name, "controllers": controllers,
+                       "improvement_pct": improvements(controllers, config.baseline_name),
+                       "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
+                       "ablations": ablations,
+                       "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+                       "stability": {name: future.result() for name, future in stability.items()},
+                       # what the RBF networks did along the run
+                       "networks": {name: found for name, (_, found) in done.items() if found is not None}}
+            write_json(tmp / "metrics.json", _finite(metrics))
+            write_metrics_csv(tmp / "metrics.csv", metrics)
+            write_report(tmp, simulated=True, figures=figures, progress=shown)
+    finally:
+        if shown is not progress:
+            shown.close()
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
     return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
 
 
-def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,
-                  fmu_path: Path, bar_steps: int) -> tuple[dict[str, ControllerRun], list[dict]]:
-    """The main run's controllers and each ablation's metrics (an FMU opened here if ``fmu`` is None)."""
-    bar = None
-    if bar_steps:
-        from tqdm import tqdm
-        bar = tqdm(total=bar_steps, unit="step", desc=config.name, file=sys.stderr, leave=False)
-    own = fmu is None
-    if own:
-        fmu = PlantFMU(fmu_path)
-    cache: dict = {}
-    try:
-        runs = _run_all(fmu, config, cache, bar)
-        ablations = []
-        for ab, variant in zip(config.ablations, variants):
-            vruns = _run_all(fmu, variant, cache, bar)
-            vmetrics = {name: r.metrics for name, r in vruns.items()}
-            ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
-                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
-                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
-    finally:
-        if bar is not None:
-            bar.close()
-        if own:
-            fmu.close()
-    return runs, ablations
+def _counted(future: Future, progress: Progress, stage: str) -> Future:
+    """``future``, counted as one unit of ``stage`` when it is done."""
+    future.add_done_callback(lambda _: progress.advance(stage))
+    return future
+
+
+def _submit_simulations(pool: Executor, config: ExperimentConfig, variants: list[ExperimentConfig], fmu_path: Path,
+                        progress: Progress) -> tuple[dict[str, Future], list[dict[str, Future]]]:
+    """Submit every distinct controller run: the main run's (name -> future) first, then each ablation's; a run
+    whose inputs equal one submitted before shares its future."""
+    submitted: dict[tuple[str, str], Future] = {}
+    todo: list[tuple[tuple[str, str], ExperimentConfig, ControllerSpec, bool]] = []
+
+    def plan(cfg: ExperimentConfig, analysed: bool) -> dict[str, tuple[str, str]]:
+        shared, keys = _shared_key(cfg), {}
+        for spec in cfg.controllers:
+            key = (shared, json.dumps({**spec.model_dump(mode="json"), "name": None}, sort_keys=True))
+            if key not in {k for k, *_ in todo}:
+                todo.append((key, cfg, spec, analysed))
+            keys[spec.name] = key
+        return keys
+
+    main_keys = plan(config, True)
+    variant_keys = [plan(variant, False) for variant in variants]
+    progress.stage("simulations", len(todo))
+    for key, cfg, spec, analysed in todo:
+        submitted[key] = _counted(pool.submit(simulate_task, fmu_path, cfg, spec, analysed), progress, "simulations")
+    return ({name: submitted[key] for name, key in main_keys.items()},
+            [{name: submitted[key] for name, key in keys.items()} for keys in variant_keys])
 
 
 def _summary(result: RunResult) -> str:
@@ -458,7 +500,8 @@ def cli_run(args: Any) -> int:
         return EXIT_BAD_INPUT
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     try:
-        result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
+        with Progress(config.name, progress_mode(getattr(args, "quiet", False))) as progress:
+            result = run_experiment(config, out_dir, progress=progress, jobs=available_cores())
     except OutDirError as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

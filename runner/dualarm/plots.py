@@ -311,29 +311,19 @@ def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[
 
 
 def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str]:
-    """The file stems :func:`write_plots` would write for ``which``, in drawing order (nothing drawn)."""
+    """The file stems of the plots ``which`` asks for that the data supports, in drawing order (nothing drawn;
+    ``estimates`` gives one per controller with a network, ``paper_figures`` one only for a run compared with the
+    paper); :func:`write_plot` draws each."""
     return [stem for stem, _ in _figures(data, which)]
 
 
-def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
-    """Draw the requested plots into ``out_dir`` (created) as PNG files.
+def write_plot(data: PlotData, stem: str, out_dir: Path) -> Path:
+    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png``; returns the path.
 
-    Parameters
-    ----------
-    data : PlotData
-    out_dir : directory for the PNG files.
-    which : names from :data:`PLOT_NAMES`; ``estimates`` gives one file per controller with a network,
-        ``paper_figures`` a file only for a run compared with the paper (``data.paper``).
-
-    Returns
-    -------
-    file stem -> path, in drawing order.
+    Raises
+    ------
+    KeyError
+        ``stem`` is not a plot the data supports.
     """
-    unknown = sorted(set(which) - set(PLOT_NAMES))
-    if unknown:
-        raise ValueError(f"unknown plot names {unknown}; known: {list(PLOT_NAMES)}")
-    out_dir.mkdir(parents=True, exist_ok=True)
-    written = {}
-    for stem, draw in _figures(data, which):
-        written[stem] = save_png(draw(), out_dir / f"{stem}.png")
-    return written
+    draw = dict(_figures(data, PLOT_NAMES))[stem]
+    return save_png(draw(), out_dir / f"{stem}.png")

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any, Iterable, Mapping
@@ -25,7 +26,9 @@ from pydantic import ValidationError
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
-from dualarm.plots import PlotData, columns, planned_plots, write_plots
+from dualarm.plots import PlotData, columns, planned_plots, write_plot
+from dualarm.progress import Progress, progress_mode
+from dualarm.run_pool import InlineExecutor, available_cores, executor
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
@@ -99,8 +102,8 @@ def _read_structured(path: Path, loader) -> dict:
     return data
 
 
-def load_run(run_dir: Path) -> RunRecord:
-    """Read a run directory.
+def load_run(run_dir: Path, runs: Mapping[str, pd.DataFrame] | None = None) -> RunRecord:
+    """Read a run directory (``runs``: its timeseries, already read and checked, e.g. by :func:`draw_figures`).
 
     Raises
     ------
@@ -121,14 +124,14 @@ def load_run(run_dir: Path) -> RunRecord:
     if not names:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
     period = (config.get("timing") or {}).get("control_period")
-    runs = {}
+    known, runs = dict(runs or {}), {}
     for name in names:
         path = run_dir / "timeseries" / f"{name}.csv"
         if not path.is_file():
             raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        runs[name] = _read_timeseries(path, metrics["controllers"][name], period)
+        runs[name] = known[name] if name in known else _read_timeseries(path, metrics["controllers"][name], period)
     return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
 
 
@@ -507,8 +510,98 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
 
 
 # ------------------------------------------------------------------------------ entry points
-def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
-    """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
+@dataclass
+class Figures:
+    """The plots and animation of a run folder, being drawn (:func:`draw_figures`).
+
+    Attributes
+    ----------
+    record : the run folder's config, timeseries and paper roles (no metrics beyond the controllers')
+    params : the simulated plant's parameters
+    plots : file stem -> future of the PNG's path, in drawing order
+    animation : future of the GIF's path, or None if the config asks for none
+    own : the files the folder's manifest listed before the drawing (empty for a new folder)
+    """
+
+    record: RunRecord
+    params: PlantParams
+    plots: dict[str, Future]
+    animation: Future | None
+    own: dict[str, int]
+
+
+def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None, pool: Executor | None = None,
+                 progress: Progress | None = None) -> Figures:
+    """Start drawing the plots and animation that ``outputs`` asks for, from the run folder's config.yaml and
+    timeseries (each figure one task of ``pool``; in this process without one).
+
+    ``controllers`` are the main controllers' metrics (status, t_end), read from metrics.json when not given
+    (a run writes its figures before its ablations end, and so before metrics.json). A file at one of the paths
+    to draw that the folder's manifest does not list is refused before anything is drawn.
+
+    Raises
+    ------
+    RunDirError
+        As :func:`load_run` (a file missing or damaged), or a file of the user's at a path to draw.
+    """
+    run_dir = Path(run_dir)
+    if controllers is None:
+        record = load_run(run_dir)
+    else:
+        record = _partial_record(run_dir, controllers)
+    outputs = _section(OutputsSection, record.config.get("outputs"), record)
+    params = plant_params(record)
+    ctrl = record.metrics["controllers"]
+    data = PlotData(experiment=str(record.config.get("name", record.run_dir.name)), runs=record.runs,
+                    diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"},
+                    paper=record.paper)
+    own = read_manifest(record.run_dir) or {}
+    plot_dir = record.run_dir / "plots"
+    gif = record.run_dir / "animation.gif"
+    stems = planned_plots(data, outputs.plots)
+    targets = [plot_dir / f"{stem}.png" for stem in stems]
+    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
+    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
+               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
+    if foreign:
+        raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
+                          "(move them away first)")
+    pool = pool if pool is not None else InlineExecutor()
+    progress = progress if progress is not None else Progress(data.experiment)
+    if stems:
+        plot_dir.mkdir(parents=True, exist_ok=True)
+    animation = None
+    if outputs.animation:   # the longest task first
+        progress.stage("animation", 1)
+        animation = pool.submit(_write_animation, record.runs, params, gif, data.experiment)
+        animation.add_done_callback(lambda _: progress.advance("animation"))
+    progress.stage("plots", len(stems))
+    plots = {}
+    for stem in stems:
+        plots[stem] = pool.submit(write_plot, data, stem, plot_dir)
+        plots[stem].add_done_callback(lambda _: progress.advance("plots"))
+    return Figures(record, params, plots, animation, own)
+
+
+def _write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Path, title: str) -> Path:
+    from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
+
+    return write_animation(runs, params, path, title=title)
+
+
+def _partial_record(run_dir: Path, controllers: Mapping[str, Mapping]) -> RunRecord:
+    """The run folder's config and timeseries, with ``controllers`` standing in for metrics.json."""
+    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
+    period = (config.get("timing") or {}).get("control_period")
+    runs = {name: _read_timeseries(run_dir / "timeseries" / f"{name}.csv", controllers[name], period)
+            for name in (c.get("name") for c in config.get("controllers", []) if isinstance(c, dict))}
+    return RunRecord(run_dir, config, {}, {"controllers": dict(controllers)}, runs, _paper_roles(run_dir, config))
+
+
+def write_report(run_dir: Path, *, simulated: bool = False, figures: Figures | None = None,
+                 pool: Executor | None = None, progress: Progress | None = None) -> Path:
+    """Draw the plots and animation the config's ``outputs`` asks for (or wait for ``figures``, started by
+    :func:`draw_figures`), then write report.md.
 
     Only files of ours are replaced or removed: a file at one of the paths to draw that the run
     folder's manifest does not list is refused (nothing drawn), and of the earlier plots and
@@ -520,6 +613,9 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
     simulated : True when called by the simulation that wrote ``run_dir`` (``dualarm run``, a batch), False
         when redrawn from saved files (``dualarm report``); report.md's first line says which.
+    figures : the figures already being drawn (``dualarm run`` starts them before the ablations end)
+    pool : where to draw them otherwise (default: this process)
+    progress : the job's progress (stages "plots", "animation", "report")
 
     Returns
     -------
@@ -531,36 +627,22 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
         If ``run_dir`` is not a run directory, is damaged (a file missing or truncated, metrics.json
         of the wrong shape: names the file and what is wrong) or holds a file of the user's at a path to draw.
     """
-    record = load_run(Path(run_dir))
-    outputs = _section(OutputsSection, record.config.get("outputs"), record)
-    params = plant_params(record)
-    ctrl = record.metrics["controllers"]
-    data = PlotData(experiment=str(record.config.get("name", record.run_dir.name)), runs=record.runs,
-                    diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"},
-                    paper=record.paper)
-    own = read_manifest(record.run_dir) or {}
-    plot_dir = record.run_dir / "plots"
-    gif = record.run_dir / "animation.gif"
-    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, outputs.plots)]
-    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
-    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
-               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
-    if foreign:
-        raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
-                          "(move them away first)")
-    plots = write_plots(data, plot_dir, outputs.plots)
-    drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
-    for name in sorted(own):   # our earlier plots and animation that this config no longer asks for
+    figures = figures if figures is not None else draw_figures(Path(run_dir), None, pool, progress)
+    record = load_run(Path(run_dir), runs=figures.record.runs)
+    progress = progress if progress is not None else Progress(str(record.config.get("name", record.run_dir.name)))
+    plots = {stem: future.result() for stem, future in figures.plots.items()}
+    gif = figures.animation.result() if figures.animation is not None else None
+    progress.stage("report", 1)
+    drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *([gif] if gif else [])]}
+    drawn.add("report.md")
+    for name in sorted(figures.own):   # our earlier plots and animation that this config no longer asks for
         if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
             (record.run_dir / name).unlink(missing_ok=True)
-    if outputs.animation:
-        from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
-
-        write_animation(record.runs, params, gif, title=data.experiment)
-    text = render_markdown(record, params, plots, gif if outputs.animation else None, simulated=simulated)
+    text = render_markdown(record, figures.params, plots, gif, simulated=simulated)
     path = write_text_atomic(record.run_dir / "report.md", text)
     present = files_under(record.run_dir)
-    write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)
+    write_manifest(record.run_dir, ({n for n in figures.own if n in present} | drawn) & present)
+    progress.advance("report")
     return path
 
 
@@ -571,8 +653,9 @@ def cli_report(args: Any) -> int:
     damaged or foreign file named) or another dualarm process is writing it.
     """
     try:
-        with run_dir_lock(Path(args.dir)):
-            path = write_report(Path(args.dir))
+        with run_dir_lock(Path(args.dir)), executor(available_cores()) as pool, \
+                Progress(Path(args.dir).name, progress_mode(getattr(args, "quiet", False))) as progress:
+            path = write_report(Path(args.dir), pool=pool, progress=progress)
     except (RunDirError, OutDirError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

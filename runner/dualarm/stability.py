@@ -448,15 +448,16 @@ def predict_all(config: ExperimentConfig) -> dict[str, Verdict]:
 def predictions(config: ExperimentConfig) -> dict[str, dict]:
     """``{name: verdict as JSON (+ worst_time_s)}`` for metrics.json; a controller the model cannot be
     built for (e.g. a pose the plant refuses, a user controller that raises) gets ``{"error": ...}``."""
-    out: dict[str, dict] = {}
-    for spec in config.controllers:
-        try:
-            v = predict(config, spec)
-        except Exception as exc:      # noqa: BLE001 - the prediction is advice; the run must go on
-            out[spec.name] = {"error": f"{type(exc).__name__}: {exc}"}
-        else:
-            out[spec.name] = {**v.as_json(), "worst_time_s": v.worst_time_s}
-    return out
+    return {spec.name: prediction(config, spec) for spec in config.controllers}
+
+
+def prediction(config: ExperimentConfig, spec: ControllerSpec) -> dict:
+    """One controller's entry of :func:`predictions`."""
+    try:
+        v = predict(config, spec)
+    except Exception as exc:      # noqa: BLE001 - the prediction is advice; the run must go on
+        return {"error": f"{type(exc).__name__}: {exc}"}
+    return {**v.as_json(), "worst_time_s": v.worst_time_s}
 
 
 def stability_warnings(predicted: dict[str, dict]) -> list[str]:
