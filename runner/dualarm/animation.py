@@ -25,7 +25,9 @@ from .plots import columns
 #: Frames per simulated second, and the most frames in one GIF (longer runs are sampled sparser).
 FPS = 15
 MAX_FRAMES = 60
-DPI = 80
+DPI = 100
+#: Font sizes, points: at DPI these stay legible in a GIF shown at its own size (10 pt = 14 px).
+FONT = {"title": 12, "panel": 11, "label": 10, "ticks": 9, "legend": 10}
 
 
 def joint_points(arms: PlanarArms, q: np.ndarray) -> np.ndarray:
@@ -103,28 +105,28 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
     everything = np.concatenate([np.concatenate([p[2].reshape(-1, 2), p[3].reshape(-1, 2)]) for p in panels])
     lo, hi = everything.min(axis=0), everything.max(axis=0)
     pad = 0.08 * float(np.max(hi - lo))
-    fig = Figure(figsize=(3.0 * len(panels), 2.9), dpi=DPI)
-    fig.subplots_adjust(left=0.12, right=0.98, bottom=0.2, top=0.86, wspace=0.3)
+    fig = Figure(figsize=(3.6 * len(panels), 3.6), dpi=DPI)
+    fig.subplots_adjust(left=0.13, right=0.98, bottom=0.22, top=0.84, wspace=0.3)
     FigureCanvasAgg(fig)
     axes = np.atleast_1d(fig.subplots(1, len(panels), squeeze=False)[0])
-    fig.suptitle(title, fontsize="medium")
+    fig.suptitle(title, fontsize=FONT["title"])
     artists = []
     for ax, (name, _, _, _, _, _, z_d) in zip(axes, panels):
         ax.set_aspect("equal")
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_title(name, fontsize="small")
-        ax.set_xlabel("x (m)", fontsize="small")
-        ax.set_ylabel("y (m)", fontsize="small")
-        ax.tick_params(labelsize="x-small")
+        ax.set_title(name, fontsize=FONT["panel"])
+        ax.set_xlabel("x (m)", fontsize=FONT["label"])
+        ax.set_ylabel("y (m)", fontsize=FONT["label"])
+        ax.tick_params(labelsize=FONT["ticks"])
         ax.plot(z_d[:, 0], z_d[:, 1], color="k", linestyle="--", linewidth=0.8, label="reference")
         arm_lines = [ax.plot([], [], "o-", color=f"C{i}", linewidth=2.0, markersize=3)[0] for i in range(2)]
         box, = ax.plot([], [], color="0.2", linewidth=1.5)
         grips, = ax.plot([], [], "s", color="C3", markersize=3)
         trace, = ax.plot([], [], color="C2", linewidth=0.8, label="object centre")
-        clock = ax.text(0.03, 0.95, "", transform=ax.transAxes, fontsize="x-small", va="top")
+        clock = ax.text(0.03, 0.95, "", transform=ax.transAxes, fontsize=FONT["label"], va="top")
         artists.append((arm_lines, box, grips, trace, clock))
-    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize="x-small", frameon=False)
+    fig.legend(*axes[0].get_legend_handles_labels(), loc="lower center", ncol=2, fontsize=FONT["legend"], frameon=False)
 
     for group in artists:
         for artist in (*group[0], *group[1:]):

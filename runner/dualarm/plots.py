@@ -27,7 +27,8 @@ if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a r
 #: Largest number of points drawn per line (a min/max envelope above it).
 MAX_POINTS = 1500
 
-DPI = 90
+#: Resolution of every PNG, dots per inch (a paper's figures want 150 or more).
+DPI = 150
 #: Figure margins, inches (fixed margins draw about a third faster than a constrained layout).
 _MARGINS = {"left": 1.0, "right": 0.15, "top": 0.55, "bottom": 0.5}
 AXES = ("x", "y", "theta")
@@ -109,6 +110,21 @@ def _colour(data: PlotData, name: str) -> str:
     return f"C{list(data.runs).index(name) % 10}"
 
 
+#: Line styles of the controllers in config order (with :data:`WIDTHS`): curves that coincide stay visible.
+LINE_STYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+#: Line width of each controller in config order, the first the widest, each drawn above the one before.
+WIDTHS = (2.4, 1.5, 1.0, 0.8)
+
+
+def controller_style(data: PlotData, name: str) -> dict:
+    """Colour, line style, width and z-order of controller ``name``'s lines: the first solid and widest, each next
+    one thinner, dashed or dotted and drawn above, so that a curve lying on another (Fig. 6's FTSMC under
+    NN-FTSMC) shows as a wide band with a thin broken line on it."""
+    k = list(data.runs).index(name)
+    return {"color": _colour(data, name), "linestyle": LINE_STYLES[k % len(LINE_STYLES)],
+            "linewidth": WIDTHS[min(k, len(WIDTHS) - 1)], "zorder": 2 + k}
+
+
 def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
     for name, t_end in data.diverged.items():
         ax.axvline(t_end, color=_colour(data, name), linestyle=":", linewidth=1.0,
@@ -156,7 +172,7 @@ def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequenc
     for name, frame in data.runs.items():
         t, y = frame["t"].to_numpy(), columns(frame, signal, size)
         for k, ax in enumerate(axes.flat):
-            _line(ax, t, y[:, k], color=_colour(data, name), linewidth=1.0, label=name)
+            _line(ax, t, y[:, k], **controller_style(data, name), label=name)
     for k, ax in enumerate(axes.flat):
         ax.set_ylabel(f"{labels[k][0]} ({labels[k][1]})", fontsize="small")
         _mark_divergence(ax, data, label=k == 0)
@@ -197,8 +213,8 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     _line(top, first["t"].to_numpy(), first[f"z_d[{i + 1}]"].to_numpy(), label="reference", **_REFERENCE_STYLE)
     for name, frame in data.runs.items():
         t = frame["t"].to_numpy()
-        _line(top, t, frame[f"z[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
-        _line(bottom, t, frame[f"e[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
+        _line(top, t, frame[f"z[{i + 1}]"].to_numpy(), **controller_style(data, name), label=name)
+        _line(bottom, t, frame[f"e[{i + 1}]"].to_numpy(), **controller_style(data, name), label=name)
     for ax in (top, bottom):
         _mark_divergence(ax, data, label=ax is top)
     top.set_ylabel(f"${sym}$ ({unit})")
@@ -262,13 +278,13 @@ def plot_sliding(data: PlotData) -> Figure:
     fig, axes = _new_figure(3, 3, (10.0, 7.5))
     s0_units = ("m/s", "m/s", "rad/s")
     for name, frame in data.runs.items():
-        t, colour = frame["t"].to_numpy(), _colour(data, name)
+        t, style = frame["t"].to_numpy(), controller_style(data, name)
         if has_signal(frame, "s_0"):
             for k, ax in enumerate(axes[0]):
-                _line(ax, t, columns(frame, "s_0", 3)[:, k], color=colour, linewidth=1.0, label=name)
+                _line(ax, t, columns(frame, "s_0", 3)[:, k], **style, label=name)
         if has_signal(frame, "s"):
             for k, ax in enumerate(axes[1:].flat):
-                _line(ax, t, columns(frame, "s", 6)[:, k], color=colour, linewidth=1.0, label=name)
+                _line(ax, t, columns(frame, "s", 6)[:, k], **style, label=name)
     for k, ax in enumerate(axes[0]):
         ax.set_ylabel(f"$s_{{0,{k + 1}}}$ ({s0_units[k]})")
     for k, ax in enumerate(axes[1:].flat):

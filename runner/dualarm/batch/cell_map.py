@@ -42,6 +42,7 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from dualarm.config import ExperimentConfig
+from dualarm.plots import DPI
 
 STATUSES = ("ok", "oscillating", "diverged", "error")
 STATUS_COLOURS = ListedColormap(["#4caf50", "#ff9800", "#e53935", "#9e9e9e"])
@@ -202,7 +203,7 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
     combos = list(itertools.product(*(values[k] for k in rest)))
     names = list(map_cells[0]["controllers"])
     nx, ny = len(values[xk]), len(values[yk]) if yk else 1
-    fig = Figure(figsize=(max(3.6, 0.75 * nx + 1.4) * len(combos), (0.5 * ny + 1.4) * len(names) + 0.6), dpi=90,
+    fig = Figure(figsize=(max(3.6, 0.75 * nx + 1.4) * len(combos), (0.5 * ny + 1.4) * len(names) + 0.6), dpi=DPI,
                  layout="constrained")
     FigureCanvasAgg(fig)
     axes = fig.subplots(len(names), len(combos), squeeze=False)

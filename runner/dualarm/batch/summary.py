@@ -29,7 +29,7 @@ from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
 from dualarm.results import RunDirError, write_text_atomic
 from dualarm.batch.sweep import PlannedRun
-from dualarm.plots import AXES, save_png
+from dualarm.plots import AXES, DPI, save_png
 
 CONFIDENCE = 0.95
 UNITS = {"x": "m", "y": "m", "theta": "rad"}
@@ -261,7 +261,7 @@ def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Pat
 
 
 def _figure(ncols: int) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=(4.2 * ncols, 3.6), dpi=90, layout="constrained")
+    fig = Figure(figsize=(4.2 * ncols, 3.6), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, np.atleast_1d(fig.subplots(1, ncols, squeeze=False)[0])
 
