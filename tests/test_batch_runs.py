@@ -133,18 +133,35 @@ def test_summary_statistics_match_hand_computed_values(tmp_path, fake_fmu):
     assert s.std == pytest.approx((5 / 3) ** 0.5, rel=1e-15)
     assert (s.lo, s.hi) == pytest.approx((2.5 - half, 2.5 + half), rel=1e-12)
     assert mean_ci([2.0]).n == 1 and mean_ci([]).n == 0
-    # summary.md: FTSMC's x RMSE at mass factor 1.5, over the four seeds, from the fake's formula
+    # cells.csv: one row per (file, cell, controller), statistics over the cell's four seeds only
+    cells = pd.read_csv(tmp_path / "b" / "cells.csv")
+    assert len(cells) == 2 * 2 and set(cells["n"]) == {4} and set(cells["finished"]) == {4}
+    assert {"sweep:uncertainty.mass_factor", "sweep:disturbance.scale", "controller", "ci"} <= set(cells.columns)
     values = [fake_rmse(r.config)["x"] for r in runs if r.config.uncertainty.mass_factor == 1.5]
     stats = mean_ci(values)
+    row = cells[(cells["sweep:uncertainty.mass_factor"] == 1.5) & (cells["controller"] == "ftsmc")].iloc[0]
+    assert (row["rmse.x.mean"], row["rmse.x.std"]) == pytest.approx((stats.mean, stats.std), rel=1e-12)
+    assert (row["rmse.x.ci_low"], row["rmse.x.ci_high"]) == pytest.approx((stats.lo, stats.hi), rel=1e-12)
+    assert row["ci"] == "student-t 95 %, 4 finished seeds"
+    assert not any(c.startswith("ftsmc.") for c in cells.columns), "one row per controller, not columns"
+    # summary.md tabulates the cells, never a statistic pooled over the grid
     text = (tmp_path / "b" / "summary.md").read_text()
-    section = text.split("`uncertainty.mass_factor` = 1.5")[1]
-    row = next(line for line in section.splitlines() if line.startswith("| ftsmc | x"))
-    assert row == f"| ftsmc | x (m) | 4 | {stats.mean:.4g} | {stats.std:.4g} | [{stats.lo:.4g}, {stats.hi:.4g}] |"
-    assert "| nn_ftsmc | x | 4 of 4 finished | 0 |" in section
-    for name in ("fake_rmse_distribution", "fake_rmse_vs_uncertainty.mass_factor",
-                 "fake_improvement_vs_uncertainty.mass_factor"):
+    line = next(ln for ln in text.splitlines() if ln.startswith("| uncertainty.mass_factor = 1.5, disturbance.scale = 0 "
+                                                                "| ftsmc | 4 | 4 |"))
+    assert f"{stats.mean:.4g} [{stats.lo:.4g}, {stats.hi:.4g}]" in line
+    assert "RMSE over all runs" not in text
+    for name in ("fake_rmse_vs_uncertainty.mass_factor", "fake_improvement_vs_uncertainty.mass_factor"):
         assert (tmp_path / "b" / "plots" / f"{name}.png").stat().st_size > 1000
         assert f"plots/{name}.png" in text
+    assert not (tmp_path / "b" / "plots" / "fake_rmse_distribution.png").exists(), "no pooled box over a grid"
+
+
+def test_cells_with_one_seed_have_no_interval_and_say_so(tmp_path, fake_fmu):
+    run_batch(planned([0.0, 2.0]), tmp_path / "b", ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
+    cells = pd.read_csv(tmp_path / "b" / "cells.csv")
+    assert set(cells["n"]) == {1} and set(cells["ci"]) == {"none: one finished seed"}
+    assert cells["rmse.x.ci_low"].isna().all() and cells["rmse.x.mean"].notna().all()
+    assert "No CI where a cell has fewer than two finished seeds" in (tmp_path / "b" / "summary.md").read_text()
 
 
 def test_dask_cluster_gives_the_same_summary_as_the_process_pool(tmp_path, fake_fmu):

@@ -102,7 +102,7 @@ def test_batch_summary_has_the_map_and_marks_runs_not_ok(tmp_path):
 
     from dualarm.batch.driver import run_batch
     from dualarm.batch.executors import ProcessExecutor
-    from dualarm.batch.summary import controllers_of, plot_against
+    from dualarm.batch.summary import cell_statistics, controllers_of, plot_against
     from dualarm.batch.sweep import expand_raw
 
     fmu = tmp_path / "fake.fmu"
@@ -119,8 +119,30 @@ def test_batch_summary_has_the_map_and_marks_runs_not_ok(tmp_path):
         assert (tmp_path / "b" / "plots" / f"fake_map_{field}.png").stat().st_size > 1000
         assert f"plots/fake_map_{field}.png" in text
     frame = pd.read_csv(result.summary).dropna(axis=1, how="all")
-    fig = plot_against(frame, "disturbance.scale", controllers_of(frame), "rmse", "fake")
-    assert "diverged: runs (edge: controller)" in [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    cells = cell_statistics(frame)
+    fig = plot_against(frame, cells, "disturbance.scale", controllers_of(frame), "rmse", "fake")
+    legend = [t.get_text() for t in fig.axes[0].get_legend().get_texts()]
+    assert "diverged: runs (edge: controller)" in legend
+    # one line per controller and value of the other axis: never averaged over the mass factors
+    assert {"ftsmc, uncertainty.mass_factor = 1", "ftsmc, uncertainty.mass_factor = 1.5"} <= set(legend)
+    assert fig.axes[0].get_xlabel() == "disturbance.scale (x the signal)"
+
+
+def test_zipped_keys_get_one_plot_named_with_their_partner(tmp_path):
+    from batch_fakes import FakeSession
+
+    from dualarm.batch.driver import run_batch
+    from dualarm.batch.executors import ProcessExecutor
+    from dualarm.batch.sweep import expand_raw
+
+    fmu = tmp_path / "fake.fmu"
+    fmu.write_bytes(b"not an fmu " * 100)
+    raw = {"name": "zipped", "controllers": [{"name": "ftsmc", "type": "ftsmc"}, {"name": "nn_ftsmc", "type": "nn_ftsmc"}],
+           "timing": {"duration": 0.05}, "outputs": {"animation": False},
+           "sweep": {"zip": [{"timing.control_period": [5e-4, 1e-3], "timing.plant_step": [5e-4, 1e-3]}]}}
+    run_batch(expand_raw(raw, tmp_path / "z.yaml"), tmp_path / "b", ProcessExecutor(FakeSession, fmu, jobs=1), "0" * 64)
+    plots = sorted(p.name for p in (tmp_path / "b" / "plots").glob("zipped_rmse_vs_*"))
+    assert plots == ["zipped_rmse_vs_timing.control_period.png"], "a zip partner gets no duplicate plot"
 
 
 def test_controller_names_with_dots_are_read_whole():

@@ -10,6 +10,7 @@ chattering signal and so does not change the picture.
 from __future__ import annotations
 
 import os
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
@@ -153,6 +154,13 @@ def save_png(fig: Figure, path: Path) -> Path:
     fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
     os.replace(tmp, path)
     return path
+
+
+def wrapped_title(fig: Figure, text: str, fontsize: float = 11.0) -> None:
+    """``fig.suptitle(text)`` broken into lines that fit the figure's width (taking a glyph as 0.55 em wide on
+    average, a little more than DejaVu Sans's), so that no title runs past the image's edges."""
+    chars = max(20, int(fig.get_figwidth() * 72 / (0.55 * fontsize)))
+    fig.suptitle("\n".join(textwrap.wrap(text, chars)), fontsize=fontsize)
 
 
 def _finish(fig: Figure, axes: np.ndarray, title: str) -> Figure:

@@ -42,13 +42,24 @@ from matplotlib.colors import ListedColormap
 from matplotlib.figure import Figure
 
 from dualarm.config import ExperimentConfig
-from dualarm.plots import DPI
+from dualarm.plots import DPI, wrapped_title
 
 STATUSES = ("ok", "oscillating", "diverged", "error")
 STATUS_COLOURS = ListedColormap(["#4caf50", "#ff9800", "#e53935", "#9e9e9e"])
 AXES = ("x", "y", "theta")
 #: Improvements below this (%) are drawn at it (a diverging baseline comparison can reach -1e6 %).
 FLOOR_PCT = -100.0
+
+
+#: Units of commonly swept keys (axis labels); other keys are shown in the config's units, unnamed.
+KEY_UNITS = {"timing.control_period": "s", "timing.plant_step": "s", "timing.duration": "s",
+             "uncertainty.mass_factor": "x nominal", "disturbance.scale": "x the signal",
+             "plant.object_mass": "kg", "plant.gravity": "m/s^2"}
+
+
+def key_label(key: str) -> str:
+    """A swept key with its unit, for an axis label."""
+    return f"{key} ({KEY_UNITS[key]})" if key in KEY_UNITS else key
 
 
 def starts_off_path(config: ExperimentConfig) -> bool:
@@ -237,17 +248,17 @@ def plot(map_cells: Sequence[dict], field: str, title: str) -> Figure | None:
                 for j in range(nx):
                     ax.text(j, i, text[i][j], ha="center", va="center", fontsize=6.5)
             ax.set_xticks(range(nx), [_label(v) for v in values[xk]], fontsize=7)
-            ax.set_xlabel(xk, fontsize=7)
+            ax.set_xlabel(key_label(xk), fontsize=7)
             ax.set_yticks(range(ny), [_label(v) for v in values[yk]] if yk else [""], fontsize=7)
             if yk:
-                ax.set_ylabel(yk, fontsize=7)
+                ax.set_ylabel(key_label(yk), fontsize=7)
             where = ", ".join(f"{key} = {_label(v)}" for key, v in zip(rest, combo))
             ax.set_title(name + (f"\n{where}" if where else ""), fontsize=7)
     what = ("status: green ok, orange oscillating, red diverged, grey error; pred S/U/? = predicted stable/"
             "unstable/no prediction, * = outside the model's range" if field == "status" else
             "least improvement over the baseline, % (over the metrics window for runs that start off the path; "
             "grey: the baseline itself, or it or the controller not ok, the status named)")
-    fig.suptitle(f"{title}: {what}", fontsize=8)
+    wrapped_title(fig, f"{title}: {what}", fontsize=8)
     return fig
 
 

@@ -1,12 +1,18 @@
-"""A batch's summary: ``summary.csv`` (one row per run), ``summary.md`` (statistics) and plots.
+"""A batch's summary: ``summary.csv`` (one row per run), ``cells.csv`` (statistics per grid cell), ``summary.md``
+and plots.
 
-Statistics are over the runs in which the controller finished (status ``ok``); a diverged or
-oscillating controller is counted, not averaged, and marked in the plots. RMSE and improvement are
-given over the whole run and over the metrics window (``metrics.window``). A swept file also gets its
-status map (:mod:`dualarm.batch.cell_map`: per sweep point and controller the simulated status beside
-the predicted one, and the improvement, as a table and heatmaps). For n samples with mean m and standard deviation s
-(ddof = 1), the 95 % confidence interval of the mean is ``m -/+ t_{0.975, n-1} s / sqrt(n)``
-(Student's t, ``scipy.stats.t``); with n < 2 there is none.
+A *cell* is one point of a file's sweep (one combination of its swept values; a file without a sweep is one
+cell); its runs differ only by their Monte Carlo seed. Statistics are per cell and controller, over the cell's
+seeds only, never pooled over the grid (a deterministic grid is not a sample): ``cells.csv`` has one row per
+(file, cell, controller) with ``n`` (the cell's seeds, its runs), ``finished`` (those in which the controller
+finished, status ``ok``: the samples), the counts of the other statuses, and per metric its mean, standard
+deviation (ddof = 1) and the 95 % confidence interval of the mean, ``m -/+ t_{0.975, k-1} s / sqrt(k)`` over the k
+finished seeds (Student's t, ``scipy.stats.t``); with k < 2 there is no interval (``ci`` says so, the bounds are
+empty). A diverged or oscillating controller is counted, not averaged, and marked in the plots. RMSE and
+improvement are given over the whole run and over the metrics window (``metrics.window``). ``summary.md``
+tabulates the cells; each swept key gets a plot against it with one line per controller and value of the other
+keys (a key that only follows another, a ``zip`` partner, gets none: it is named beside the key it follows). A
+swept file also gets its status map (:mod:`dualarm.batch.cell_map`).
 """
 
 from __future__ import annotations
@@ -29,7 +35,7 @@ from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
 from dualarm.results import RunDirError, write_text_atomic
 from dualarm.batch.sweep import PlannedRun
-from dualarm.plots import AXES, DPI, save_png
+from dualarm.plots import AXES, DPI, save_png, wrapped_title
 
 CONFIDENCE = 0.95
 UNITS = {"x": "m", "y": "m", "theta": "rad"}
@@ -164,41 +170,88 @@ def _fmt(v: float) -> str:
     return "-" if not np.isfinite(v) else f"{v:.4g}"
 
 
-def _stats_table(frame: pd.DataFrame, metric: str, controllers: Sequence[str], unit_of) -> list[str]:
-    lines = ["| controller | axis | n | mean | std | 95 % CI |", "|---|---|---:|---:|---:|---|"]
-    for name in controllers:
-        for axis in AXES:
-            s = mean_ci(_samples(frame, name, f"{name}.{metric}.{axis}"))
-            ci = "-" if not np.isfinite(s.lo) else f"[{_fmt(s.lo)}, {_fmt(s.hi)}]"
-            lines.append(f"| {name} | {axis} ({unit_of(axis)}) | {s.n} | {_fmt(s.mean)} | {_fmt(s.std)} | {ci} |")
+#: Columns of cells.csv per metric, after ``<metric>.``.
+STAT_COLUMNS = ("mean", "std", "ci_low", "ci_high")
+#: The metrics of cells.csv: (summary.csv column suffix, unit); improvement columns only where there is a baseline.
+CELL_METRICS = tuple((f"{metric}.{axis}", UNITS[axis]) for metric in ("rmse", "window_rmse", "max_abs_error")
+                     for axis in AXES) + (("rms_torque", "N m"), ("rms_internal_force", "N")) + tuple(
+    (f"{metric}.{axis}", "%") for metric in ("improvement_pct", "improvement_pct_window") for axis in AXES)
+def cell_statistics(frame: pd.DataFrame) -> pd.DataFrame:
+    """cells.csv: one row per (file, cell, controller) of summary.csv's ``frame`` (module docstring).
+
+    Columns: ``file``, ``experiment``, ``sweep:<key>`` per swept key, ``controller``, ``n`` (seeds in the cell),
+    ``finished``, ``oscillating``, ``diverged``, ``other`` (error, not run, damaged), ``ci`` ("student-t 95 %, k
+    finished seeds" or why there is none), then ``<metric>.mean``, ``.std``, ``.ci_low``, ``.ci_high`` per metric of
+    :data:`CELL_METRICS` that the runs recorded.
+    """
+    rows = []
+    for file, group in frame.groupby("file", sort=False):
+        group = group.dropna(axis=1, how="all")
+        keys = [param_column(k) for k in swept_keys(group)]
+        cells = group.groupby(keys, sort=False, dropna=False) if keys else [((), group)]
+        for point, cell in cells:
+            point = point if isinstance(point, tuple) else (point,)
+            for name in controllers_of(group):
+                status = cell.get(f"{name}.status", pd.Series(dtype=object))
+                finished = int((status == "ok").sum())
+                row: dict[str, Any] = {"file": file, "experiment": cell["experiment"].iloc[0], **dict(zip(keys, point)),
+                                       "controller": name, "n": len(cell), "finished": finished,
+                                       "oscillating": int((status == "oscillating").sum()),
+                                       "diverged": int((status == "diverged").sum())}
+                row["other"] = len(cell) - finished - row["oscillating"] - row["diverged"]
+                row["ci"] = (f"student-t 95 %, {finished} finished seeds" if finished >= 2 else
+                             "none: one finished seed" if finished == 1 else "none: no finished seed")
+                for metric, _ in CELL_METRICS:
+                    column = f"{name}.{metric}"
+                    if column not in group:
+                        continue
+                    st = mean_ci(_samples(cell, name, column))
+                    row.update(zip((f"{metric}.{c}" for c in STAT_COLUMNS),
+                                   (_none(st.mean), _none(st.std), _none(st.lo), _none(st.hi))))
+                rows.append(row)
+    return pd.DataFrame(rows)
+
+
+def _none(value: float) -> float | None:
+    return value if np.isfinite(value) else None
+
+
+def _estimate(row: pd.Series, metric: str) -> str:
+    """``mean [ci_low, ci_high]`` of one cell's metric, or the mean alone when it has no interval."""
+    mean = row.get(f"{metric}.mean")
+    if mean is None or pd.isna(mean):
+        return "-"
+    low, high = row.get(f"{metric}.ci_low"), row.get(f"{metric}.ci_high")
+    return f"{mean:.4g}" + ("" if low is None or pd.isna(low) else f" [{low:.4g}, {high:.4g}]")
+
+
+def _cell_label(row: pd.Series, keys: Sequence[str]) -> str:
+    return ", ".join(f"{k} = {_fmt_value(row[param_column(k)])}" for k in keys) or "all runs"
+
+
+def _cell_tables(cells: pd.DataFrame, keys: Sequence[str]) -> list[str]:
+    """The per-cell tables of one file: RMSE, RMSE over the window, improvement over the baseline (each where
+    recorded), every figure the mean over the cell's finished seeds with its 95 % CI."""
+    lines = []
+    tables = (("RMSE", "rmse", UNITS), ("RMSE over the metrics window (`metrics.window`)", "window_rmse", UNITS),
+              ("Improvement over the baseline, % (positive: lower RMSE than the baseline)", "improvement_pct",
+               dict.fromkeys(AXES, "%")),
+              ("Improvement over the baseline over the window, %", "improvement_pct_window", dict.fromkeys(AXES, "%")))
+    for title, metric, units in tables:
+        shown = cells[cells[f"{metric}.x.mean"].notna()] if f"{metric}.x.mean" in cells else cells.iloc[0:0]
+        if shown.empty:
+            continue
+        lines += ["", f"### {title}, per cell: mean [95 % CI] over the seeds", "",
+                  "| cell | controller | seeds | finished | " + " | ".join(f"{a} ({units[a]})" for a in AXES) + " |",
+                  "|---|---|---:|---:|" + "---|" * len(AXES)]
+        for _, row in shown.iterrows():
+            lines.append(f"| {_cell_label(row, keys)} | {row['controller']} | {row['n']} | {row['finished']} | "
+                         + " | ".join(_estimate(row, f"{metric}.{a}") for a in AXES) + " |")
+    if lines:
+        few = cells[cells["finished"] < 2]
+        lines += ["", "No CI where a cell has fewer than two finished seeds (`cells.csv`, column `ci`)." if len(few)
+                  else "Every CI from Student's t over the cell's finished seeds (`cells.csv`)."]
     return lines
-
-
-def _improvement_lines(frame: pd.DataFrame, controllers: Sequence[str], metric: str = "improvement_pct",
-                       over: str = "") -> list[str]:
-    improved = [n for n in controllers if f"{n}.{metric}.x" in frame]
-    if not improved:
-        return []
-    lines = ["", f"Improvement over the baseline{over}, % (positive: lower RMSE than the baseline):", ""]
-    lines += _stats_table(frame, metric, improved, lambda axis: "%")
-    lines += ["", "| controller | axis | runs better than the baseline | runs it diverged in | runs it oscillated in |",
-              "|---|---|---|---|---|"]
-    for name in improved:
-        diverged = int((frame[f"{name}.status"] == "diverged").sum())
-        oscillating = int((frame[f"{name}.status"] == "oscillating").sum())
-        for axis in AXES:
-            v = np.asarray(_samples(frame, name, f"{name}.{metric}.{axis}"))
-            lines.append(f"| {name} | {axis} | {int((v > 0).sum())} of {v.size} finished | {diverged} | {oscillating} |")
-    return lines
-
-
-def _window_lines(frame: pd.DataFrame, controllers: Sequence[str]) -> list[str]:
-    """RMSE and improvement statistics over the metrics window (none if the runs recorded no window)."""
-    if not any(f"{n}.window_rmse.x" in frame for n in controllers):
-        return []
-    lines = ["", "### RMSE over the metrics window (`metrics.window`, default t >= 1 s)", ""]
-    lines += _stats_table(frame, "window_rmse", controllers, UNITS.get)
-    return lines + _improvement_lines(frame, controllers, "improvement_pct_window", " over the window")
 
 
 def _map_lines(group: pd.DataFrame, controllers: Sequence[str], plots: Sequence[Path], out: Path) -> list[str]:
@@ -223,36 +276,31 @@ def swept_keys(frame: pd.DataFrame) -> list[str]:
     return [c.removeprefix("sweep:") for c in frame.columns if c.startswith("sweep:") and frame[c].notna().any()]
 
 
-def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Path) -> str:
-    """summary.md: per experiment file, status counts, RMSE and improvement statistics overall and per sweep point."""
+def summary_markdown(frame: pd.DataFrame, cells: pd.DataFrame, plots: dict[str, list[Path]], out: Path) -> str:
+    """summary.md: per experiment file, status counts and the statistics of every cell (``cells``:
+    :func:`cell_statistics`), the status map and the plots."""
     lines = ["# Batch summary", "",
              f"{len(frame)} runs; status: " + ", ".join(f"{k} {v}" for k, v in frame["status"].value_counts().items()),
-             "", "Statistics over the runs in which the controller finished; 95 % CI of the mean from Student's t.",
-             "Every run's row is in `summary.csv`; failed runs' errors are in `runs/<run_id>/batch.json`.", ""]
+             "", "Statistics per cell (one point of a file's sweep) over its seeds only, over the seeds in which the "
+             "controller finished; 95 % CI of the mean from Student's t. Every run's row is in `summary.csv`, every "
+             "cell's in `cells.csv`; failed runs' errors are in `runs/<run_id>/batch.json`.", ""]
     for file, group in frame.groupby("file", sort=False):
         group = group.dropna(axis=1, how="all")
         controllers = controllers_of(group)
         keys = swept_keys(group)
+        seeds = group.groupby([param_column(k) for k in keys], dropna=False).size() if keys else pd.Series([len(group)])
         lines += [f"## {group['experiment'].iloc[0]} (`{file}`)", "",
                   f"{len(group)} runs" + (f", swept: {', '.join(f'`{k}`' for k in keys)}" if keys else "") +
-                  f"; seeds per point: {group.groupby([param_column(k) for k in keys]).size().max() if keys else len(group)}",
-                  ""]
+                  f"; {len(seeds)} cell{'s' if len(seeds) != 1 else ''}, seeds per cell: "
+                  + (f"{seeds.min()}" if seeds.min() == seeds.max() else f"{seeds.min()}-{seeds.max()}"), ""]
         bad = group[group["status"] != "ok"]
         for _, row in bad.iterrows():
             lines.append(f"- run `{row['run_id']}` ({row['status']}): {row['error']}")
         if len(bad):
             lines.append("")
         if controllers:
-            lines += ["### RMSE over all runs", ""] + _stats_table(group, "rmse", controllers, UNITS.get)
-            lines += _improvement_lines(group, controllers)
-            lines += _window_lines(group, controllers)
+            lines += _cell_tables(cells[cells["file"] == file].dropna(axis=1, how="all"), keys)
             lines += _map_lines(group, controllers, plots.get(str(file), []), out)
-        if keys and controllers:
-            for point, sub in group.groupby([param_column(k) for k in keys], sort=False):
-                point = point if isinstance(point, tuple) else (point,)
-                label = ", ".join(f"`{k}` = {_fmt_value(v)}" for k, v in zip(keys, point))
-                lines += ["", f"### {label}", ""] + _stats_table(sub, "rmse", controllers, UNITS.get)
-                lines += _improvement_lines(sub, controllers)
         for path in plots.get(str(file), []):
             if not _is_map(path):
                 lines += ["", f"![{path.stem}]({path.relative_to(out).as_posix()})"]
@@ -261,7 +309,7 @@ def summary_markdown(frame: pd.DataFrame, plots: dict[str, list[Path]], out: Pat
 
 
 def _figure(ncols: int) -> tuple[Figure, np.ndarray]:
-    fig = Figure(figsize=(4.2 * ncols, 3.6), dpi=DPI, layout="constrained")
+    fig = Figure(figsize=(4.6 * ncols, 4.2), dpi=DPI, layout="constrained")
     FigureCanvasAgg(fig)
     return fig, np.atleast_1d(fig.subplots(1, ncols, squeeze=False)[0])
 
@@ -291,7 +339,7 @@ def plot_distributions(frame: pd.DataFrame, controllers: Sequence[str], title: s
         ax.set_ylabel(f"RMSE {axis} ({UNITS[axis]})")
         ax.set_yscale("log")
         ax.grid(True, alpha=0.3)
-    fig.suptitle(f"{title}: RMSE per controller ({len(frame)} runs)")
+    wrapped_title(fig, f"{title}: RMSE per controller, every run ({len(frame)} runs, one cell)")
     return fig
 
 
@@ -319,25 +367,38 @@ def _mark_not_ok(ax, frame: pd.DataFrame, x_all: np.ndarray, names: Sequence[str
             ax.plot([], [], marker=marker, color=colour, linestyle="none", label=f"{status}: runs (edge: controller)")
 
 
-def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: str, title: str) -> Figure:
-    """Mean and 95 % CI of ``<name>.<metric>.<axis>`` against a swept key (pooled over the other keys and seeds)."""
+def plot_against(frame: pd.DataFrame, cells: pd.DataFrame, key: str, names: Sequence[str], metric: str,
+                 title: str) -> Figure:
+    """Mean and 95 % CI over the seeds of ``<metric>.<axis>`` against a swept key, one line per controller and
+    combination of the other independent keys' values (``cells``: :func:`cell_statistics` of the file's runs
+    ``frame``); runs that did not finish are marked at their key's value."""
     fig, axes = _figure(len(AXES))
     column = param_column(key)
+    others = [k for k in cell_map.independent_keys(frame) if k != key]
     x_all, labels = _positions(frame[column])
+    x_of = dict(zip(frame[column].astype(str), x_all))
+    combos = cells.groupby([param_column(k) for k in others], sort=False, dropna=False) if others else [((), cells)]
+    combos = [(c if isinstance(c, tuple) else (c,), sub) for c, sub in combos]
     for ax, axis in zip(axes, AXES):
         for name in names:
-            xs, means, errs = [], [], []
-            for x in sorted(set(x_all)):
-                s = mean_ci(_samples(frame[x_all == x], name, f"{name}.{metric}.{axis}"))
-                if s.n:
-                    xs.append(x)
-                    means.append(s.mean)
-                    errs.append(0.0 if not np.isfinite(s.hi) else s.hi - s.mean)
-            ax.errorbar(xs, means, yerr=errs, marker="o", capsize=3, label=name, color=f"C{names.index(name)}")
+            for j, (combo, sub) in enumerate(combos):
+                sub = sub[(sub["controller"] == name) & sub[f"{metric}.{axis}.mean"].notna()] \
+                    if f"{metric}.{axis}.mean" in sub else sub.iloc[0:0]
+                if sub.empty:
+                    continue
+                xs = np.array([x_of[str(v)] for v in sub[column]])
+                order = np.argsort(xs)
+                mean = sub[f"{metric}.{axis}.mean"].to_numpy(dtype=float)[order]
+                high = sub.get(f"{metric}.{axis}.ci_high")        # absent where no cell has two finished seeds
+                half = np.zeros_like(mean) if high is None else high.to_numpy(dtype=float)[order] - mean
+                where = ", ".join(f"{k} = {_fmt_value(v)}" for k, v in zip(others, combo))
+                ax.errorbar(xs[order], mean, yerr=np.nan_to_num(half), marker="os^vDP"[j % 6], capsize=3,
+                            linestyle=("-", "--", ":", "-.")[j % 4], color=f"C{names.index(name)}",
+                            label=name + (f", {where}" if where else ""))
         _mark_not_ok(ax, frame, x_all, names)
         if labels is not None:
             ax.set_xticks(range(len(labels)), labels)
-        ax.set_xlabel(key)
+        ax.set_xlabel(cell_map.key_label(key) + _partners(frame, key))
         unit = "%" if metric == "improvement_pct" else UNITS[axis]
         ax.set_ylabel(f"{'improvement' if metric == 'improvement_pct' else 'RMSE'} {axis} ({unit})")
         if metric == "improvement_pct":
@@ -345,13 +406,22 @@ def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: st
         else:
             ax.set_yscale("log")  # controllers' RMSEs differ by orders of magnitude
         ax.grid(True, alpha=0.3)
-        ax.legend(fontsize="small")
+        ax.legend(fontsize="x-small")
     what = "improvement over the baseline" if metric == "improvement_pct" else "RMSE"
-    fig.suptitle(f"{title}: {what} against {key} (mean, 95 % CI)")
+    seeds = int(cells["n"].max()) if len(cells) else 0
+    wrapped_title(fig, f"{title}: {what} against {key}; mean and 95 % CI over the {seeds} seeds of each cell")
     return fig
 
 
-def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
+def _partners(frame: pd.DataFrame, key: str) -> str:
+    """`` (with K, ...)``: the swept keys that follow ``key`` (zip partners), which get no plot of their own."""
+    column = param_column(key)
+    follow = [k for k in swept_keys(frame) if k != key and k not in cell_map.independent_keys(frame)
+              and frame.groupby(column)[param_column(k)].nunique().max() <= 1]
+    return f"\n(with {', '.join(follow)})" if follow else ""
+
+
+def write_plots(frame: pd.DataFrame, cells: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
     """Every experiment file's plots in ``out/plots``; returns file -> plot paths."""
     plot_dir = out / "plots"
     plot_dir.mkdir(parents=True, exist_ok=True)
@@ -363,13 +433,16 @@ def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
             continue
         title = str(group["experiment"].iloc[0])
         prefix = _slug(title)
-        figures = [(f"{prefix}_rmse_distribution", plot_distributions(group, controllers, title))]
+        file_cells = cells[cells["file"] == file].dropna(axis=1, how="all")
+        keys = cell_map.independent_keys(group)
+        figures = [] if keys else [(f"{prefix}_rmse_distribution", plot_distributions(group, controllers, title))]
         improved = [n for n in controllers if f"{n}.improvement_pct.x" in group]
-        for key in swept_keys(group):
-            figures.append((f"{prefix}_rmse_vs_{_slug(key)}", plot_against(group, key, controllers, "rmse", title)))
+        for key in keys:
+            figures.append((f"{prefix}_rmse_vs_{_slug(key)}",
+                            plot_against(group, file_cells, key, controllers, "rmse", title)))
             if improved:
                 figures.append((f"{prefix}_improvement_vs_{_slug(key)}",
-                                plot_against(group, key, improved, "improvement_pct", title)))
+                                plot_against(group, file_cells, key, improved, "improvement_pct", title)))
         map_cells = cell_map.cells(group, controllers)
         for field in MAP_FIELDS:
             fig = cell_map.plot(map_cells, field, title)
@@ -380,12 +453,14 @@ def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
 
 
 def write_summary(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore) -> Path:
-    """Write summary.csv, summary.md and plots into the batch directory; returns summary.csv's path."""
+    """Write summary.csv, cells.csv, summary.md and plots into the batch directory; returns summary.csv's path."""
     out = store.root
     out.mkdir(parents=True, exist_ok=True)
     frame = summary_rows(runs, ids, store)
     csv_path = out / "summary.csv"
     write_text_atomic(csv_path, frame.to_csv(index=False))
-    plots = write_plots(frame, out)
-    write_text_atomic(out / "summary.md", summary_markdown(frame, plots, out))
+    cells = cell_statistics(frame)
+    write_text_atomic(out / "cells.csv", cells.to_csv(index=False))
+    plots = write_plots(frame, cells, out)
+    write_text_atomic(out / "summary.md", summary_markdown(frame, cells, plots, out))
     return csv_path
