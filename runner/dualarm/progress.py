@@ -74,6 +74,14 @@ class Progress:
                 self._bar.update(units)
                 self._describe()
 
+    def message(self, text: str) -> None:
+        """Print one line (above the bar on a terminal; also when quiet: messages are results, not progress)."""
+        with self._lock:
+            if self._bar is not None:
+                self._bar.write(text, file=self.stream)
+            else:
+                print(text, file=self.stream, flush=True)
+
     def close(self) -> None:
         """End the display (the bar is removed; lines mode says the job's total time)."""
         with self._lock:

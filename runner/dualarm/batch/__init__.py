@@ -95,10 +95,11 @@ def cli_batch(args: argparse.Namespace) -> int:
         if todo:
             executor.start(min(executor.size, len(todo)))   # workers load the FMU while this process goes on
 
+    from dualarm.progress import Progress, progress_mode
+
     try:
-        with run_dir_lock(out):
-            result = run_batch(planned, out, executor, sha, force=args.force,
-                               progress=not args.json and sys.stderr.isatty())
+        with run_dir_lock(out), Progress("batch", progress_mode(getattr(args, "quiet", False))) as progress:
+            result = run_batch(planned, out, executor, sha, force=args.force, progress=progress)
     except OutDirError as exc:
         return _usage_error(str(exc))
     except KeyboardInterrupt as stop:

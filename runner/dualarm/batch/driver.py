@@ -8,12 +8,11 @@ from dataclasses import dataclass
 from pathlib import Path
 from typing import Callable, Iterable, Protocol, Sequence
 
-from tqdm import tqdm
-
 from dualarm.batch.executors import Outcome, Task
 from dualarm.batch.store import ERROR, RunStore, plan_ids
 from dualarm.batch.summary import write_summary
 from dualarm.batch.sweep import PlannedRun
+from dualarm.progress import Progress
 
 NOT_RUN = "not run"
 #: Statuses of a finished run that always appear in ``--json`` (0 if none); others appear when they occur.
@@ -75,7 +74,7 @@ def batch_counts(planned: Sequence[PlannedRun], out: Path, fmu_source_sha256: st
 
 
 def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_source_sha256: str, *,
-              force: bool = False, progress: bool = False) -> BatchResult:
+              force: bool = False, progress: bool | Progress = False) -> BatchResult:
     """Run a batch into ``out``: every planned run not yet finished (all with ``force``), then the summary.
 
     A finished run that is damaged (``RunStore.damage``) is reported on stderr and run again. On
@@ -89,7 +88,8 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
     executor : where the runs execute
     fmu_source_sha256 : the FMU's source hash (part of every run id)
     force : re-run finished runs
-    progress : show a progress bar with an ETA (stderr)
+    progress : the batch's progress, stages "runs" and "summary" (:class:`dualarm.progress.Progress`, closed by
+        the caller); True: a bar on stderr, closed here
     """
     store = RunStore(out)
     ids = plan_ids(planned, fmu_source_sha256)
@@ -100,25 +100,32 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
     todo = store.todo(ids, force)
     tasks = [Task(rid, unique[rid].config, store.clear(rid)) for rid in todo]
 
-    with tqdm(total=len(tasks), unit="run", desc="batch", disable=not progress) as bar:
-        def record(outcome: Outcome) -> None:
-            run = unique[outcome.run_id]
-            if outcome.archive is not None:
-                store.unpack(outcome.run_id, outcome.archive)
-            store.mark(outcome.run_id, {
-                "status": outcome.status, "errors": outcome.errors, "run_id": outcome.run_id,
-                "file": str(run.source), "index": run.index, "params": run.params, "seed": run.seed,
-                "fmu_source_sha256": fmu_source_sha256, "elapsed_s": outcome.elapsed_s, "worker": outcome.worker})
-            bar.update(1)
-            if outcome.status != "ok":
-                last = outcome.errors[-1].strip().splitlines() if outcome.errors else []
-                bar.write(f"run {outcome.run_id} {outcome.status}: " + (last[-1] if last else "no cause recorded"))
+    shown = progress if isinstance(progress, Progress) else Progress("batch", "bar" if progress else "quiet")
+    shown.stage("runs", len(tasks))
 
+    def record(outcome: Outcome) -> None:
+        run = unique[outcome.run_id]
+        if outcome.archive is not None:
+            store.unpack(outcome.run_id, outcome.archive)
+        store.mark(outcome.run_id, {
+            "status": outcome.status, "errors": outcome.errors, "run_id": outcome.run_id,
+            "file": str(run.source), "index": run.index, "params": run.params, "seed": run.seed,
+            "fmu_source_sha256": fmu_source_sha256, "elapsed_s": outcome.elapsed_s, "worker": outcome.worker})
+        shown.advance("runs")
+        if outcome.status != "ok":
+            last = outcome.errors[-1].strip().splitlines() if outcome.errors else []
+            shown.message(f"run {outcome.run_id} {outcome.status}: " + (last[-1] if last else "no cause recorded"))
+
+    try:
         try:
             executor.run(tasks, record)
         except KeyboardInterrupt:  # summarise what finished (the rest shows as "not run"), then stop
             write_summary(planned, ids, store)
             raise
-
-    write_summary(planned, ids, store)
+        shown.stage("summary", 1)
+        write_summary(planned, ids, store)
+        shown.advance("summary")
+    finally:
+        if shown is not progress:
+            shown.close()
     return batch_counts(planned, out, fmu_source_sha256, todo, damaged=len(damaged))
