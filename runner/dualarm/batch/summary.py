@@ -166,10 +166,6 @@ def _fmt_value(v: Any) -> str:
     return f"{v:.6g}" if isinstance(v, float) else str(v)
 
 
-def _fmt(v: float) -> str:
-    return "-" if not np.isfinite(v) else f"{v:.4g}"
-
-
 #: Columns of cells.csv per metric, after ``<metric>.``.
 STAT_COLUMNS = ("mean", "std", "ci_low", "ci_high")
 #: The metrics of cells.csv: (summary.csv column suffix, unit); improvement columns only where there is a baseline.
