@@ -3,7 +3,7 @@
 Layout of a batch directory ``DIR``::
 
     DIR/runs/<run id>/          one run, the files of a single ``dualarm run`` plus batch.json
-    DIR/summary.csv, summary.md, plots/
+    DIR/summary.csv, cells.csv, summary.md, plots/
 
 The run id is the first 16 hex digits of ``sha256(canonical JSON of the resolved config + "\\n" +
 FMU source sha256)``; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
@@ -71,14 +71,14 @@ def pack_dir(path: Path) -> bytes:
 
 
 #: What a batch writes at the top of its folder (summary.write_summary, RunStore).
-BATCH_ENTRIES = frozenset({"runs", "summary.csv", "summary.md", "plots"})
-_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|summary\.md)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
+BATCH_ENTRIES = frozenset({"runs", "summary.csv", "cells.csv", "summary.md", "plots"})
+_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|cells\.csv|summary\.md)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
 
 
 def foreign_entries(root: Path) -> list[str]:
     """Names at the top of ``root`` that a batch did not write (empty if ``root`` is absent or ours).
 
-    A batch folder holds ``runs/``, ``summary.csv``, ``summary.md`` and ``plots/`` only (and, after a
+    A batch folder holds ``runs/``, ``summary.csv``, ``cells.csv``, ``summary.md`` and ``plots/`` only (and, after a
     killed batch, its temporary files): anything else is the user's, and a batch refuses to write there.
     """
     try:
