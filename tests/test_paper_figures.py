@@ -114,7 +114,7 @@ def test_the_figure_page_shows_the_papers_errors_beside_ours(tmp_path):
     run = make_run_dir(tmp_path / "run", outputs={"plots": ["paper_figures"], "animation": False})
     write_report(run)
     with Image.open(run / "plots" / "paper_figs2-5.png") as im:
-        assert im.size == (990, 1440), im.size   # 11 x 16 inches at 90 dpi: five rows of panels
+        assert im.size == (1650, 2400), im.size   # 11 x 16 inches at 150 dpi: five rows of panels
 
 
 #: Experiment files that run "the paper's conditions": their disturbance, and every ablation's, is Fig. 2's.
