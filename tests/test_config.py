@@ -177,8 +177,9 @@ def test_overrides_are_yaml_scalars_never_evaluated():
     assert out["controllers"][0]["exponent"] == 1.5 and out["seed"] == 7
     assert out["controllers"][1]["rbf"] == {"normalised": True}, "missing mappings are created"
     assert out["description"] == "__import__('os')", "a value is a string, never code"
+    assert out["timing"]["control_period"] == 1e-3, "1e-3 is read as YAML 1.2 reads it: a float, not a string"
     config = validate(out, "x.yaml")
-    assert config.timing.control_period == 1e-3, "YAML 1.1's string '1e-3' is accepted as a number"
+    assert config.timing.control_period == 1e-3
     assert config.controllers[1].settings.rbf.normalised is True
     assert parse_key("controllers[1].rbf.width") == ["controllers", 1, "rbf", "width"]
 

@@ -203,4 +203,4 @@ def test_an_ablation_does_not_repeat_the_files_own_errors():
     assert len([e for e in errors if "trajectory.waypoints[0]" in e]) == 1, errors
     errors = errors_of(PAPER, "ablations.0.set={controllers.nn_ftsmc.rbf.width: 1.0e308}")
     assert errors == [f"{PAPER}: ablations[0] (period_1ms): controllers[1].rbf.width: expected less than or equal "
-                      f'to 1000000, got "1.0e308"'], "an ablation's own error is still listed"
+                      f'to 1000000, got 1e+308'], "an ablation's own error is still listed (1.0e308 read as a float)"

@@ -55,6 +55,7 @@ from threadpoolctl import threadpool_limits
 from dualarm.cli import raise_if_stopped
 from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment, validate, variant_raw
 from dualarm.controllers import Measurement, Reference
+from dualarm.controllers.user_code import config_code
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
 from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
@@ -316,6 +317,13 @@ def versions(fmu_path: Path) -> dict[str, str]:
             "python": platform.python_version()}
 
 
+def controller_code_versions(config: ExperimentConfig) -> dict[str, dict]:
+    """``{"controller_code": {module: {path, sha256, files}}}`` for the user's ``module:Class`` controllers of
+    the run and its ablations (``dualarm.controllers.user_code.config_code``); empty without any."""
+    code = config_code(config.model_dump(mode="json"))
+    return {"controller_code": code} if code else {}
+
+
 def _shared_key(config: ExperimentConfig) -> str:
     """Everything but the controllers that a run depends on (two equal keys give equal runs)."""
     return json.dumps(config.model_dump(mode="json", exclude={"name", "description", "controllers", "baseline",
@@ -385,7 +393,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    "stability": predictions(config) if config.outputs.stability else {},
                    "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
+        write_json(tmp / "versions.json", {**versions(fmu_path), **controller_code_versions(config)})
         for name, r in runs.items():
             write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
         write_json(tmp / "metrics.json", _finite(metrics))

@@ -6,7 +6,9 @@ Layout of a batch directory ``DIR``::
     DIR/summary.csv, summary.md, plots/
 
 The run id is the first 16 hex digits of ``sha256(canonical JSON of the resolved config + "\\n" +
-FMU source sha256)``; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
+FMU source sha256)``, followed by ``"\\n" + the controllers' code sha256`` when the config names a
+controller of the user's (``type: module:Class``: the module's file, or its package's files,
+``dualarm.controllers.user_code.code_sha256``), so that editing the module re-runs its runs; canonical JSON = ``json.dumps(config.model_dump(mode="json"), sort_keys=True,
 separators=(",", ":"))``, and the FMU source sha256 is the hash of the sources the FMU was built
 from, stored inside it (``dualarm_fmu.build.built_source_sha256``). It depends neither on the FMU
 file's bytes (a rebuild of the same sources keeps every id) nor on the working directory: the
@@ -34,6 +36,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from dualarm.config import ExperimentConfig
+from dualarm.controllers.user_code import code_sha256
 from dualarm.metrics_file import read_metrics
 from dualarm.results import RunDirError, damage, unique_sibling, write_json
 
@@ -51,8 +54,11 @@ def canonical_json(config: ExperimentConfig) -> str:
 
 
 def run_id(config: ExperimentConfig, fmu_source_sha256: str) -> str:
-    """The run's directory name: 16 hex digits of sha256(canonical config JSON + "\\n" + FMU source sha256)."""
-    digest = hashlib.sha256((canonical_json(config) + "\n" + fmu_source_sha256).encode()).hexdigest()
+    """The run's directory name: 16 hex digits of sha256(canonical config JSON + "\\n" + FMU source sha256
+    [+ "\\n" + the user's controller code sha256])."""
+    code = code_sha256(config.model_dump(mode="json"))
+    text = canonical_json(config) + "\n" + fmu_source_sha256 + ("" if code is None else "\n" + code)
+    digest = hashlib.sha256(text.encode()).hexdigest()
     return digest[:RUN_ID_DIGITS]
 
 

@@ -37,8 +37,9 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
-from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, load_raw, set_key, validate
+from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, set_key, validate
 from dualarm.config.checks import apply_set
+from dualarm.config.extends import load_composed
 from dualarm.config.limits import CONFIRM_BATCH_RUNS, MAX_BATCH_RUNS, axis_count, sweep_run_count
 
 SEED_ENTROPY_DEFAULT = 0
@@ -122,8 +123,9 @@ def sweep_points(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
     return points
 
 
-def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
-    """The runs of one raw (already overridden) experiment mapping.
+def expand_raw(raw: Mapping[str, Any], source: Path, folders: Sequence[Path] = ()) -> list[PlannedRun]:
+    """The runs of one raw (already overridden) experiment mapping (``folders``: searched first for
+    ``module:Class`` controllers, as in :func:`dualarm.config.validate`).
 
     Raises
     ------
@@ -131,11 +133,12 @@ def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
         Listing every error of the file and of every expanded run (a swept key that addresses
         nothing, a swept value the schema rejects), each run named by its swept values.
     """
-    return _expand(raw, source, validate(raw, str(source)))
+    return _expand(raw, source, validate(raw, str(source), folders=folders), str(source), folders)
 
 
-def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig) -> list[PlannedRun]:
-    """:func:`expand_raw` of a file already validated as ``base``."""
+def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig, label: str,
+            folders: Sequence[Path]) -> list[PlannedRun]:
+    """:func:`expand_raw` of a file already validated as ``base`` (its errors start with ``label``)."""
     if base.sweep is None:
         return [PlannedRun(source, 0, {}, base.seed, base)]
     sweep = base.sweep.model_dump(mode="python")
@@ -145,22 +148,22 @@ def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig) -> lis
     errors: list[str] = []
     runs: list[PlannedRun] = []
     for index, (seed, point) in enumerate(itertools.product(seeds, sweep_points(sweep))):
-        label = f"{source} [run {index}: {_describe(point, seed)}]"
+        run_label = f"{label} [run {index}: {_describe(point, seed)}]"
         run = copy.deepcopy(stripped)
         run["seed"] = seed                    # a case or a swept key that sets the seed fixes it
         problems = apply_set(run, cases[point[CASE]]) if CASE in point else []
         if problems:
-            errors.extend(f"{label}: sweep.cases ({point[CASE]}): {p}" for p in problems)
+            errors.extend(f"{run_label}: sweep.cases ({point[CASE]}): {p}" for p in problems)
             continue
         try:
             for key, value in point.items():
                 if key != CASE:
                     set_key(run, key, copy.deepcopy(value))
         except ValueError as exc:
-            errors.append(f"{label}: sweep: {exc}")
+            errors.append(f"{run_label}: sweep: {exc}")
             continue
         try:
-            config = validate(run, label)
+            config = validate(run, run_label, folders=folders)
             runs.append(PlannedRun(source, index, point, config.seed, config))
         except ConfigError as exc:
             errors.extend(exc.errors)
@@ -177,21 +180,23 @@ def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confir
     ``confirmed`` (``dualarm batch --yes``); either message gives the count and the control steps
     it amounts to.
     """
-    bases: list[tuple[Path, dict, ExperimentConfig]] = []
+    bases: list[tuple[Path, dict, ExperimentConfig, str, tuple[Path, ...]]] = []
     errors: list[str] = []
     for path in paths:
         try:
-            raw = apply_overrides(load_raw(path), list(overrides), str(path))
-            bases.append((path, raw, validate(raw, str(path))))
+            composed = load_composed(path)
+            raw = apply_overrides(composed.raw, list(overrides), composed.source)
+            base = validate(raw, composed.source, folders=composed.folders)
+            bases.append((path, raw, base, composed.source, composed.folders))
         except ConfigError as exc:
             errors.extend(exc.errors)
-    too_many = _batch_size_errors([base for _, _, base in bases], confirmed)
+    too_many = _batch_size_errors([base[2] for base in bases], confirmed)
     if too_many:
         raise ConfigError(errors + too_many)
     runs: list[PlannedRun] = []
-    for path, raw, base in bases:
+    for path, raw, base, label, folders in bases:
         try:
-            runs.extend(_expand(raw, path, base))
+            runs.extend(_expand(raw, path, base, label, folders))
         except ConfigError as exc:
             errors.extend(exc.errors)
     if errors:

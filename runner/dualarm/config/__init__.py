@@ -12,8 +12,11 @@ index (``controllers.1.K2`` or ``controllers[1].K2``) or, for lists of named ite
 (controllers, ablations), by its ``name`` (``controllers.nn_ftsmc.K2``). Missing
 intermediate mappings are created (the validator then checks the key exists in the schema).
 ``VALUE`` is parsed as one safe YAML value (same bounds): ``5``, ``1.0e-3``, ``true``,
-``null``, ``abc``, ``[300, 600, 600]``; it is never evaluated as code. Note that YAML 1.1
-reads ``1e-3`` (no dot) as a string; number fields accept such strings.
+``null``, ``abc``, ``[300, 600, 600]``; it is never evaluated as code. Numbers are read as YAML 1.2 reads
+them (``1e-3`` and ``1.0e4`` are floats, not YAML 1.1's strings); a quoted ``"1e-3"`` is a string, which
+no number field accepts (the JSON Schema agrees).
+
+Composition: ``extends: other.yaml`` (:mod:`.extends`) merges a file onto another before the overrides.
 
 Mapping to the FMU
 ------------------
@@ -25,13 +28,14 @@ Mapping to the FMU
 integrates with the slightly smaller step ``h / ceil(h / plant_step)``.
 
 Modules: :mod:`.schema` (sections and their JSON Schema), :mod:`.fields` (field types),
-:mod:`.loading` (YAML), :mod:`.overrides` (``--set``), :mod:`.checks` (complete validation),
+:mod:`.loading` (YAML), :mod:`.extends` (``extends:``), :mod:`.overrides` (``--set``), :mod:`.checks` (complete validation),
 :mod:`.path_check` (reachable, non-singular path), :mod:`.messages` (error lines), :mod:`.cli`.
 """
 
 from .checks import load_experiment, validate, variant_raw
 from .cli import EXIT_BAD_INPUT, EXIT_OK, cli_schema, cli_validate
 from .fields import Elbows, Name, Number, Positive
+from .extends import Composed, load_composed
 from .loading import load_raw
 from .messages import ConfigError, format_path, pydantic_errors
 from .overrides import apply_overrides, parse_key, set_key
@@ -39,9 +43,9 @@ from .schema import (Ablation, ControllerSpec, DivergenceSection, ExperimentConf
                      OutputsSection, PaperSection, PlantSection, PlotNames, RandomFactors, Scalable, SweepRange,
                      SweepSection, SweepValues, TimingSection, UncertaintySection, json_schema)
 
-__all__ = ["Ablation", "ConfigError", "ControllerSpec", "DivergenceSection", "EXIT_BAD_INPUT", "EXIT_OK", "Elbows",
+__all__ = ["Ablation", "Composed", "ConfigError", "ControllerSpec", "DivergenceSection", "EXIT_BAD_INPUT", "EXIT_OK", "Elbows",
            "ExperimentConfig", "InitialSection", "MetricsSection", "Name", "Number", "OutputsSection", "PaperSection",
            "PlantSection", "PlotNames", "Positive", "RandomFactors", "Scalable", "SweepRange", "SweepSection",
            "SweepValues", "TimingSection", "UncertaintySection", "apply_overrides", "cli_schema", "cli_validate",
-           "format_path", "json_schema", "load_experiment", "load_raw", "parse_key", "pydantic_errors", "set_key",
+           "format_path", "json_schema", "load_composed", "load_experiment", "load_raw", "parse_key", "pydantic_errors", "set_key",
            "validate", "variant_raw"]

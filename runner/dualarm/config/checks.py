@@ -14,19 +14,23 @@ from pydantic_core import PydanticCustomError
 from dualarm.controllers import CONTROLLERS
 from dualarm.paper import match_controllers
 from dualarm.plot_names import PLOT_NAMES
+from dualarm.suggest import did_you_mean
 from dualarm_plant import Plant, PlantConfig, PlantError
 from dualarm_plant.flat import flatten, unflatten
 
 from .fields import _check_name
 from .limits import MAX_RUN_BYTES, format_bytes, run_memory_bytes
-from .loading import load_raw
+from .extends import load_composed
 from .messages import ConfigError, _show, format_path, pydantic_errors
 from .overrides import _apply_overrides, set_key
 from .path_check import _check_path
 from .schema import Ablation, ControllerSpec, ExperimentConfig, _controller_settings_class
 
 
-def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[ControllerSpec] | Any:
+def _validate_controllers(items: Any, source: str, errors: list[str],
+                          folders: Sequence[Path] = ()) -> list[ControllerSpec] | Any:
+    """The controllers' specs (each checked by its type's ``Settings``); their problems go to ``errors``.
+    ``folders`` are searched first for ``module:Class`` types."""
     if not isinstance(items, list):
         return items          # the model reports the type error
     specs: list[ControllerSpec] = []
@@ -54,12 +58,14 @@ def _validate_controllers(items: Any, source: str, errors: list[str]) -> list[Co
         try:
             if not isinstance(type_name, str):
                 raise TypeError
-            settings_cls = _controller_settings_class(type_name)
+            settings_cls = _controller_settings_class(type_name, folders)
         except (TypeError, KeyError, ValueError, ImportError, AttributeError) as exc:
             reason = f" ({str(exc)[:300]})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
-            errors.append(f"{where}.type: expected one of {known} or \"package.module:ClassName\" "
-                          f"naming a Controller subclass, got {_show(type_name) if 'type' in item else 'nothing'}"
-                          f"{reason}")
+            if isinstance(type_name, str) and ":" not in type_name:
+                reason = did_you_mean(type_name, CONTROLLERS)
+            errors.append(f"{where}.type: expected one of {known} or \"module:ClassName\" (a module beside "
+                          f"the file, or installed) naming a Controller subclass, "
+                          f"got {_show(type_name) if 'type' in item else 'nothing'}{reason}")
             continue
         rest = {k: v for k, v in item.items() if k not in ("name", "type")}
         try:
@@ -93,8 +99,8 @@ def _check_paper(config: ExperimentConfig, source: str) -> list[str]:
     return errors
 
 
-def _check_ablations(raw: dict, config: ExperimentConfig, source: str,
-                     known: set[str]) -> tuple[list[str], list[ExperimentConfig]]:
+def _check_ablations(raw: dict, config: ExperimentConfig, source: str, known: set[str],
+                     folders: Sequence[Path] = ()) -> tuple[list[str], list[ExperimentConfig]]:
     """Errors of the ablations, and the config of each valid variant.
 
     A variant's error that is one of the file's own (``known``, without the ``<source>: `` prefix)
@@ -112,7 +118,7 @@ def _check_ablations(raw: dict, config: ExperimentConfig, source: str,
         variant, problems = _apply_ablation(raw, ab)
         errors.extend(f"{where}: {p}" for p in problems)
         try:
-            variants.append(_validate(variant, where, for_run=False, whole_run=False))
+            variants.append(_validate(variant, where, for_run=False, whole_run=False, folders=folders))
         except ConfigError as exc:
             errors.extend(e for e in exc.errors if e.removeprefix(f"{where}: ") not in known)
     return errors, variants
@@ -200,7 +206,7 @@ def variant_raw(raw: Mapping, ablation: Ablation, source: str = "config") -> dic
     return variant
 
 
-def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentConfig:
+def validate(raw: Mapping, source: str, *, for_run: bool = False, folders: Sequence[Path] = ()) -> ExperimentConfig:
     """Check a raw config (from :func:`load_raw` / :func:`apply_overrides`) completely.
 
     Parameters
@@ -211,6 +217,9 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
         Named at the start of every error (the file path).
     for_run : bool
         If True, a ``sweep`` block is an error (``dualarm run`` runs one experiment).
+    folders : sequence of Path
+        Searched first for the modules of ``module:Class`` controller types (the experiment file's folder,
+        then those of the files it extends: :func:`dualarm.config.extends.file_folders`).
 
     Raises
     ------
@@ -219,15 +228,17 @@ def validate(raw: Mapping, source: str, *, for_run: bool = False) -> ExperimentC
         unreachable waypoints or a path through a singular pose, an initial pose the plant
         cannot start from, bad ablations, sizes past the limits of :mod:`.limits`.
     """
-    return _validate(raw, source, for_run=for_run, whole_run=True)
+    return _validate(raw, source, for_run=for_run, whole_run=True, folders=folders)
 
 
-def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> ExperimentConfig:
+def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool,
+              folders: Sequence[Path] = ()) -> ExperimentConfig:
     """:func:`validate`; ``whole_run`` False for an ablation variant (the run's memory is checked with its run)."""
     errors: list[str] = []
     data = dict(raw)
     if "controllers" in data:
-        data["controllers"] = _validate_controllers(data["controllers"], source, errors)
+        data["controllers"] = _validate_controllers(data["controllers"], source, errors, folders)
+    controller_errors = bool(errors)
     try:
         config = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
@@ -238,17 +249,21 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> E
         errors.extend(found)
         config = None
     if config is not None:
-        if "baseline" in data and config.baseline is not None and config.baseline_name is None:
-            errors.append(f"{source}: baseline: expected the name of a controller "
-                          f"({', '.join(c.name for c in config.controllers)}) or null, got {_show(config.baseline)}")
-        errors.extend(_check_paper(config, source))
+        names = [c.name for c in config.controllers]
+        # a controller refused above is missing from names: the baseline naming it is not a second error
+        if ("baseline" in data and config.baseline is not None and config.baseline_name is None
+                and not controller_errors):
+            errors.append(f"{source}: baseline: expected the name of a controller ({', '.join(names)}) or null, "
+                          f"got {_show(config.baseline)}{did_you_mean(config.baseline, names)}")
+        if not controller_errors:    # likewise the paper's roles
+            errors.extend(_check_paper(config, source))
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")
         errors.extend(_check_initial(config, source))
     errors.extend(_check_path(raw, source))
     if config is not None:
         ablation_errors, variants = _check_ablations(dict(raw), config, source,
-                                                     {e.removeprefix(f"{source}: ") for e in errors})
+                                                     {e.removeprefix(f"{source}: ") for e in errors}, folders)
         errors.extend(ablation_errors)
         if whole_run:
             errors.extend(_check_memory([config, *variants], source))
@@ -261,11 +276,12 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool) -> E
 
 
 def load_experiment(path: Path | str, overrides: Sequence[str] = (), *, for_run: bool = False) -> ExperimentConfig:
-    """Load, override and validate an experiment file (:func:`load_raw`, :func:`apply_overrides`, :func:`validate`)."""
-    source = str(path)
-    raw, errors = _apply_overrides(load_raw(path), overrides, source)
+    """Load (with the files it extends: :func:`.extends.load_composed`), override and validate an experiment
+    file (:func:`apply_overrides`, :func:`validate`)."""
+    composed = load_composed(path)
+    raw, errors = _apply_overrides(composed.raw, overrides, composed.source)
     try:
-        config = validate(raw, source, for_run=for_run)
+        config = validate(raw, composed.source, for_run=for_run, folders=composed.folders)
     except ConfigError as exc:
         errors += exc.errors
     if errors:

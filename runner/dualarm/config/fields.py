@@ -14,15 +14,9 @@ from .messages import _expected
 
 
 def _is_number(x: Any) -> bool:
-    if isinstance(x, bool):
-        return False
-    if isinstance(x, str):
-        try:
-            float(x)
-        except ValueError:
-            return False
-        return True
-    return isinstance(x, (int, float))
+    """An int or float, not a bool; never a string (the loader reads ``1e-3`` as a float, and the JSON Schema
+    says number too)."""
+    return isinstance(x, (int, float)) and not isinstance(x, bool)
 
 
 _NUMBER_WORDS = {"": "a number", "positive": "a positive number", "non-negative": "a non-negative number"}

@@ -12,11 +12,15 @@ A file is refused (a :class:`ConfigError` naming the file and, where there is on
   built: a kilobyte of nested aliases that would expand to a billion items is refused at once);
 - has an alias that refers to its own anchor (a recursive value), a mapping or list used as a
   key, or a duplicate key.
+
+Numbers are read as YAML 1.2 reads them: ``1.0e4`` and ``1e-3`` are floats (:data:`YAML12_FLOAT`), not
+the strings of PyYAML's YAML 1.1 rules.
 """
 
 from __future__ import annotations
 
 import os
+import re
 import stat
 from pathlib import Path
 from typing import Any
@@ -96,6 +100,20 @@ def _construct_mapping(loader: _BoundedLoader, node: yaml.MappingNode, deep: boo
 
 
 _BoundedLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+#: Numbers with an exponent that YAML 1.2 (and JSON) read as floats but PyYAML's YAML 1.1 rules leave as
+#: strings: an exponent without a sign or a mantissa without a dot (``1.0e4``, ``1e-3``, ``2E5``).
+YAML12_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+
+def _read_yaml12_floats(loader: type[yaml.SafeLoader]) -> None:
+    """Make ``loader`` resolve :data:`YAML12_FLOAT` as floats, so that the values ``validate`` checks and those
+    the JSON Schema is given are the same numbers (``dualarm schema``; a string is never a number to either)."""
+    loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
+
+
+_read_yaml12_floats(_BoundedLoader)
 
 
 def _read_bounded(path: Path) -> bytes:

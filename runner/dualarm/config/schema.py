@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import pickle
+from collections.abc import Sequence
+from pathlib import Path
 from typing import Annotated, Any, Literal
 
 import numpy as np
@@ -9,6 +12,7 @@ from pydantic import (BaseModel, BeforeValidator, ConfigDict, Field, SerializeAs
                       model_validator)
 
 from dualarm.controllers import CONTROLLERS, Controller, controller_class
+from dualarm.controllers.user_code import module_folder
 from dualarm.disturbance import DisturbanceSettings
 from dualarm.paper import TABLES, match_controllers
 from dualarm.plot_names import PLOT_NAMES
@@ -301,8 +305,8 @@ class SweepSection(_Model):
 
 
 # ---------------------------------------------------------------------------- controllers
-def _controller_settings_class(type_name: str) -> type[BaseModel]:
-    cls = controller_class(type_name)
+def _controller_settings_class(type_name: str, folders: Sequence[Path] = ()) -> type[BaseModel]:
+    cls = controller_class(type_name, folders)
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise TypeError(f"{type_name} is not a Controller subclass")
     settings = getattr(cls, "Settings", None)
@@ -342,6 +346,20 @@ class ControllerSpec(_Model):
     def cls(self) -> type[Controller]:
         """The controller class."""
         return controller_class(self.type)
+
+    def __reduce__(self) -> tuple:
+        """Pickled with the folder its ``module:Class`` was loaded from, so that another process (a batch
+        worker) imports the module from there before it unpickles the settings (their class is the user's)."""
+        module = self.type.partition(":")[0] if ":" in self.type else None
+        folder = module_folder(module) if module else None
+        return _unpickle_spec, (self.name, self.type, None if folder is None else str(folder),
+                                pickle.dumps(self.settings))
+
+
+def _unpickle_spec(name: str, type_name: str, folder: str | None, settings: bytes) -> ControllerSpec:
+    """The inverse of :meth:`ControllerSpec.__reduce__`."""
+    controller_class(type_name, () if folder is None else (Path(folder),))
+    return ControllerSpec.model_construct(name=name, type=type_name, settings=pickle.loads(settings))
 
 
 # ------------------------------------------------------------------------------ the config

@@ -3,7 +3,7 @@
 A user adds a controller by writing one subclass of :class:`Controller` (with its own pydantic
 ``Settings``) and naming it in YAML, either by a registered name or as ``"package.module:ClassName"``::
 
-    # my_controllers.py (importable, e.g. next to the experiment file or installed)
+    # my_controllers.py (beside the experiment file, or installed)
     import numpy as np
     from dualarm.controllers import Controller, ControllerSettings
 
@@ -18,18 +18,24 @@ A user adds a controller by writing one subclass of :class:`Controller` (with it
     # experiment.yaml
     controllers:
       - {name: mine, type: "my_controllers:ConstantTorque", torque: 0.5}
+
+The experiment file's folder is searched first for the module (:mod:`.user_code`), from any working directory.
 """
 
 from __future__ import annotations
 
-import importlib
+from collections.abc import Sequence
 from dataclasses import dataclass
+from pathlib import Path
 from typing import ClassVar
 
 import numpy as np
 from pydantic import BaseModel, ConfigDict
 
 from dualarm_plant import PlantParams
+
+from ..suggest import did_you_mean
+from .user_code import import_from
 
 
 @dataclass(frozen=True)
@@ -118,34 +124,43 @@ def register(name: str):
     return add
 
 
-def controller_class(type_name: str) -> type[Controller]:
+def controller_class(type_name: str, folders: Sequence[Path | str] = ()) -> type[Controller]:
     """The controller class for a registered name or ``"package.module:ClassName"``.
 
-    Importing the module runs its code, like Hydra's ``_target_``: every exception it raises,
-    and a ``SystemExit``, becomes the ValueError below (a ``KeyboardInterrupt`` still interrupts).
+    ``folders`` (the experiment file's folder, then those of the files it extends) are searched first for
+    the module (:func:`dualarm.controllers.user_code.import_from`). Importing the module runs its code, like
+    Hydra's ``_target_``: every exception it raises, and a ``SystemExit``, becomes the ValueError below (a
+    ``KeyboardInterrupt`` still interrupts).
 
     Raises
     ------
     ValueError
-        If the name is not registered, the module cannot be imported (whatever it raised) or
-        has no such class, or the class is not a :class:`Controller`.
+        If the name is not registered (the message suggests the closest names), the module cannot be
+        imported (whatever it raised) or has no such class, or the class is not a :class:`Controller`.
     """
     if ":" not in type_name:
         try:
             return CONTROLLERS[type_name]
         except KeyError:
-            raise ValueError(f"unknown controller type {type_name!r}; known: {sorted(CONTROLLERS)} "
-                             "or 'package.module:ClassName'") from None
+            raise ValueError(f"unknown controller type {type_name!r}{did_you_mean(type_name, CONTROLLERS)}"
+                             ) from None
     module_name, _, class_name = type_name.partition(":")
     try:
-        module = importlib.import_module(module_name)
+        module = import_from(module_name, folders)
     except (Exception, SystemExit) as exc:   # the module's own code ran and failed (or exited): a config error
+        where = f"; looked first in {', '.join(str(f) for f in folders)}" if folders else ""
         raise ValueError(f"cannot load controller {type_name!r}: importing {module_name!r} raised "
-                         f"{type(exc).__name__}: {exc}") from None
+                         f"{type(exc).__name__}: {exc}{where}") from None
     try:
         cls = getattr(module, class_name)
+    except AttributeError:
+        classes = [n for n, v in vars(module).items() if isinstance(v, type) and issubclass(v, Controller)
+                   and v is not Controller]
+        raise ValueError(f"cannot load controller {type_name!r}: {module_name} has no {class_name!r}"
+                         f"{did_you_mean(class_name, classes)}") from None
     except (Exception, SystemExit) as exc:   # a module-level __getattr__ runs code too
         raise ValueError(f"cannot load controller {type_name!r}: {type(exc).__name__}: {exc}") from None
     if not (isinstance(cls, type) and issubclass(cls, Controller)):
         raise ValueError(f"{type_name!r} is not a subclass of dualarm.controllers.Controller")
     return cls
+

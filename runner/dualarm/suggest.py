@@ -1,0 +1,16 @@
+""""Did you mean" for a name the user mistyped: the closest known names by difflib's similarity ratio."""
+
+from __future__ import annotations
+
+import difflib
+from collections.abc import Iterable
+
+#: Least difflib similarity ratio of a suggestion (difflib's default: 0.6).
+CUTOFF = 0.6
+
+
+def did_you_mean(word: object, choices: Iterable[object]) -> str:
+    """``' (did you mean "x"?)'`` naming at most two of ``choices`` closest to ``word``, or ``""`` if none
+    is close enough (:data:`CUTOFF`)."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=2, cutoff=CUTOFF)
+    return " (did you mean " + " or ".join(f'"{c}"' for c in close) + "?)" if close else ""
