@@ -83,6 +83,17 @@ def _validate_controllers(items: Any, source: str, errors: list[str],
 
 
 
+def _refused_names(items: Any, specs: Any) -> set[str]:
+    """The names (as written) of the controllers :func:`_validate_controllers` refused; ``"?"`` for one
+    without a usable name."""
+    if not isinstance(items, list) or not isinstance(specs, list):
+        return set()
+    kept = {spec.name for spec in specs}
+    names = [item.get("name") if isinstance(item, dict) else None for item in items]
+    refused = {n if isinstance(n, str) else "?" for n in names if n not in kept}
+    return refused if len(specs) < len(items) else set()
+
+
 def _check_paper(config: ExperimentConfig, source: str) -> list[str]:
     """``paper`` matches the paper's controllers to the file's (:func:`dualarm.paper.match_controllers`),
     and ``outputs.plots`` names the paper's Figs. 2-5 page only in a file compared with the paper; ``all``
@@ -238,11 +249,13 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool,
     data = dict(raw)
     if "controllers" in data:
         data["controllers"] = _validate_controllers(data["controllers"], source, errors, folders)
-    controller_errors = bool(errors)
+    refused = _refused_names(raw.get("controllers"), data.get("controllers"))
     try:
         config = ExperimentConfig.model_validate(data)
     except ValidationError as exc:
         found = pydantic_errors(exc, source, ExperimentConfig)
+        if raw.get("baseline") in refused:   # the baseline names a refused controller: its error says it
+            found = [e for e in found if not e.startswith(f"{source}: baseline: ")]
         if errors and isinstance(raw.get("controllers"), list) and raw["controllers"]:
             # every item failed and was reported above; "at least 1 item" would be noise
             found = [e for e in found if not e.startswith(f"{source}: controllers: ")]
@@ -252,10 +265,10 @@ def _validate(raw: Mapping, source: str, *, for_run: bool, whole_run: bool,
         names = [c.name for c in config.controllers]
         # a controller refused above is missing from names: the baseline naming it is not a second error
         if ("baseline" in data and config.baseline is not None and config.baseline_name is None
-                and not controller_errors):
+                and config.baseline not in refused):
             errors.append(f"{source}: baseline: expected the name of a controller ({', '.join(names)}) or null, "
                           f"got {_show(config.baseline)}{did_you_mean(config.baseline, names)}")
-        if not controller_errors:    # likewise the paper's roles
+        if not refused:    # likewise the paper's roles
             errors.extend(_check_paper(config, source))
         if config.uncertainty.random is not None and config.seed is None:
             errors.append(f"{source}: seed: expected an integer seed for uncertainty.random, got null")

@@ -11,6 +11,8 @@ from typing import Any
 from pydantic import BaseModel, ValidationError
 from pydantic_core import PydanticCustomError
 
+from dualarm.suggest import did_you_mean
+
 
 class ConfigError(ValueError):
     """An experiment file (or its overrides) is invalid.
@@ -136,7 +138,7 @@ def _message(err: dict, model: type[BaseModel] | None, loc: Sequence[str | int])
     if kind == "extra_forbidden":
         parent = _model_at(model, loc[:-1]) if model is not None else None
         keys = f" (expected one of: {', '.join(parent.model_fields)})" if parent is not None else ""
-        return f"unknown key{keys}, got {_show(err['input'])}"
+        return f"unknown key{keys}, got {_show(err['input'])}{_key_hint(loc[-1], parent, model)}"
     if kind == "missing":
         return "expected a value (required key), got nothing"
     if kind == "expected":   # a check that names what it found says so itself
@@ -153,6 +155,30 @@ def _message(err: dict, model: type[BaseModel] | None, loc: Sequence[str | int])
         what = err["msg"][0].lower() + err["msg"][1:]
         what = re.sub(r"^input should be ", "", what)
     return f"expected {what}, got {_show(err['input'])}"
+
+
+def _key_paths(model: type[BaseModel], prefix: tuple[str, ...] = (), depth: int = 4) -> list[tuple[str, ...]]:
+    """Every key path of ``model``'s fields, into nested models down to ``depth`` levels."""
+    paths = []
+    for name, field in model.model_fields.items():
+        paths.append((*prefix, name))
+        inner = _unwrap_model(field.annotation)
+        if inner is not None and depth > 1:
+            paths += _key_paths(inner, (*prefix, name), depth - 1)
+    return paths
+
+
+def _key_hint(key: Any, parent: type[BaseModel] | None, model: type[BaseModel] | None) -> str:
+    """"Did you mean": a close key of the same mapping, else a key of that name elsewhere in the file (a swept or
+    --set key missing its section: ``mass_factor`` -> ``uncertainty.mass_factor``)."""
+    if parent is not None:
+        hint = did_you_mean(key, parent.model_fields)
+        if hint:
+            return hint
+    if model is None:
+        return ""
+    elsewhere = [".".join(p) for p in _key_paths(model) if p[-1] == key and len(p) > 1]
+    return " (did you mean " + " or ".join(f'"{p}"' for p in elsewhere[:2]) + "?)" if elsewhere else ""
 
 
 def pydantic_errors(exc: ValidationError, source: str, model: type[BaseModel] | None = None,

@@ -1,4 +1,13 @@
-"""Overrides (``--set KEY=VALUE``, ablation ``set`` blocks): dotted keys into a raw config."""
+"""Overrides (``--set KEY=VALUE``, ablation ``set`` blocks): dotted keys into a raw config.
+
+Inside a mapping whose keys are themselves dotted keys (``sweep.grid``, each ``sweep.zip`` group, a sweep
+case's or an ablation's ``set``), the rest of the key is one key of that mapping:
+``sweep.grid.uncertainty.mass_factor=[1, 1.3]`` sets the grid axis ``uncertainty.mass_factor``.
+
+Renaming a controller (``controllers.ftsmc.name=fb``) renames what refers to it: ``baseline`` (also when it
+is left at its default, ``ftsmc``), ``paper.ftsmc`` / ``paper.nn_ftsmc``, and the keys
+``controllers.<name>...`` of ablations, sweep cases, the grid and the zip groups.
+"""
 
 from __future__ import annotations
 
@@ -9,8 +18,16 @@ from typing import Any
 
 import yaml
 
+from dualarm.suggest import did_you_mean
+
 from .loading import parse_yaml
 from .messages import ConfigError, _show, format_path
+
+#: Where the keys of a mapping are dotted keys (``int``: any list index).
+DOTTED_KEY_MAPPINGS = (("sweep", "grid"), ("sweep", "zip", int), ("sweep", "cases", int, "set"),
+                       ("ablations", int, "set"))
+#: ``baseline`` when a file does not set it (``dualarm.config.schema.ExperimentConfig``).
+DEFAULT_BASELINE = "ftsmc"
 
 
 def parse_key(key: str) -> list[str | int]:
@@ -42,7 +59,50 @@ def _list_index(node: list, part: str | int, where: list) -> int:
     if names:
         choices += " or a name (" + ", ".join(map(str, names)) + ")"
     shown = int(part) if isinstance(part, str) and part.isdigit() else part
-    raise _OverrideError(where, f"expected {choices}, got {_show(shown)}")
+    hint = did_you_mean(part, names) if isinstance(shown, str) else ""
+    raise _OverrideError(where, f"expected {choices}, got {_show(shown)}{hint}")
+
+
+def _holds_dotted_keys(where: Sequence[str | int]) -> bool:
+    """Whether the mapping at ``where`` is one of :data:`DOTTED_KEY_MAPPINGS`."""
+    return any(len(pattern) == len(where) and all(isinstance(w, int) if p is int else p == w
+                                                  for p, w in zip(pattern, where))
+               for pattern in DOTTED_KEY_MAPPINGS)
+
+
+def _renamed_key(key: Any, old: str, new: str) -> Any:
+    """A dotted key addressing controller ``old`` by name, made to address ``new``."""
+    if not isinstance(key, str):
+        return key
+    head, sep, rest = key.partition(".")
+    name, dot, tail = rest.partition(".")
+    return f"controllers.{new}{dot}{tail}" if head == "controllers" and sep and name == old else key
+
+
+def _rename_keys(mapping: Any, old: str, new: str) -> Any:
+    return {_renamed_key(k, old, new): v for k, v in mapping.items()} if isinstance(mapping, dict) else mapping
+
+
+def follow_rename(raw: dict, old: str, new: str) -> None:
+    """Make what refers to controller ``old`` refer to ``new`` (module docstring), in place."""
+    if raw.get("baseline", DEFAULT_BASELINE) == old:
+        raw["baseline"] = new
+    paper = raw.get("paper")
+    if isinstance(paper, dict):
+        for role in ("ftsmc", "nn_ftsmc"):
+            if paper.get(role) == old:
+                paper[role] = new
+    blocks = [item for item in raw.get("ablations") or () if isinstance(item, dict)]
+    sweep = raw.get("sweep")
+    if isinstance(sweep, dict):
+        blocks += [case for case in sweep.get("cases") or () if isinstance(case, dict)]
+        if "grid" in sweep:
+            sweep["grid"] = _rename_keys(sweep["grid"], old, new)
+        if isinstance(sweep.get("zip"), list):
+            sweep["zip"] = [_rename_keys(group, old, new) for group in sweep["zip"]]
+    for block in blocks:
+        if "set" in block:
+            block["set"] = _rename_keys(block["set"], old, new)
 
 
 class _OverrideError(Exception):
@@ -69,11 +129,18 @@ def set_key(raw: dict, key: str, value: Any) -> None:
     try:
         for i, part in enumerate(parts):
             last = i == len(parts) - 1
+            if isinstance(node, dict) and _holds_dotted_keys(where):
+                node[format_path(parts[i:])] = value
+                return
             if isinstance(node, dict):
                 part = str(part)
                 where.append(part)
                 if last:
+                    old = node.get(part)
                     node[part] = value
+                    if (len(where) == 3 and where[0] == "controllers" and part == "name" and isinstance(old, str)
+                            and isinstance(value, str) and old != value):
+                        follow_rename(raw, old, value)
                 elif not isinstance(node.get(part), (dict, list)):
                     if node.get(part) is not None:
                         raise _OverrideError(where, f"expected a mapping or list to descend into, "
