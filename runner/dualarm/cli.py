@@ -11,6 +11,7 @@ import argparse
 import importlib
 import signal
 import sys
+from importlib import metadata
 from pathlib import Path
 from typing import Sequence
 
@@ -45,7 +46,9 @@ _COMMANDS = {
     "build-fmu": ("dualarm_fmu.build", "build the DualArmPlant FMU (only if its sources changed)"),
     "bench": ("dualarm.benchmarks", "print benchmark figures"),
     "run": ("dualarm.experiment", "run one experiment file and write its report"),
-    "validate": ("dualarm.config", "check an experiment file without running it"),
+    "validate": ("dualarm.config", "check experiment files without running them"),
+    "show": ("dualarm.config", "print an experiment as it would run: the files it extends merged, --set applied, "
+                               "every default filled in (YAML)"),
     "schema": ("dualarm.config", "print the JSON Schema of experiment files"),
     "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
@@ -53,15 +56,42 @@ _COMMANDS = {
 }
 
 
+#: What ``dualarm --help`` says before the list of commands.
+DESCRIPTION = """Simulate two planar robot arms carrying one object and compare controllers on it: the plant is
+an FMI 2.0 FMU, the controllers (FTSMC, NN-FTSMC, your own) are Python, and each experiment is
+a YAML file. Run one, sweep many, and get tables, plots and a report."""
+#: What it says after.
+EPILOG = """examples:
+  dualarm run experiments/paper_table1.yaml          the paper's Table 1, into reports/paper_table1/
+  dualarm run mine.yaml --set timing.duration=0.5    one key changed for this run
+  dualarm show mine.yaml                             the experiment as it would run, as YAML
+  dualarm batch experiments/sweep_uncertainty.yaml   a sweep, in parallel, resumable
+
+'dualarm COMMAND --help' describes a command. Exit codes: 0 ok, 1 a run failed, 2 bad input (nothing
+written), 130 after Ctrl-C, 143 after SIGTERM."""
+FILE_HELP = "an experiment file (YAML; see experiments/)"
+
+
 def _add_set_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
-                   help="override a config key by dotted path (value parsed as a YAML scalar); repeatable")
+                   help="change one key of the file for this command: a dotted path (controllers.nn_ftsmc.K2, "
+                        "sweep.grid.uncertainty.mass_factor) and a YAML value ([1, 2], 1.0e-3, null); repeatable")
+
+
+def _version() -> str:
+    try:
+        return metadata.version("dualarm")
+    except metadata.PackageNotFoundError:   # run from a source tree that is not installed
+        return "unknown (not installed)"
 
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = argparse.ArgumentParser(prog="dualarm", description=__doc__.splitlines()[0])
-    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    parser = argparse.ArgumentParser(prog="dualarm", description=DESCRIPTION, epilog=EPILOG,
+                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser.add_argument("--version", action="version", version=f"dualarm {_version()}",
+                        help="print the version and exit")
+    sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
 
     def add(name: str) -> argparse.ArgumentParser:
         return sub.add_parser(name, help=_COMMANDS[name][1], description=_COMMANDS[name][1])
@@ -78,17 +108,24 @@ def build_parser() -> argparse.ArgumentParser:
                         "machine's only, by its C compiler)")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"])
+    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"],
+                   help="what to measure: plant (the FMU's step), controllers, batch (parallel speed-up), loop "
+                        "(closed-loop speed), stability (the predictor against simulation), oscillation (the "
+                        "torque check on its labelled set)")
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help=FILE_HELP + " without a sweep block")
     p.add_argument("--out", type=Path, help="output directory (default: reports/<name>)")
     _add_set_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON line with paths and metrics")
 
     p = add("validate")
-    p.add_argument("files", type=Path, nargs="+")
+    p.add_argument("files", type=Path, nargs="+", metavar="FILE", help="experiment files (YAML)")
+    _add_set_option(p)
+
+    p = add("show")
+    p.add_argument("file", type=Path, help=FILE_HELP)
     _add_set_option(p)
 
     add("schema")
@@ -97,7 +134,8 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("dir", type=Path, help="a run directory written by 'dualarm run'")
 
     p = add("batch")
-    p.add_argument("files", type=Path, nargs="+")
+    p.add_argument("files", type=Path, nargs="+", metavar="FILE",
+                   help="experiment files (YAML), each with or without a sweep block")
     p.add_argument("--out", type=Path, help="output directory (default: reports/batch)")
     p.add_argument("--jobs", type=int, help="worker processes (default: all cores)")
     _add_set_option(p)
@@ -105,12 +143,15 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--yes", action="store_true",
                    help="start a batch of more runs than the confirmation threshold (README: Limits)")
     p.add_argument("--dry-run", action="store_true", help="list the runs without running them")
-    p.add_argument("--executor", choices=["process", "dask"], default="process")
-    p.add_argument("--scheduler", help="Dask scheduler address, with --executor dask")
+    p.add_argument("--executor", choices=["process", "dask"], default="process",
+                   help="where runs execute: process (worker processes on this machine, the default) or dask "
+                        "(a Dask cluster, with --scheduler)")
+    p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://HOST:8786), with "
+                                                          "--executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
 
     p = add("stability")
-    p.add_argument("file", type=Path)
+    p.add_argument("file", type=Path, help=FILE_HELP)
     _add_set_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON line {controllers: {NAME: {...}}}")
     return parser

@@ -67,6 +67,7 @@ from dualarm.oscillation import check
 from dualarm.stability import predictions, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
+from dualarm.terminal_table import terminal_table
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
@@ -432,11 +433,9 @@ def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fm
 
 
 def _summary(result: RunResult) -> str:
-    lines = [f"{'controller':<16} {'status':<9} " + " ".join(f"{'rmse_' + a:>12}" for a in AXES)]
-    for name, m in result.metrics["controllers"].items():
-        r = m["rmse"]
-        lines.append(f"{name:<16} {m['status']:<9} " + " ".join(
-            f"{r[a]:12.4g}" if r[a] is not None else f"{'-':>12}" for a in AXES))
+    rows = [[name, m["status"], *(None if m["rmse"][a] is None else f"{m['rmse'][a]:.4g}" for a in AXES)]
+            for name, m in result.metrics["controllers"].items()]
+    lines = [terminal_table(["controller", "status", *(f"rmse_{a}" for a in AXES)], rows)]
     for name, imp in result.metrics["improvement_pct"].items():
         if imp is not None:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "

@@ -478,14 +478,15 @@ def stability_warnings(predicted: dict[str, dict]) -> list[str]:
 
 
 def _table(verdicts: dict[str, Verdict], period: float) -> str:
+    from .terminal_table import terminal_table
+
+    rows = [[name, f"{v.spectral_radius:.6g}", str(v.stable),
+             f"{v.max_period_s * 1e3:.4g}" if v.max_period_s is not None else None,
+             f"{v.max_gain:.4g}" if v.max_gain is not None else None, f"{v.worst_time_s:.3g}", v.mode.describe()]
+            for name, v in verdicts.items()]
     lines = [f"control period {period * 1e3:g} ms",
-             f"{'controller':<18} {'radius':>10} {'stable':>7} {'max period ms':>14} {'max gain':>10} {'worst t s':>10}"
-             "  slowest mode"]
-    for name, v in verdicts.items():
-        mp = f"{v.max_period_s * 1e3:.4g}" if v.max_period_s is not None else "-"
-        mg = f"{v.max_gain:.4g}" if v.max_gain is not None else "-"
-        lines.append(f"{name:<18} {v.spectral_radius:10.6g} {str(v.stable):>7} {mp:>14} {mg:>10} "
-                     f"{v.worst_time_s:10.3g}  {v.mode.describe()}")
+             terminal_table(["controller", "radius", "stable", "max period ms", "max gain", "worst t s",
+                             "slowest mode"], rows)]
     notes = [f"{name}: {note}" for name, v in verdicts.items() for note in v.notes]
     return "\n".join(lines + (["", "where the model cannot speak:" if any(not v.in_range for v in verdicts.values())
                                 else "notes:"] + notes if notes else []))

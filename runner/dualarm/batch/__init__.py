@@ -70,9 +70,11 @@ def cli_batch(args: argparse.Namespace) -> int:
         if args.json:
             print(json.dumps({"runs": len(listing), "dry_run": True, "list": listing}))
         else:
-            for item in listing:
-                params = ", ".join(f"{k}={v}" for k, v in item["params"].items())
-                print(f"{item['run_id']}  {item['state']:<8} {item['file']}[{item['index']}]  {params}  seed={item['seed']}")
+            from dualarm.terminal_table import terminal_table
+            print(terminal_table(["run id", "state", "file[run]", "swept", "seed"],
+                                 [[item["run_id"], item["state"], f"{item['file']}[{item['index']}]",
+                                   ", ".join(f"{k}={v}" for k, v in item["params"].items()), item["seed"]]
+                                  for item in listing]))
             print(f"{len(listing)} runs")
         return EXIT_OK
 

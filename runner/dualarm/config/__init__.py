@@ -33,7 +33,7 @@ Modules: :mod:`.schema` (sections and their JSON Schema), :mod:`.fields` (field 
 """
 
 from .checks import load_experiment, validate, variant_raw
-from .cli import EXIT_BAD_INPUT, EXIT_OK, cli_schema, cli_validate
+from .cli import EXIT_BAD_INPUT, EXIT_OK, cli_schema, cli_show, cli_validate
 from .fields import Elbows, Name, Number, Positive
 from .extends import Composed, load_composed
 from .loading import load_raw
@@ -46,6 +46,6 @@ from .schema import (Ablation, ControllerSpec, DivergenceSection, ExperimentConf
 __all__ = ["Ablation", "Composed", "ConfigError", "ControllerSpec", "DivergenceSection", "EXIT_BAD_INPUT", "EXIT_OK", "Elbows",
            "ExperimentConfig", "InitialSection", "MetricsSection", "Name", "Number", "OutputsSection", "PaperSection",
            "PlantSection", "PlotNames", "Positive", "RandomFactors", "Scalable", "SweepRange", "SweepSection",
-           "SweepValues", "TimingSection", "UncertaintySection", "apply_overrides", "cli_schema", "cli_validate",
+           "SweepValues", "TimingSection", "UncertaintySection", "apply_overrides", "cli_schema", "cli_show", "cli_validate",
            "format_path", "json_schema", "load_composed", "load_experiment", "load_raw", "parse_key", "pydantic_errors", "set_key",
            "validate", "variant_raw"]

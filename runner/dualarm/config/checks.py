@@ -60,7 +60,7 @@ def _validate_controllers(items: Any, source: str, errors: list[str],
                 raise TypeError
             settings_cls = _controller_settings_class(type_name, folders)
         except (TypeError, KeyError, ValueError, ImportError, AttributeError) as exc:
-            reason = f" ({str(exc)[:300]})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
+            reason = f" ({str(exc)[:1000]})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
             if isinstance(type_name, str) and ":" not in type_name:
                 reason = did_you_mean(type_name, CONTROLLERS)
             errors.append(f"{where}.type: expected one of {known} or \"module:ClassName\" (a module beside "

@@ -416,11 +416,19 @@ class ExperimentConfig(_Model):
 
 
 
+#: A ``module:Class`` controller type: a dotted module name, a colon, a class name.
+USER_TYPE_PATTERN = r"^[A-Za-z_][A-Za-z0-9_]*(\.[A-Za-z_][A-Za-z0-9_]*)*:[A-Za-z_][A-Za-z0-9_]*$"
+
+
 def json_schema() -> dict:
     """JSON Schema (draft 2020-12) of experiment files, for editors.
 
     Each controller item is one of the registered types: ``{name, type, ...}`` with the keys
-    of that type's ``Settings`` model.
+    of that type's ``Settings`` model, or a ``module:Class`` type with any other keys (its ``Settings``,
+    unknown to the schema, checks them). ``extends`` names another file; with it, no key is required
+    (the merged file is checked by ``dualarm validate``). Numbers are numbers, never strings: the loader
+    reads ``1.0e4`` as a float (YAML 1.2), so give the schema the loaded values
+    (:func:`dualarm.config.load_raw`, :func:`dualarm.config.load_composed`).
     """
     schema = ExperimentConfig.model_json_schema(mode="validation")
     defs = schema.setdefault("$defs", {})
@@ -432,7 +440,21 @@ def json_schema() -> dict:
                  "type": {"const": type_name}, **sub.get("properties", {})}
         variants.append({"type": "object", "title": type_name, "properties": props,
                          "required": ["name", "type", *sub.get("required", [])], "additionalProperties": False})
+    variants.append({"type": "object", "title": "module:Class (a controller of your own)",
+                     "description": "a Controller subclass in a module beside the experiment file (searched "
+                                    "first) or installed; its other keys are checked by its Settings when the "
+                                    "file is validated",
+                     "properties": {"name": {"type": "string", "pattern": "^[A-Za-z0-9][A-Za-z0-9_.-]*$"},
+                                    "type": {"type": "string", "pattern": USER_TYPE_PATTERN}},
+                     "required": ["name", "type"]})
     defs["ControllerSpec"] = {"description": ControllerSpec.__doc__.split("\n")[0], "oneOf": variants}
+    # a file that extends another may leave out what that one sets: name and controllers are required of the
+    # merged file (dualarm validate checks it), and of a file that extends nothing
+    schema["properties"]["extends"] = {"type": "string", "description": "path of an experiment file this one "
+                                       "changes (relative to this file's folder): mappings merge, lists replace"}
+    required = schema.pop("required")
+    schema["if"] = {"required": ["extends"]}
+    schema["else"] = {"required": required}
     schema["title"] = "dualarm experiment file"
     schema["description"] = limits_text()
     return schema
