@@ -10,7 +10,7 @@ CUTOFF = 0.6
 
 
 def did_you_mean(word: object, choices: Iterable[object]) -> str:
-    """``' (did you mean "x"?)'`` naming at most two of ``choices`` closest to ``word``, or ``""`` if none
-    is close enough (:data:`CUTOFF`)."""
-    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=2, cutoff=CUTOFF)
-    return " (did you mean " + " or ".join(f'"{c}"' for c in close) + "?)" if close else ""
+    """``' (did you mean "x"?)'`` naming the one of ``choices`` closest to ``word``, or ``""`` if none is close
+    enough (:data:`CUTOFF`)."""
+    close = difflib.get_close_matches(str(word), [str(c) for c in choices], n=1, cutoff=CUTOFF)
+    return f' (did you mean "{close[0]}"?)' if close else ""
