@@ -144,3 +144,12 @@ def test_did_you_mean_for_types_names_and_keys():
     assert 'got "ftsmcc" (did you mean "ftsmc"' in text
     assert 'got "nn_ftmsc" (did you mean "nn_ftsmc"' in text
     assert 'plant.link_mass: unknown key' in text and '(did you mean "link_masses"' in text
+
+
+def test_the_shipped_extends_example_sweeps_paper_table1():
+    example = ROOT / "examples" / "extends" / "paper_mass_sweep.yaml"
+    runs = expand_files([example])
+    assert [r.params for r in runs] == [{"uncertainty.mass_factor": f} for f in (1.0, 1.3, 1.6)]
+    paper = load_experiment(PAPER)
+    assert runs[0].config.controllers == paper.controllers and runs[0].config.ablations == ()
+    assert runs[0].config.outputs.stability == paper.outputs.stability and runs[0].config.name == "paper_mass_sweep"

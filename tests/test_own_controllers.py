@@ -151,8 +151,8 @@ def test_the_json_schema_takes_module_class_types_and_every_shipped_file():
     from dualarm.config import json_schema, load_composed
 
     validator = jsonschema.Draft202012Validator(json_schema())
-    files = sorted((ROOT / "experiments").glob("*.yaml")) + [EXAMPLE / "pid.yaml"]
-    assert len(files) >= 11
+    files = sorted((ROOT / "experiments").glob("*.yaml")) + sorted((ROOT / "examples").glob("*/*.yaml"))
+    assert len(files) >= 12 and EXAMPLE / "pid.yaml" in files
     for path in files:
         errors = [f"{list(e.path)}: {e.message}" for e in validator.iter_errors(load_composed(path).raw)]
         assert not errors, f"{path}: {errors[:3]}"
@@ -181,3 +181,28 @@ def test_yaml_11_exponents_are_floats_to_validate_and_to_the_schema(tmp_path, te
     with pytest.raises(ConfigError, match=r"q\.yaml: plant\.max_condition: expected a positive number, got "
                                           + f'"{text.replace("+", "[+]").replace(".", "[.]")}"'):
         validate(quoted, "q.yaml")
+
+
+def test_the_readmes_controller_steps():
+    """The README's controller (section "Controllers of your own") as printed: one step on the default plant at
+    rest on the path gives finite torques and no commanded acceleration."""
+    import numpy as np
+
+    from dualarm.controllers import Measurement, Reference
+    from dualarm_plant import ClosedChain, PlantParams
+
+    text = (ROOT / "README.md").read_text()
+    section = text[text.index("### Controllers of your own"):]
+    code = section[section.index("```python\n") + 10:section.index("```\n", section.index("```python"))]
+    namespace: dict = {}
+    exec(compile(code, "README.md", "exec"), namespace)
+    cls = namespace["PDComputedTorque"]
+    params = PlantParams()
+    ctrl = cls(cls.Settings(), params, 0.8e-3)
+    ctrl.reset()
+    z = np.array([0.54, 1.4, 0.0])
+    q = ClosedChain(params).configuration(z).reshape(6)
+    zero = np.zeros(3)
+    tau = ctrl.step(0.0, Measurement(z, zero, q, np.zeros(6)), Reference(z, zero, zero))
+    assert tau.shape == (6,) and np.all(np.isfinite(tau))
+    np.testing.assert_allclose(ctrl.diagnostics(), zero, atol=0, err_msg="no error, no commanded acceleration")
