@@ -153,3 +153,13 @@ def test_the_shipped_extends_example_sweeps_paper_table1():
     paper = load_experiment(PAPER)
     assert runs[0].config.controllers == paper.controllers and runs[0].config.ablations == ()
     assert runs[0].config.outputs.stability == paper.outputs.stability and runs[0].config.name == "paper_mass_sweep"
+
+
+def test_a_string_that_reads_as_a_number_is_quoted_when_written(tmp_path):
+    """config.yaml (and dualarm show) quote "1e3": the loader reads an unquoted 1e3 as a float (YAML 1.2)."""
+    from dualarm.config import load_raw
+    from dualarm.results import write_config
+
+    path = write_config(tmp_path / "config.yaml", {"name": "1e3", "description": "2.5E-3", "seed": 1e-3})
+    assert load_raw(path) == {"name": "1e3", "description": "2.5E-3", "seed": 1e-3}
+    assert yaml.safe_load(path.read_text()) == load_raw(path), "PyYAML's own loader reads the same"

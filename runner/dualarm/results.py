@@ -40,6 +40,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
+from dualarm.config.loading import SafeDumper
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -275,7 +276,7 @@ def write_timeseries(path: Path, header: Sequence[str], data: np.ndarray) -> Pat
 
 def write_config(path: Path, resolved: Mapping) -> Path:
     """``config.yaml``: the resolved config, loadable again with ``dualarm.config.load_raw``."""
-    return write_text_atomic(path, yaml.safe_dump(dict(resolved), sort_keys=False, allow_unicode=True))
+    return write_text_atomic(path, yaml.dump(dict(resolved), Dumper=SafeDumper, sort_keys=False, allow_unicode=True))
 
 
 def write_json(path: Path, obj: object) -> Path:

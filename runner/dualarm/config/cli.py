@@ -9,6 +9,7 @@ from typing import Any
 import yaml
 
 from .checks import load_experiment
+from .loading import SafeDumper
 from .messages import ConfigError
 from .schema import json_schema
 
@@ -49,7 +50,7 @@ def cli_show(args: Any) -> int:
     return EXIT_OK
 
 
-class _ShowDumper(yaml.SafeDumper):
+class _ShowDumper(SafeDumper):
     """Safe YAML with lists of numbers or strings (and lists of those) on one line: ``[1.0, 0.8, 0.6]``."""
 
     def represent_list(self, data: list) -> yaml.Node:

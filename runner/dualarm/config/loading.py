@@ -107,13 +107,21 @@ _BoundedLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _
 YAML12_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
 
 
-def _read_yaml12_floats(loader: type[yaml.SafeLoader]) -> None:
-    """Make ``loader`` resolve :data:`YAML12_FLOAT` as floats, so that the values ``validate`` checks and those
+def _read_yaml12_floats(loader: type[yaml.SafeLoader] | type[yaml.SafeDumper]) -> None:
+    """Make ``loader`` (or a dumper's quoting) resolve :data:`YAML12_FLOAT` as floats, so that the values ``validate`` checks and those
     the JSON Schema is given are the same numbers (``dualarm schema``; a string is never a number to either)."""
     loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
 
 
 _read_yaml12_floats(_BoundedLoader)
+
+
+class SafeDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that quotes a string this module's loader would read as a float (``"1e3"``), so that
+    what is written reads back as it was."""
+
+
+_read_yaml12_floats(SafeDumper)
 
 
 def _read_bounded(path: Path) -> bytes:

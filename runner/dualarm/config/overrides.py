@@ -22,12 +22,11 @@ from dualarm.suggest import did_you_mean
 
 from .loading import parse_yaml
 from .messages import ConfigError, _show, format_path
+from .schema import ExperimentConfig
 
 #: Where the keys of a mapping are dotted keys (``int``: any list index).
 DOTTED_KEY_MAPPINGS = (("sweep", "grid"), ("sweep", "zip", int), ("sweep", "cases", int, "set"),
                        ("ablations", int, "set"))
-#: ``baseline`` when a file does not set it (``dualarm.config.schema.ExperimentConfig``).
-DEFAULT_BASELINE = "ftsmc"
 
 
 def parse_key(key: str) -> list[str | int]:
@@ -85,7 +84,7 @@ def _rename_keys(mapping: Any, old: str, new: str) -> Any:
 
 def follow_rename(raw: dict, old: str, new: str) -> None:
     """Make what refers to controller ``old`` refer to ``new`` (module docstring), in place."""
-    if raw.get("baseline", DEFAULT_BASELINE) == old:
+    if raw.get("baseline", ExperimentConfig.model_fields["baseline"].default) == old:
         raw["baseline"] = new
     paper = raw.get("paper")
     if isinstance(paper, dict):
