@@ -110,8 +110,8 @@ def test_path_check_is_per_geometry_across_a_sweep():
     errors = info.value.errors
     assert errors and all("link_lengths=0.7," in e and "(plant geometry)" in e for e in errors), errors
     assert {e.split("]: ")[0] for e in errors} == {"g.yaml [run 2: uncertainty.factors.link_lengths=0.7, "
-                                                    "uncertainty.mass_factor=1.0", "g.yaml [run 3: "
-                                                    "uncertainty.factors.link_lengths=0.7, uncertainty.mass_factor=1.5"}
+                                                    "uncertainty.mass_factor=1.0"}
+    assert all(e.endswith(" (also run 3)") for e in errors), "run 3's same errors are named, not repeated"
     assert any("trajectory.waypoints[0]: expected a pose both arms can reach (plant geometry)" in e
                for e in errors), errors
 

@@ -41,7 +41,7 @@ def test_a_chain_of_extends_relative_to_each_file(tmp_path, monkeypatch):
     composed = load_composed(child)
     assert composed.files == (child, child.parent / "../base/plant.yaml",
                               tmp_path / "base" / str(PAPER))
-    assert composed.source == f"{child} (extends {child.parent / '../base/plant.yaml'}, {PAPER})"
+    assert composed.source == f"{child} (extends {tmp_path / 'base' / 'plant.yaml'}, {PAPER})", "'..' folded away"
     config = load_experiment(child, ["timing.control_period=0.001"])
     paper = load_experiment(PAPER)
     assert config.name == "mine" and config.timing.duration == 0.5 and config.timing.control_period == 0.001
@@ -163,3 +163,11 @@ def test_a_string_that_reads_as_a_number_is_quoted_when_written(tmp_path):
     path = write_config(tmp_path / "config.yaml", {"name": "1e3", "description": "2.5E-3", "seed": 1e-3})
     assert load_raw(path) == {"name": "1e3", "description": "2.5E-3", "seed": 1e-3}
     assert yaml.safe_load(path.read_text()) == load_raw(path), "PyYAML's own loader reads the same"
+
+
+def test_a_sweep_error_shared_by_runs_is_listed_once():
+    with pytest.raises(ConfigError) as err:
+        expand_files([SWEEP], ["sweep.grid.mass_factor=[1, 2]", "sweep.seeds=1"])
+    assert len(err.value.errors) == 2, err.value.errors     # "got 1" and "got 2", each once for 7 mass factors
+    assert err.value.errors[0].endswith('got 1 (did you mean "uncertainty.mass_factor"?) (also runs 2, 4, 6, 8, '
+                                        '10, 12)'), err.value.errors

@@ -165,7 +165,8 @@ def test_a_user_module_that_fails_on_import_is_a_config_error(tmp_path, monkeypa
     path.write_text(yaml.safe_dump({"name": "t", "controllers": [{"name": "mine", "type": f"{name}:Mine"}]}))
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
-    assert f"{path}: controllers[0].type: expected one of" in err and f"importing '{name}' raised" in err, err
+    assert (f'{path}: controllers[0].type: expected "module:ClassName" naming a Controller subclass' in err
+            and f"importing '{name}' raised" in err), err
     assert found in err, err
 
 

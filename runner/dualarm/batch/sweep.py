@@ -145,7 +145,7 @@ def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig, label:
     seeds: list[int | None] = derive_seeds(base.seed, sweep["seeds"]) if sweep.get("seeds") else [base.seed]
     stripped = {k: v for k, v in raw.items() if k != "sweep"}
     cases = {case["name"]: case["set"] for case in sweep.get("cases") or ()}
-    errors: list[str] = []
+    errors: list[tuple[int, str, str]] = []         # (run index, run label, problem)
     runs: list[PlannedRun] = []
     for index, (seed, point) in enumerate(itertools.product(seeds, sweep_points(sweep))):
         run_label = f"{label} [run {index}: {_describe(point, seed)}]"
@@ -153,23 +153,40 @@ def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig, label:
         run["seed"] = seed                    # a case or a swept key that sets the seed fixes it
         problems = apply_set(run, cases[point[CASE]]) if CASE in point else []
         if problems:
-            errors.extend(f"{run_label}: sweep.cases ({point[CASE]}): {p}" for p in problems)
+            errors.extend((index, run_label, f"sweep.cases ({point[CASE]}): {p}") for p in problems)
             continue
         try:
             for key, value in point.items():
                 if key != CASE:
                     set_key(run, key, copy.deepcopy(value))
         except ValueError as exc:
-            errors.append(f"{run_label}: sweep: {exc}")
+            errors.append((index, run_label, f"sweep: {exc}"))
             continue
         try:
             config = validate(run, run_label, folders=folders)
             runs.append(PlannedRun(source, index, point, config.seed, config))
         except ConfigError as exc:
-            errors.extend(exc.errors)
+            errors.extend((index, run_label, e.removeprefix(f"{run_label}: ")) for e in exc.errors)
     if errors:
-        raise ConfigError(errors)
+        raise ConfigError(_once(errors))
     return runs
+
+
+def _once(errors: Sequence[tuple[int, str, str]], shown: int = 10) -> list[str]:
+    """One line per distinct problem, at the first run that has it, naming the other runs that have it too
+    (the first ``shown`` of them by index)."""
+    where: dict[str, list[tuple[int, str]]] = {}
+    for index, label, problem in errors:
+        where.setdefault(problem, []).append((index, label))
+    lines = []
+    for problem, runs in where.items():
+        others = [str(index) for index, _ in runs[1:]]
+        also = ""
+        if others:
+            more = f" and {len(others) - shown} more" if len(others) > shown else ""
+            also = f" (also run{'s' if len(others) > 1 else ''} {', '.join(others[:shown])}{more})"
+        lines.append(f"{runs[0][1]}: {problem}{also}")
+    return lines
 
 
 def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confirmed: bool = False) -> list[PlannedRun]:

@@ -60,12 +60,14 @@ def _validate_controllers(items: Any, source: str, errors: list[str],
                 raise TypeError
             settings_cls = _controller_settings_class(type_name, folders)
         except (TypeError, KeyError, ValueError, ImportError, AttributeError) as exc:
-            reason = f" ({str(exc)[:1000]})" if isinstance(type_name, str) and ":" in type_name and str(exc) else ""
-            if isinstance(type_name, str) and ":" not in type_name:
-                reason = did_you_mean(type_name, CONTROLLERS)
-            errors.append(f"{where}.type: expected one of {known} or \"module:ClassName\" (a module beside "
-                          f"the file, or installed) naming a Controller subclass, "
-                          f"got {_show(type_name) if 'type' in item else 'nothing'}{reason}")
+            found = _show(type_name) if "type" in item else "nothing"
+            if isinstance(type_name, str) and ":" in type_name:
+                errors.append(f"{where}.type: expected \"module:ClassName\" naming a Controller subclass (the "
+                              f"module beside the file, or installed), got {found} ({str(exc)[:1000]})")
+            else:
+                hint = did_you_mean(type_name, CONTROLLERS) if isinstance(type_name, str) else ""
+                errors.append(f"{where}.type: expected one of {known} or \"module:ClassName\" (a controller of "
+                              f"your own), got {found}{hint}")
             continue
         rest = {k: v for k, v in item.items() if k not in ("name", "type")}
         try:

@@ -12,6 +12,7 @@ Each file is read within the bounds of :func:`dualarm.config.loading.load_raw`.
 from __future__ import annotations
 
 import copy
+import os
 from collections.abc import Mapping
 from dataclasses import dataclass
 from pathlib import Path
@@ -40,9 +41,9 @@ class Composed:
 
     @property
     def source(self) -> str:
-        """The name its errors start with: the file, and the files it extends if any."""
+        """The name its errors start with: the file, and the files it extends if any (``..`` folded away)."""
         head, *rest = self.files
-        return f"{head} (extends {', '.join(map(str, rest))})" if rest else str(head)
+        return f"{head} (extends {', '.join(os.path.normpath(f) for f in rest)})" if rest else str(head)
 
     @property
     def folders(self) -> tuple[Path, ...]:
@@ -62,7 +63,7 @@ def merge(base: Mapping[str, Any], changes: Mapping[str, Any]) -> dict:
 
 
 def _chain_text(files: list[Path], last: Path) -> str:
-    return " -> ".join(map(str, [*files, last]))
+    return " -> ".join(os.path.normpath(f) for f in [*files, last])
 
 
 def load_composed(path: Path | str) -> Composed:
