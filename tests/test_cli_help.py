@@ -65,3 +65,10 @@ def test_terminal_tables_stay_aligned_when_a_status_is_oscillating():
         assert all(line[end - 1] != " " and line[end:end + 1] in (" ", "") for line in table[2:]), (word, table)
     assert table[3].split()[1] == "oscillating" and table[3].split()[3] == "-"
     assert terminal_table(["a", "b"], [["x", None]]).splitlines()[-1].split() == ["x", "-"]
+
+
+def test_a_mistyped_command_or_choice_gets_the_closest(capsys):
+    for argv, hint in ((["rn", "x.yaml"], '(did you mean "run"?)'), (["bench", "lop"], '(did you mean "loop"?)')):
+        with pytest.raises(SystemExit) as stop:
+            main(argv)
+        assert stop.value.code == 2 and hint in capsys.readouterr().err

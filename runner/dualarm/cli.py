@@ -9,11 +9,14 @@ from __future__ import annotations
 
 import argparse
 import importlib
+import re
 import signal
 import sys
 from importlib import metadata
 from pathlib import Path
-from typing import Sequence
+from typing import NoReturn, Sequence
+
+from dualarm.suggest import did_you_mean
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143   # 128 + SIGINT, 128 + SIGTERM
@@ -78,6 +81,16 @@ def _add_set_option(p: argparse.ArgumentParser) -> None:
                         "sweep.grid.uncertainty.mass_factor) and a YAML value ([1, 2], 1.0e-3, null); repeatable")
 
 
+class _Parser(argparse.ArgumentParser):
+    """argparse with "did you mean" for a mistyped command or choice (exit 2, as argparse does)."""
+
+    def error(self, message: str) -> NoReturn:
+        invalid = re.search(r"invalid choice: '(.*?)' \(choose from (.*)\)$", message)
+        if invalid:
+            message += did_you_mean(invalid.group(1), re.findall(r"'([^']*)'", invalid.group(2)))
+        super().error(message)
+
+
 def _version() -> str:
     try:
         return metadata.version("dualarm")
@@ -87,8 +100,8 @@ def _version() -> str:
 
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
-    parser = argparse.ArgumentParser(prog="dualarm", description=DESCRIPTION, epilog=EPILOG,
-                                     formatter_class=argparse.RawDescriptionHelpFormatter)
+    parser = _Parser(prog="dualarm", description=DESCRIPTION, epilog=EPILOG,
+                     formatter_class=argparse.RawDescriptionHelpFormatter)
     parser.add_argument("--version", action="version", version=f"dualarm {_version()}",
                         help="print the version and exit")
     sub = parser.add_subparsers(dest="command", required=True, metavar="COMMAND", title="commands")
