@@ -56,6 +56,7 @@ from threadpoolctl import threadpool_limits
 from dualarm.cli import raise_if_stopped
 from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_experiment, validate, variant_raw
 from dualarm.controllers import Measurement, Reference
+from dualarm.controllers.user_code import config_code
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
 from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
@@ -69,6 +70,7 @@ from dualarm.oscillation import check
 from dualarm.stability import prediction, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
+from dualarm.terminal_table import terminal_table
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
@@ -319,6 +321,13 @@ def versions(fmu_path: Path) -> dict[str, str]:
             "python": platform.python_version()}
 
 
+def controller_code_versions(config: ExperimentConfig) -> dict[str, dict]:
+    """``{"controller_code": {module: {path, sha256, files}}}`` for the user's ``module:Class`` controllers of
+    the run and its ablations (``dualarm.controllers.user_code.config_code``); empty without any."""
+    code = config_code(config.model_dump(mode="json"))
+    return {"controller_code": code} if code else {}
+
+
 def _shared_key(config: ExperimentConfig) -> str:
     """Everything but the controllers that a run depends on (two equal keys give equal runs)."""
     return json.dumps(config.model_dump(mode="json", exclude={"name", "description", "controllers", "baseline",
@@ -406,7 +415,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
             runs = {name: run for name, (run, _) in done.items()}
             controllers = {name: r.metrics for name, r in runs.items()}
             write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-            write_json(tmp / "versions.json", versions(fmu_path))
+            write_json(tmp / "versions.json", {**versions(fmu_path), **controller_code_versions(config)})
             for name, r in runs.items():
                 write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
             figures = draw_figures(tmp, controllers, pool, shown)   # while the ablations simulate
@@ -466,11 +475,9 @@ def _submit_simulations(pool: Executor, config: ExperimentConfig, variants: list
 
 
 def _summary(result: RunResult) -> str:
-    lines = [f"{'controller':<16} {'status':<9} " + " ".join(f"{'rmse_' + a:>12}" for a in AXES)]
-    for name, m in result.metrics["controllers"].items():
-        r = m["rmse"]
-        lines.append(f"{name:<16} {m['status']:<9} " + " ".join(
-            f"{r[a]:12.4g}" if r[a] is not None else f"{'-':>12}" for a in AXES))
+    rows = [[name, m["status"], *(None if m["rmse"][a] is None else f"{m['rmse'][a]:.4g}" for a in AXES)]
+            for name, m in result.metrics["controllers"].items()]
+    lines = [terminal_table(["controller", "status", *(f"rmse_{a}" for a in AXES)], rows)]
     for name, imp in result.metrics["improvement_pct"].items():
         if imp is not None:
             lines.append(f"improvement of {name} over {result.metrics['baseline']}: "
