@@ -58,7 +58,7 @@ def hostile_files(tmp_path: Path) -> dict[str, tuple[Path, str]]:
     text = laughs()
     assert len(text) < 1024
     # line 5 holds a4, the first list past the limit (10**5 strings and 11111 lists)
-    add("laughs", text, f"line 5: expected valid YAML, got a value of more than {MAX_NODES} YAML nodes")
+    add("laughs", text, f"line 5: expected valid YAML, got a document of more than {MAX_NODES} YAML nodes")
     add("not_utf8", b"name: t\ndescription: \xff\xfe\n" + CONTROLLERS.encode(),
         "line 2: expected UTF-8 text, got the byte 0xff")
     add("mapping_key", "name: t\n? {a: 1}\n: 2\n" + CONTROLLERS, "line 2: expected valid YAML, got a mapping as a key")

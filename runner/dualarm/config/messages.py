@@ -85,6 +85,11 @@ def _scalar(v: Any) -> str:
     return repr(v)[:SHOW_LIMIT + 1]
 
 
+def prefix(text: str, limit: int = SHOW_LIMIT) -> str:
+    """``text`` as it is when it has at most ``limit`` characters, else its first ones and "..." (``limit`` in all)."""
+    return text if len(text) <= limit else text[:limit - 3] + "..."
+
+
 def _expected(what: str) -> PydanticCustomError:
     return PydanticCustomError("expected", "expected " + what.replace("{", "{{").replace("}", "}}"))
 

@@ -10,7 +10,7 @@ from typing import Any
 import yaml
 
 from .loading import parse_yaml
-from .messages import ConfigError, _show, format_path
+from .messages import ConfigError, _show, format_path, prefix
 
 
 def parse_key(key: str) -> list[str | int]:
@@ -115,7 +115,7 @@ def _apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> tup
     out = copy.deepcopy(dict(raw))
     errors = []
     for item in overrides:
-        head = f"{source} (--set {item})"
+        head = f"{source} (--set {prefix(item)})"
         key, sep, text = item.partition("=")
         if not sep:
             errors.append(f"{head}: (override): expected KEY=VALUE, got {_show(item)}")
