@@ -14,15 +14,18 @@ Python and numpy from its host (fmu/README.md). pythonfmu's builder imports the 
 ``sys.modules``, so that step runs in a child process (``python -m dualarm_fmu.build``).
 
 Both: the model description comes from :mod:`dualarm_fmu.model_description`; the GUID is a hash of the
-sources, stored in full in ``resources/dualarm_build.json`` with the backend; the zip has fixed
+sources, stored in full in ``resources/dualarm_build.json`` with the backend and the sha256 of every
+other member as built (``members``); the zip has fixed
 timestamps and sorted members, so identical sources give identical FMU bytes (with the same compiler).
 ``platforms`` (``dualarm build-fmu --platforms all|LIST``): the native FMU with a library for each listed
 platform folder, cross-compiled by zig (:mod:`dualarm_fmu.cross_build`); without it, the host's C
 compiler builds this machine's library only (the fast everyday build).
 
 A build takes a lock beside its output, writes a sibling temporary file and renames it into place.
-An existing FMU is rebuilt when its source hash differs or when it is damaged (bad CRC, missing
-member: :func:`fmu_problem`).
+An existing FMU is rebuilt when its source hash differs or when it is damaged (:func:`fmu_problem`: an
+archive breaking :mod:`dualarm_fmu.archive`'s bounds, a member missing, unlisted or not the bytes the
+record's sha256 was taken of, e.g. a changed GUID or an overwritten library). A host loads an FMU with
+:func:`load_fmu`: the file read once, hashed and checked, so what it extracts is what it hashed.
 
 Default location: ``<cache>/fmu/DualArmPlant-<backend>.fmu`` (:func:`dualarm_fmu.native_build.cache_dir`:
 ``$DUALARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/dualarm``, else ``~/.cache/dualarm``), the same
@@ -35,6 +38,7 @@ import argparse
 import contextlib
 import fcntl
 import hashlib
+import io
 import json
 import os
 import shutil
@@ -43,6 +47,7 @@ import sys
 import tempfile
 import zipfile
 import zlib
+from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
 from typing import Iterator, Sequence
@@ -50,11 +55,14 @@ from typing import Iterator, Sequence
 import dualarm_plant
 
 from dualarm_fmu import cross_build, model_description, native_build, slave
+from dualarm_fmu.archive import MAX_TOTAL_BYTES, ArchiveError, check_members, extract, member_sha256, read_member
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
 SLAVE_FILE = Path(slave.__file__)
 FMU_DIR = Path(__file__).parent
 BUILD_INFO = "resources/dualarm_build.json"
+#: Largest build record read (bytes): ours are under 2 KB.
+MAX_BUILD_INFO_BYTES = 64 * 2**10
 BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
@@ -121,20 +129,26 @@ def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native", platform
 
 def fmu_sha256(path: Path) -> str:
     """SHA-256 of the FMU file's bytes."""
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
+    return native_build.file_sha256(path)
+
+
+def _record(archive: zipfile.ZipFile) -> dict | None:
+    """The build record of a checked archive (at most :data:`MAX_BUILD_INFO_BYTES`), or None if it has none."""
+    try:
+        info = json.loads(read_member(archive, BUILD_INFO, MAX_BUILD_INFO_BYTES))
+    except (KeyError, ValueError, RecursionError):   # ArchiveError is a ValueError
+        return None
+    return info if isinstance(info, dict) and isinstance(info.get("source_sha256"), str) else None
 
 
 def build_info(path: Path) -> dict | None:
-    """The build record inside an FMU built here (source_sha256, backend, ...), or None if there is none."""
+    """The build record inside an FMU built here (source_sha256, backend, members, ...), or None if there is
+    none (or the archive breaks :mod:`dualarm_fmu.archive`'s rules)."""
     try:
         with zipfile.ZipFile(path) as z:
-            info = json.loads(z.read(BUILD_INFO))
-        return info if isinstance(info, dict) and isinstance(info.get("source_sha256"), str) else None
-    except (OSError, KeyError, ValueError, zipfile.BadZipFile, zlib.error):
+            check_members(z)
+            return _record(z)
+    except (OSError, ArchiveError, zipfile.BadZipFile, zlib.error, EOFError):
         return None
 
 
@@ -145,19 +159,26 @@ def built_source_sha256(path: Path) -> str | None:
 
 
 def fmu_problem(path: Path) -> str | None:
-    """Why the FMU at ``path`` is unusable (missing, not a zip, a member failing its CRC, a member missing),
-    or None if it is intact."""
+    """Why the FMU at ``path`` is unusable, or None if it is intact: missing, not a readable zip, an archive
+    breaking :mod:`dualarm_fmu.archive`'s rules (names, sizes, ratio), no build record, a member missing,
+    one the record does not list, or one whose bytes differ from those the record's sha256 was taken of
+    when it was built (a changed GUID, an overwritten library, a failed CRC)."""
     try:
         with zipfile.ZipFile(path) as z:
-            bad = z.testzip()
-            names = set(z.namelist())
+            return archive_problem(z)
     except FileNotFoundError:
         return "missing"
     except (OSError, zipfile.BadZipFile, zlib.error, EOFError) as exc:
         return f"not a readable zip file ({exc})"
-    if bad is not None:
-        return f"member {bad} fails its CRC check"
-    info = build_info(path)
+
+
+def archive_problem(z: zipfile.ZipFile) -> str | None:
+    """:func:`fmu_problem` of an open archive."""
+    try:
+        members = {item.filename: item for item in check_members(z) if not item.is_dir()}
+    except ArchiveError as exc:
+        return str(exc)
+    info = _record(z)
     if info is None:
         return f"no build record {BUILD_INFO}"
     expected = {"modelDescription.xml", BUILD_INFO}
@@ -172,8 +193,71 @@ def fmu_problem(path: Path) -> str | None:
             folder, suffix = platform_folder()
             libraries = [f"{folder}/DualArmPlant{suffix}"]
         expected |= {*(f"binaries/{name}" for name in libraries), *(f"sources/{n}" for n in NATIVE_SOURCES)}
-    missing = sorted(expected - names)
-    return f"members missing: {missing}" if missing else None
+    hashes = info.get("members")
+    if not isinstance(hashes, dict):
+        return "the build record has no member hashes (built by an older dualarm)"
+    missing = sorted((expected | set(hashes)) - set(members))
+    if missing:
+        return f"members missing: {missing}"
+    unlisted = sorted(set(members) - set(hashes) - {BUILD_INFO})
+    if unlisted:
+        return f"members the build record does not list: {unlisted[:5]}"
+    for name, digest in sorted(hashes.items()):
+        try:
+            found = member_sha256(z, members[name])
+        except ArchiveError as exc:
+            return str(exc)
+        if found != digest:
+            return f"member {name} differs from the one built (sha256 {found[:16]}..., {str(digest)[:16]}... when built)"
+    return None
+
+
+class FMUDamaged(ValueError):
+    """An FMU failed :func:`archive_problem`'s checks when it was loaded (the message says which)."""
+
+
+@dataclass(frozen=True)
+class LoadedFMU:
+    """An FMU file read once and checked: what a host extracts and loads is these bytes.
+
+    Attributes
+    ----------
+    path : the file read
+    archive : the zip over ``data`` (checked by :func:`archive_problem`)
+    sha256 : of the file's bytes as read
+    info : its build record
+    """
+
+    path: Path
+    archive: zipfile.ZipFile
+    sha256: str
+    info: dict
+
+
+def load_fmu(path: Path) -> LoadedFMU:
+    """Read the FMU at ``path`` once (at most :data:`dualarm_fmu.archive.MAX_TOTAL_BYTES`), hash it and check it.
+
+    Raises
+    ------
+    FMUDamaged
+        Missing, unreadable, too large, or failing :func:`archive_problem` (naming the problem).
+    """
+    path = Path(path)
+    try:
+        with open(path, "rb") as f:
+            data = f.read(MAX_TOTAL_BYTES + 1)
+    except OSError as exc:
+        raise FMUDamaged(f"{path}: cannot be read ({exc.strerror or exc})") from None
+    if len(data) > MAX_TOTAL_BYTES:
+        raise FMUDamaged(f"{path}: larger than {MAX_TOTAL_BYTES} bytes")
+    try:
+        z = zipfile.ZipFile(io.BytesIO(data))
+    except (zipfile.BadZipFile, zlib.error, EOFError, OSError) as exc:
+        raise FMUDamaged(f"{path}: not a readable zip file ({exc})") from None
+    problem = archive_problem(z)
+    if problem is not None:
+        raise FMUDamaged(f"{path}: {problem}")
+    return LoadedFMU(path, z, hashlib.sha256(data).hexdigest(), _record(z))
 
 
 def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | None = None,
@@ -229,7 +313,9 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
                 _stage_native(stage, digest, platforms)
             else:
                 _stage_python(stage, Path(tmp), digest, plant_dir)
-            info = {"source_sha256": digest, "backend": backend, "dualarm": metadata.version("dualarm")}
+            info = {"source_sha256": digest, "backend": backend, "dualarm": metadata.version("dualarm"),
+                    "members": {p.relative_to(stage).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+                                for p in sorted(stage.rglob("*")) if p.is_file()}}
             if platforms:
                 table = cross_build.platforms()
                 info["platforms"] = {folder: " ".join(table[folder].targets) for folder in platforms}
@@ -323,7 +409,7 @@ def _stage_python(stage: Path, tmp: Path, digest: str, plant_dir: Path) -> None:
     if proc.returncode != 0:
         raise FMUBuildError(f"pythonfmu failed to build the FMU:\n{proc.stdout}{proc.stderr}")
     with zipfile.ZipFile(raw) as z:
-        z.extractall(stage)
+        extract(z, stage)
     md = stage / "modelDescription.xml"
     md.write_bytes(model_description.complete_python_description(md.read_bytes(), digest))
 

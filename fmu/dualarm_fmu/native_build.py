@@ -61,8 +61,11 @@ def require_compiler() -> list[str]:
 
 def compile_shared(sources: Sequence[Path | str], out: Path, include_dirs: Sequence[Path] = (),
                    defines: Sequence[str] = (), cwd: Path | None = None, *, compiler: Sequence[str] | None = None,
-                   flags: Sequence[str] = (), env: Mapping[str, str] | None = None) -> str:
+                   flags: Sequence[str] = (), env: Mapping[str, str] | None = None, record: Path | None = None) -> str:
     """Compile C ``sources`` into the shared library ``out`` (written atomically); returns the compiler's warnings.
+
+    With ``record``, the sha256 of the library built is written there (hex, one line) right after the
+    library is renamed into place: the hash :func:`recorded_sha256` checks before the library is used.
 
     With ``cwd``, the compiler runs there and ``sources`` are names relative to it: no absolute path
     reaches the library, so the same sources give the same bytes wherever they are built.
@@ -87,8 +90,33 @@ def compile_shared(sources: Sequence[Path | str], out: Path, include_dirs: Seque
         proc = subprocess.run(cmd, capture_output=True, text=True, cwd=cwd, env=env)
         if proc.returncode != 0:
             raise NativeBuildError(f"the C compiler failed ({shlex.join(cmd)}):\n{proc.stdout}{proc.stderr}")
+        digest = Path(tmp, "sha256")
+        if record is not None:
+            digest.write_text(file_sha256(partial) + "\n")
         os.replace(partial, out)
+        if record is not None:
+            os.replace(digest, record)
     return proc.stderr
+
+
+def file_sha256(path: Path) -> str:
+    """SHA-256 of a file's bytes, read in chunks."""
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+def recorded_sha256(path: Path, record: Path) -> str | None:
+    """The sha256 of the file at ``path`` when it equals the one written in ``record`` when it was built, else
+    None (either file missing or unreadable, or the file changed: truncated, overwritten)."""
+    try:
+        expected = record.read_text(encoding="ascii", errors="replace")[:200].strip()
+        found = file_sha256(path)
+    except OSError:
+        return None
+    return found if found == expected else None
 
 
 def sources_sha256(paths: Sequence[Path], extra: bytes = b"") -> str:
@@ -100,13 +128,24 @@ def sources_sha256(paths: Sequence[Path], extra: bytes = b"") -> str:
     return h.hexdigest()
 
 
-def model_library() -> Path:
-    """The plant's equations as a shared library in the cache (compiled on first use, keyed by the sources).
+def model_library() -> tuple[Path, str]:
+    """The plant's equations as a shared library in the cache, and its sha256, checked before it is used.
 
-    Raises NativeBuildError without a compiler.
+    Keyed by the sources (``dualarm_model-<hash>.so``), with the sha256 of the library as built beside it
+    (``dualarm_model-<hash>.so.sha256``). The library is compiled when it is missing, and again when its
+    bytes no longer match that record (truncated, overwritten, a record missing): a damaged library is
+    rebuilt, never loaded (loading a truncated one kills the process with SIGBUS).
+
+    Raises NativeBuildError without a compiler, or when the library still does not match after a rebuild.
     """
     digest = sources_sha256([*MODEL_SOURCES, *MODEL_HEADERS], " ".join(CFLAGS).encode())
     path = cache_dir() / "native" / f"dualarm_model-{digest[:16]}.so"
-    if not path.exists():
-        compile_shared(MODEL_SOURCES, path, include_dirs=[NATIVE_DIR], defines=["DA_EXPORT_MODEL"])
-    return path
+    record = path.with_name(path.name + ".sha256")
+    found = recorded_sha256(path, record)
+    if found is None:
+        compile_shared(MODEL_SOURCES, path, include_dirs=[NATIVE_DIR], defines=["DA_EXPORT_MODEL"], record=record)
+        found = recorded_sha256(path, record)
+        if found is None:
+            raise NativeBuildError(f"{path} does not match its record {record.name} right after it was built "
+                                   "(another process replacing it?); try again")
+    return path, found

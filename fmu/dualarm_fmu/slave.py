@@ -26,6 +26,8 @@ from pythonfmu.enums import Fmi2Status
 
 MODULE_PREFIX = "dualarm_plant_slave_"
 PACKAGE_PREFIX = "dualarm_plant_"
+#: Largest serialized FMU state accepted by fmi2DeSerializeFMUstate (bytes): this slave writes about 5 KB.
+MAX_STATE_BYTES = 1 << 20
 
 
 def plant_package_name(module_name: str) -> str:
@@ -227,7 +229,9 @@ class DualArmPlant(Fmi2Slave):
     @staticmethod
     def _fmu_state_from_bytes(data: bytes) -> dict[str, Any]:
         try:
-            doc = json.loads(data.decode("utf-8"))
+            if len(data) > MAX_STATE_BYTES:
+                raise ValueError(f"{len(data)} bytes, at most {MAX_STATE_BYTES} expected")
+            doc = json.loads(data.decode("utf-8"))   # nesting too deep: a RecursionError, logged like any other
             plant = doc["plant"]
             if plant is not None:
                 doc["plant"] = _plant.PlantState(t=float(plant["t"]), x=np.array(plant["x"], dtype=float),

@@ -57,8 +57,9 @@ from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_e
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
+from dualarm_fmu.build import build_fmu
 from dualarm.inprocess_plant import InProcessPlant
+from dualarm.native_model import loaded_library_sha256
 from dualarm.report import write_report
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
 from dualarm.network_analysis import analyse_runs
@@ -306,12 +307,14 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def versions(fmu_path: Path) -> dict[str, str]:
-    """Versions that made a run: project, the FMU (backend, source hash, file sha256), numpy, fmpy, pythonfmu,
-    python."""
-    info = build_info(fmu_path) or {}
+def versions(fmu: PlantFMU) -> dict[str, str]:
+    """Versions that made a run: project, the FMU the run loaded (backend, source hash, the sha256 of the bytes
+    ``fmu`` read when it was opened), the native model library the controllers loaded (its sha256, checked
+    before it was loaded, or "not loaded"), numpy, fmpy, pythonfmu, python."""
+    info = fmu.build_info
     return {"dualarm": metadata.version("dualarm"), "fmu_backend": info.get("backend", "unknown"),
-            "fmu_source_sha256": info.get("source_sha256", "unknown"), "fmu_sha256": fmu_sha256(fmu_path),
+            "fmu_source_sha256": info.get("source_sha256", "unknown"), "fmu_sha256": fmu.sha256,
+            "native_model_sha256": loaded_library_sha256() or "not loaded",
             "numpy": np.__version__, "fmpy": metadata.version("fmpy"), "pythonfmu": metadata.version("pythonfmu"),
             "python": platform.python_version()}
 
@@ -374,7 +377,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     variants = ablation_configs(config)
     total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
     with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
-        runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
+        runs, ablations, made_by = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
         controllers = {name: r.metrics for name, r in runs.items()}
         metrics = {"baseline": config.baseline_name, "controllers": controllers,
                    "improvement_pct": improvements(controllers, config.baseline_name),
@@ -385,7 +388,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    "stability": predictions(config) if config.outputs.stability else {},
                    "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
         write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
+        write_json(tmp / "versions.json", made_by)
         for name, r in runs.items():
             write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
         write_json(tmp / "metrics.json", _finite(metrics))
@@ -396,8 +399,9 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
 
 
 def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,
-                  fmu_path: Path, bar_steps: int) -> tuple[dict[str, ControllerRun], list[dict]]:
-    """The main run's controllers and each ablation's metrics (an FMU opened here if ``fmu`` is None)."""
+                  fmu_path: Path, bar_steps: int) -> tuple[dict[str, ControllerRun], list[dict], dict[str, str]]:
+    """The main run's controllers, each ablation's metrics and the :func:`versions` of what ran them (an FMU
+    opened here if ``fmu`` is None)."""
     bar = None
     if bar_steps:
         from tqdm import tqdm
@@ -415,12 +419,13 @@ def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fm
             ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
                               "improvement_pct": improvements(vmetrics, variant.baseline_name),
                               "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
+        made_by = versions(fmu)
     finally:
         if bar is not None:
             bar.close()
         if own:
             fmu.close()
-    return runs, ablations
+    return runs, ablations, made_by
 
 
 def _summary(result: RunResult) -> str:

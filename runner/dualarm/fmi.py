@@ -16,12 +16,15 @@ from __future__ import annotations
 
 import ctypes
 import shutil
+import tempfile
 from pathlib import Path
 from typing import Mapping
 
 import numpy as np
 from dualarm_plant import flat
-from fmpy import extract, read_model_description
+from dualarm_fmu.archive import extract
+from dualarm_fmu.build import load_fmu
+from fmpy import read_model_description
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Component, fmi2Real, fmi2True,
@@ -66,8 +69,15 @@ class PlantFMU:
     Parameters
     ----------
     fmu_path : Path
-        The FMU file; extracted once into a temporary folder (removed by ``close``).
+        The FMU file: read once and checked (:func:`dualarm_fmu.build.load_fmu`: bounded archive, every
+        member the bytes its build record's sha256 was taken of), then extracted from those bytes into a
+        temporary folder (removed by ``close``, and on every failure here).
     instance_name : str
+
+    Raises
+    ------
+    dualarm_fmu.build.FMUDamaged
+        The file fails the checks (nothing is extracted, no folder is left).
 
     Attributes
     ----------
@@ -75,6 +85,10 @@ class PlantFMU:
         Slices of ``read()``'s array: ``z, dz, ddz, q, dq, F, Fz, condition``.
     messages : list[str]
         Every log line of this instance, ``"[status] category: message"``.
+    sha256 : str
+        Of the FMU file's bytes as read here: what this instance runs.
+    build_info : dict
+        The FMU's build record (``source_sha256``, ``backend``, ...).
     """
 
     OUTPUTS: dict[str, slice] = _slices(flat.OUTPUTS)
@@ -85,7 +99,28 @@ class PlantFMU:
         self._fatal = False
         self._unzipdir = None
         self._fmu = None
-        md = read_model_description(str(fmu_path))
+        loaded = load_fmu(fmu_path)
+        self.sha256, self.build_info = loaded.sha256, loaded.info
+        self._unzipdir = tempfile.mkdtemp(prefix="dualarm-fmu-")
+        try:
+            extract(loaded.archive, Path(self._unzipdir))
+            fmu = self._instantiate(fmu_path, instance_name)
+        except BaseException:
+            shutil.rmtree(self._unzipdir, ignore_errors=True)
+            self._unzipdir = None
+            raise
+        self._fmu = fmu
+        # Own function objects (``dll[name]`` makes a new one; fmpy's keep their argtypes).
+        self._c = fmi2Component(fmu.component)
+        self._set_real, self._do_step, self._get_real = (fmu.dll[name] for name in ("fmi2SetReal", "fmi2DoStep",
+                                                                                     "fmi2GetReal"))
+        for function in (self._set_real, self._do_step, self._get_real):
+            function.restype = ctypes.c_int
+        self._true = ctypes.c_int(fmi2True)
+
+    def _instantiate(self, fmu_path: Path, instance_name: str) -> FMU2Slave:
+        """Resolve the value references and instantiate the extracted FMU."""
+        md = read_model_description(self._unzipdir)
         refs = {v.name: v.valueReference for v in md.modelVariables}
         inputs = [s.name for sig in flat.INPUTS for s in sig.scalars()]
         outputs = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
@@ -99,29 +134,20 @@ class PlantFMU:
         self._out = (fmi2Real * len(outputs))()
         self._in_array = np.ctypeslib.as_array(self._in)
         self._out_array = np.ctypeslib.as_array(self._out)
+        self._n_in = ctypes.c_size_t(len(inputs))
+        self._n_out = ctypes.c_size_t(len(outputs))
         self._callbacks = fmi2CallbackFunctions()
         self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
         self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
         self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
-        self._unzipdir = extract(str(fmu_path))
         fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
                         modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
         try:
             fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
         except Exception as exc:
             fmu.freeLibrary()
-            shutil.rmtree(self._unzipdir, ignore_errors=True)
             raise FMUError("fmi2Instantiate", 4, 0.0, self.messages + [repr(exc)]) from exc
-        self._fmu = fmu
-        # Own function objects (``dll[name]`` makes a new one; fmpy's keep their argtypes).
-        self._c = fmi2Component(fmu.component)
-        self._set_real, self._do_step, self._get_real = (fmu.dll[name] for name in ("fmi2SetReal", "fmi2DoStep",
-                                                                                     "fmi2GetReal"))
-        for function in (self._set_real, self._do_step, self._get_real):
-            function.restype = ctypes.c_int
-        self._n_in = ctypes.c_size_t(len(inputs))
-        self._n_out = ctypes.c_size_t(len(outputs))
-        self._true = ctypes.c_int(fmi2True)
+        return fmu
 
     def _log(self, env, instance_name, status, category, message) -> None:
         text = (message or b"").decode("utf-8", "replace").replace("%%", "%")

@@ -10,12 +10,12 @@ key path, what was expected and what was found.
 
 from __future__ import annotations
 
-import json
 from pathlib import Path
 from typing import Optional, Union
 
 from pydantic import BaseModel, ConfigDict, Field, StrictFloat, StrictInt, ValidationError
 
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.results import RunDirError
 
 Number = Optional[Union[StrictFloat, StrictInt]]
@@ -92,15 +92,16 @@ def read_metrics(path: Path) -> dict:
     Raises
     ------
     RunDirError
-        The file is missing, not JSON, or not of the shape above (the first wrong key named).
+        The file is missing, not JSON within the record bounds (:func:`dualarm.config.loading.load_record`),
+        or not of the shape above (the first wrong key named).
     """
     path = Path(path)
     try:
-        data = json.loads(path.read_text(encoding="utf-8"))
-    except FileNotFoundError:
-        raise RunDirError(f"{path.parent} is not a run folder: missing {path.name}") from None
-    except (OSError, ValueError) as exc:
-        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+        data = load_record(path)
+    except FileProblem as exc:
+        if exc.missing:
+            raise RunDirError(f"{path.parent} is not a run folder: missing {path.name}") from None
+        raise RunDirError(str(exc)) from None
     try:
         RunMetrics.model_validate(data)
     except ValidationError as exc:

@@ -29,10 +29,23 @@ _P = ctypes.c_void_p
 
 
 @lru_cache(maxsize=1)
+def _checked_library() -> tuple[str, str]:
+    """The model library's path and sha256, checked against its build record before it is first loaded
+    (:func:`dualarm_fmu.native_build.model_library`: rebuilt when damaged), once per process."""
+    path, digest = model_library()
+    return str(path), digest
+
+
+def loaded_library_sha256() -> str | None:
+    """The sha256 of the model library this process loaded, or None if it loaded none."""
+    return _checked_library()[1] if _checked_library.cache_info().currsize else None
+
+
+@lru_cache(maxsize=1)
 def _fast_library() -> ctypes.CDLL:
     """A second handle on the model library whose functions keep ``argtypes`` unset (no per-call argument
     conversion): for :class:`NativeChain`'s hot path, where every argument is already a ctypes object."""
-    lib = ctypes.CDLL(str(model_library()))
+    lib = ctypes.CDLL(_checked_library()[0])
     for name in ("da_chain_evaluate", "da_chain_zddot", "da_pc_evaluate", "da_pc_zddot"):
         getattr(lib, name).restype = ctypes.c_int
     for name in ("da_chain_joint_rates", "da_chain_reference_torques", "da_chain_contact_torques",
@@ -44,8 +57,9 @@ def _fast_library() -> ctypes.CDLL:
 
 @lru_cache(maxsize=1)
 def library() -> ctypes.CDLL:
-    """The compiled model (built into the cache on first use; raises NativeBuildError without a compiler)."""
-    lib = ctypes.CDLL(str(model_library()))
+    """The compiled model (built into the cache on first use, checked before it is loaded; raises
+    NativeBuildError without a compiler)."""
+    lib = ctypes.CDLL(_checked_library()[0])
     status_fns = {"da_check_parameters": [_D], "da_chain_evaluate": [_P, _D, _D, _P],
                   "da_chain_zddot": [_P, _D, _D], "da_pc_evaluate": [_P, _D, _D, _D, _P], "da_pc_zddot": [_P, _D, _D],
                   "da_plant_init": [_P, _D], "da_plant_step": [_P, _D, _D, ctypes.c_double],

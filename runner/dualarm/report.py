@@ -19,10 +19,10 @@ from typing import Any, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
-import yaml
 from pydantic import ValidationError
 
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
 from dualarm.plots import PlotData, columns, planned_plots, write_plots
@@ -87,13 +87,14 @@ class RunRecord:
         return next((r for r, n in self.paper.items() if n == name), None)
 
 
-def _read_structured(path: Path, loader) -> dict:
-    if not path.is_file():
-        raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}")
+def _read_structured(path: Path) -> dict:
+    """A mapping from a YAML or JSON file of the run folder, read within the record bounds."""
     try:
-        data = loader(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+        data = load_record(path)
+    except FileProblem as exc:
+        if exc.missing:
+            raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}") from None
+        raise RunDirError(str(exc)) from None
     if not isinstance(data, dict):
         raise RunDirError(f"{path}: expected a mapping, got {type(data).__name__}")
     return data
@@ -114,8 +115,8 @@ def load_run(run_dir: Path) -> RunRecord:
     problem = damage(run_dir) if read_manifest(run_dir) is not None else None
     if problem is not None:
         raise RunDirError(f"{run_dir} is damaged: {problem}")
-    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
-    versions = _read_structured(run_dir / "versions.json", json.loads)
+    config = _read_structured(run_dir / "config.yaml")
+    versions = _read_structured(run_dir / "versions.json")
     metrics = read_metrics(run_dir / "metrics.json")
     names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
     if not names:

@@ -40,6 +40,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -92,8 +93,8 @@ def read_manifest(folder: Path) -> dict[str, int] | None:
     """The files (relative path -> size in bytes) our manifest in ``folder`` lists, or None if it has
     no valid manifest of ours."""
     try:
-        data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = load_record(Path(folder) / MANIFEST)
+    except FileProblem:
         return None
     files = data.get("files") if isinstance(data, dict) else None
     if data.get("written_by") != WRITTEN_BY or not isinstance(files, dict) \

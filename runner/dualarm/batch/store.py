@@ -34,6 +34,7 @@ from pathlib import Path
 from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from dualarm.config import ExperimentConfig
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics_file import read_metrics
 from dualarm.results import RunDirError, damage, unique_sibling, write_json
 
@@ -107,8 +108,8 @@ class RunStore:
     def status(self, rid: str) -> dict[str, Any] | None:
         """The run's ``batch.json`` contents, or None if it has none (never ran, half-written, unreadable)."""
         try:
-            record = json.loads((self.run_dir(rid) / MARKER).read_text())
-        except (OSError, ValueError):
+            record = load_record(self.run_dir(rid) / MARKER)
+        except FileProblem:
             return None
         return record if isinstance(record, dict) and isinstance(record.get("status"), str) else None
 

@@ -30,7 +30,6 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-import yaml
 
 from ..config import load_raw, validate, variant_raw
 from ..config.schema import Ablation
@@ -72,7 +71,7 @@ class Case:
 
 def load_cases(path: Path = CASES_FILE) -> list[Case]:
     """The cases of ``path``, each checked (label, split, keys)."""
-    entries = yaml.safe_load(path.read_text())["cases"]
+    entries = load_raw(path)["cases"]
     cases = []
     for entry in entries:
         case = Case(**{k: entry[k] for k in Case.__dataclass_fields__})

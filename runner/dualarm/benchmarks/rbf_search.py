@@ -47,6 +47,7 @@ from dualarm.config import load_raw, validate
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import AXES
+from dualarm.metrics_file import read_metrics
 from dualarm.results import write_text_atomic
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -164,7 +165,7 @@ def _runs(out: Path) -> list[dict]:
         path = out / "runs" / str(r["run_id"]) / "metrics.json"
         if not path.is_file():
             continue
-        metrics = json.loads(path.read_text(encoding="utf-8"))
+        metrics = read_metrics(path)
         window = bool(r.get("start_off_path"))
         result = {"case": r.get("sweep:case"), "setting": r.get("sweep:description"),
                   "networks": (metrics.get("networks") or {}).get(NETWORK)}
