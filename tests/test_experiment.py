@@ -12,6 +12,7 @@ import yaml
 from numpy.testing import assert_allclose
 
 from dualarm.cli import main
+from dualarm_fmu import native_build
 from dualarm.config import load_experiment, load_raw, validate
 from dualarm.disturbance import make_disturbance
 from dualarm.metrics import AXES
@@ -61,10 +62,11 @@ def test_short_paper_run_writes_every_output_file(short_run):
     assert line["out_dir"] == str(out) and line["failed"] is False
     assert line["metrics"]["controllers"]["nn_ftsmc"]["status"] == "ok"
     versions = json.loads((out / "versions.json").read_text())
-    assert set(versions) == {"dualarm", "fmu_backend", "fmu_source_sha256", "fmu_sha256", "numpy", "fmpy",
-                             "pythonfmu", "python"}
+    assert set(versions) == {"dualarm", "fmu_backend", "fmu_source_sha256", "fmu_sha256", "native_model_sha256",
+                             "numpy", "fmpy", "pythonfmu", "python"}
     assert versions["fmu_backend"] == "native", "the session FMU is the native one"
     assert len(versions["fmu_sha256"]) == 64
+    assert versions["native_model_sha256"] == native_build.model_library()[1], "the controllers' nominal model"
 
 
 def test_the_networks_are_analysed_and_compared_with_integral_action(short_run):

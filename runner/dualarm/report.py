@@ -14,6 +14,7 @@ import math
 import os
 import sys
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
@@ -25,6 +26,7 @@ from dualarm.config import OutputsSection, PaperSection, PlantSection, Uncertain
 from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
+from dualarm.printable import printable
 from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
@@ -490,12 +492,24 @@ def _origin(simulated: bool) -> str:
             "of the simulation that wrote them (versions at the end).")
 
 
+def _version_note(record: RunRecord) -> list[str]:
+    """A note when the run folder was written by another dualarm version than the one drawing this report."""
+    written_by, running = record.versions.get("dualarm"), metadata.version("dualarm")
+    if written_by == running:
+        return []
+    shown = f"dualarm {_show(written_by)}" if isinstance(written_by, str) else "an unknown dualarm version"
+    return [f"Note: this folder was written by {shown}; this report is drawn by dualarm {running}. The results "
+            "are the saved ones; the report's sections, checks and wording are those of the version drawing it.", ""]
+
+
 def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, Path],
                     animation: Path | None, *, simulated: bool = False) -> str:
     """The text of report.md (depends only on the run directory's files, the drawn file names and whether
-    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``)."""
+    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``, and on the
+    version drawing it when that is not the version that wrote the folder). Control characters from the
+    config or the saved files are written as escapes (:func:`dualarm.printable.printable`)."""
     name = record.config.get("name", record.run_dir.name)
-    lines = [f"# {name}", "", _origin(simulated), ""]
+    lines = [f"# {name}", "", _origin(simulated), ""] + _version_note(record)
     lines += _what_ran(record)
     lines += _results(record) + window_lines(record) + stability_lines(record)
     lines += _closeness(record) + (magnitude_lines(record) if record.paper else [])
@@ -504,7 +518,7 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
     lines += _assumptions(record, params)
     lines += _figures(record, plots, animation)
     lines += _versions(record)
-    return "\n".join(lines)
+    return printable("\n".join(lines))
 
 
 # ------------------------------------------------------------------------------ entry points

@@ -8,6 +8,7 @@ their finished marker), ``executors`` (process pool forked from a preloaded fork
 from __future__ import annotations
 
 import argparse
+import contextlib
 import json
 import sys
 from pathlib import Path
@@ -25,23 +26,44 @@ def _usage_error(message: str) -> int:
 
 def cli_batch(args: argparse.Namespace) -> int:
     """``dualarm batch FILE...``: exit 0 when no run errored (a diverged run is a result), 1 when one did,
-    2 bad input (nothing written), 130 / 143 after Ctrl-C / SIGTERM (the summary of what finished written)."""
-    from dualarm.batch.executors import FMUSession, ProcessExecutor, start_fork_server
-    from dualarm.batch.store import RunStore, foreign_entries, plan_ids
-    from dualarm.batch.sweep import expand_files
-    from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
-    from dualarm_fmu.build import build_fmu, built_source_sha256
+    2 bad input (nothing written), 130 / 143 after Ctrl-C / SIGTERM (the summary of what finished written).
+
+    A batch (not a dry run) takes the lock of ``--out`` before any slow work (the workers' fork server,
+    reading the files, building the FMU): a second batch on the same folder is refused at once. When
+    ``--out``'s parent folder does not exist yet, no other batch can hold its lock and nothing is
+    created before the files are read: the lock is then taken after them, creating the parent.
+    """
     from dualarm.results import OutDirError, run_dir_lock
 
     if args.jobs is not None and args.jobs < 1:
         return _usage_error(f"--jobs must be at least 1, got {args.jobs}")
     if (args.executor == "dask") != (args.scheduler is not None):
         return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
-    if args.executor == "process" and not args.dry_run:
-        start_fork_server()   # the workers' imports, in the background while this process expands the files
     out = Path(args.out or DEFAULT_OUT)
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
+    with contextlib.ExitStack() as held:
+        try:
+            lock_now = not args.dry_run and out.parent.is_dir()
+            if lock_now:
+                held.enter_context(run_dir_lock(out))
+            return _batch(args, out, lock_later=held if not args.dry_run and not lock_now else None)
+        except OutDirError as exc:
+            return _usage_error(str(exc))
+
+
+def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack | None) -> int:
+    """:func:`cli_batch` once its arguments are checked and, unless ``lock_later`` is given (to take it into,
+    once the files are read), ``out``'s lock is held (or not needed: a dry run)."""
+    from dualarm.batch.executors import FMUSession, ProcessExecutor, start_fork_server
+    from dualarm.batch.store import RunStore, foreign_entries, plan_ids
+    from dualarm.batch.sweep import expand_files
+    from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+    from dualarm_fmu.build import build_fmu, built_source_sha256
+    from dualarm.results import run_dir_lock
+
+    if args.executor == "process" and not args.dry_run:
+        start_fork_server()   # the workers' imports, in the background while this process expands the files
     foreign = foreign_entries(out) if out.is_dir() else []
     if foreign:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
@@ -53,6 +75,8 @@ def cli_batch(args: argparse.Namespace) -> int:
         for error in exc.errors:
             print(error, file=sys.stderr)
         return EXIT_BAD_INPUT
+    if lock_later is not None:
+        lock_later.enter_context(run_dir_lock(out))
     fmu_path = build_fmu()
     sha = built_source_sha256(fmu_path)
     if sha is None:
@@ -96,11 +120,8 @@ def cli_batch(args: argparse.Namespace) -> int:
             executor.start(min(executor.size, len(todo)))   # workers load the FMU while this process goes on
 
     try:
-        with run_dir_lock(out):
-            result = run_batch(planned, out, executor, sha, force=args.force,
-                               progress=not args.json and sys.stderr.isatty())
-    except OutDirError as exc:
-        return _usage_error(str(exc))
+        result = run_batch(planned, out, executor, sha, force=args.force,
+                           progress=not args.json and sys.stderr.isatty())
     except KeyboardInterrupt as stop:
         counts = batch_counts(planned, out, sha, todo)
         print(f"{'terminated' if isinstance(stop, Terminated) else 'interrupted'}: " + counts.line(), file=sys.stderr)

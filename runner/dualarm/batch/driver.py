@@ -112,7 +112,8 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             bar.update(1)
             if outcome.status != "ok":
                 last = outcome.errors[-1].strip().splitlines() if outcome.errors else []
-                bar.write(f"run {outcome.run_id} {outcome.status}: " + (last[-1] if last else "no cause recorded"))
+                bar.write(f"run {outcome.run_id} {outcome.status}: " + (last[-1] if last else "no cause recorded"),
+                          file=sys.stderr)    # stdout carries the result only (JSON with --json)
 
         try:
             executor.run(tasks, record)

@@ -27,6 +27,7 @@ from scipy import stats
 from dualarm.batch import cell_map
 from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
+from dualarm.printable import printable
 from dualarm.results import RunDirError, write_text_atomic
 from dualarm.batch.sweep import PlannedRun
 from dualarm.plots import AXES, save_png
@@ -387,5 +388,5 @@ def write_summary(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStor
     csv_path = out / "summary.csv"
     write_text_atomic(csv_path, frame.to_csv(index=False))
     plots = write_plots(frame, out)
-    write_text_atomic(out / "summary.md", summary_markdown(frame, plots, out))
+    write_text_atomic(out / "summary.md", printable(summary_markdown(frame, plots, out)))
     return csv_path
