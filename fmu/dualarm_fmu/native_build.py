@@ -128,24 +128,34 @@ def sources_sha256(paths: Sequence[Path], extra: bytes = b"") -> str:
     return h.hexdigest()
 
 
-def model_library() -> tuple[Path, str]:
-    """The plant's equations as a shared library in the cache, and its sha256, checked before it is used.
+def cached_library(path: Path, sources: Sequence[Path], include_dirs: Sequence[Path] = (),
+                   defines: Sequence[str] = ()) -> tuple[Path, str]:
+    """The library ``path`` in the cache compiled from ``sources``, and its sha256, checked before it is used.
 
-    Keyed by the sources (``dualarm_model-<hash>.so``), with the sha256 of the library as built beside it
-    (``dualarm_model-<hash>.so.sha256``). The library is compiled when it is missing, and again when its
-    bytes no longer match that record (truncated, overwritten, a record missing): a damaged library is
-    rebuilt, never loaded (loading a truncated one kills the process with SIGBUS).
+    The sha256 of the library as built is kept beside it (``<name>.sha256``). The library is compiled
+    when it is missing, and again when its bytes no longer match that record (truncated, overwritten,
+    the record missing): a damaged library is rebuilt, never loaded (loading a truncated one kills the
+    process with SIGBUS). ``path`` carries the key of the sources (the caller's hash in its name).
 
     Raises NativeBuildError without a compiler, or when the library still does not match after a rebuild.
     """
-    digest = sources_sha256([*MODEL_SOURCES, *MODEL_HEADERS], " ".join(CFLAGS).encode())
-    path = cache_dir() / "native" / f"dualarm_model-{digest[:16]}.so"
     record = path.with_name(path.name + ".sha256")
     found = recorded_sha256(path, record)
     if found is None:
-        compile_shared(MODEL_SOURCES, path, include_dirs=[NATIVE_DIR], defines=["DA_EXPORT_MODEL"], record=record)
+        compile_shared(sources, path, include_dirs=include_dirs, defines=defines, record=record)
         found = recorded_sha256(path, record)
         if found is None:
             raise NativeBuildError(f"{path} does not match its record {record.name} right after it was built "
                                    "(another process replacing it?); try again")
     return path, found
+
+
+def model_library() -> tuple[Path, str]:
+    """The plant's equations as a shared library in the cache (``dualarm_model-<hash of the sources>.so``) and
+    its sha256, checked against the one recorded when it was built (:func:`cached_library`).
+
+    Raises NativeBuildError without a compiler.
+    """
+    digest = sources_sha256([*MODEL_SOURCES, *MODEL_HEADERS], " ".join(CFLAGS).encode())
+    return cached_library(cache_dir() / "native" / f"dualarm_model-{digest[:16]}.so", MODEL_SOURCES,
+                          include_dirs=[NATIVE_DIR], defines=["DA_EXPORT_MODEL"])

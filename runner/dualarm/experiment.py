@@ -57,7 +57,7 @@ from dualarm.config import ConfigError, ControllerSpec, ExperimentConfig, load_e
 from dualarm.controllers import Measurement, Reference
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm_fmu.build import build_fmu
+from dualarm_fmu.build import FMUDamaged, build_fmu
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.native_model import loaded_library_sha256
 from dualarm.report import write_report
@@ -466,6 +466,9 @@ def cli_run(args: Any) -> int:
         result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
     except OutDirError as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except FMUDamaged as exc:   # changed between its check (or rebuild) and its load: nothing was written
+        print(f"dualarm run: the FMU changed after it was checked: {exc}; run again to rebuild it", file=sys.stderr)
         return EXIT_BAD_INPUT
     for line in stability_warnings(result.metrics["stability"]):
         print(f"warning: {line}", file=sys.stderr)

@@ -30,11 +30,12 @@ from pathlib import Path
 
 import numpy as np
 from dualarm_plant import Plant, flat
-from fmpy import extract, read_model_description
+from fmpy import read_model_description
 
 from ..fmi import PlantFMU
-from dualarm_fmu.build import build_fmu
-from dualarm_fmu.native_build import cache_dir, compile_shared, sources_sha256
+from dualarm_fmu.archive import extract
+from dualarm_fmu.build import build_fmu, load_fmu
+from dualarm_fmu.native_build import cache_dir, cached_library, sources_sha256
 
 H = 1e-3
 PARAMETERS = {"gravity": 0.0}
@@ -47,19 +48,19 @@ def native_c_step_us(fmu_path: Path, steps: int = 20000, repeats: int = 5) -> fl
     import fmpy
 
     include = Path(fmpy.__file__).parent / "c-code"
-    library = cache_dir() / "native" / f"fmu_loop-{sources_sha256([C_LOOP])[:16]}.so"
-    if not library.exists():
-        compile_shared([C_LOOP], library, include_dirs=[include])
+    library, _ = cached_library(cache_dir() / "native" / f"fmu_loop-{sources_sha256([C_LOOP])[:16]}.so", [C_LOOP],
+                                include_dirs=[include])
     bench = ctypes.CDLL(str(library)).da_bench_fmu
     vrs = ctypes.c_uint * 31
     bench.argtypes = [ctypes.c_char_p, ctypes.c_char_p, ctypes.c_int, ctypes.c_double, vrs, vrs, ctypes.c_uint]
     bench.restype = ctypes.c_double
-    md = read_model_description(str(fmu_path))
-    refs = {v.name: v.valueReference for v in md.modelVariables}
-    vr_in = vrs(*(refs[s.name] for sig in flat.INPUTS for s in sig.scalars()))
-    vr_out = vrs(*(refs[s.name] for sig in flat.OUTPUTS for s in sig.scalars()))
     with tempfile.TemporaryDirectory(prefix="dualarm_bench_") as tmp:
-        so = str(Path(extract(str(fmu_path), unzipdir=tmp)) / "binaries" / "linux64" / "DualArmPlant.so").encode()
+        extract(load_fmu(fmu_path).archive, Path(tmp))     # checked, as PlantFMU loads it
+        md = read_model_description(tmp)
+        refs = {v.name: v.valueReference for v in md.modelVariables}
+        vr_in = vrs(*(refs[s.name] for sig in flat.INPUTS for s in sig.scalars()))
+        vr_out = vrs(*(refs[s.name] for sig in flat.OUTPUTS for s in sig.scalars()))
+        so = str(Path(tmp) / "binaries" / "linux64" / "DualArmPlant.so").encode()
         times = [bench(so, md.guid.encode(), steps, H, vr_in, vr_out, refs["gravity"]) for _ in range(repeats)]
     if min(times) < 0:
         raise RuntimeError(f"the C loop failed (code {min(times)})")
