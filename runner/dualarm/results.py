@@ -40,7 +40,6 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
-from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -92,6 +91,8 @@ def files_under(folder: Path) -> set[str]:
 def read_manifest(folder: Path) -> dict[str, int] | None:
     """The files (relative path -> size in bytes) our manifest in ``folder`` lists, or None if it has
     no valid manifest of ours."""
+    from dualarm.config.loading import FileProblem, load_record   # here: the config package takes seconds to
+                                                                  # import, and a batch locks before that
     try:
         data = load_record(Path(folder) / MANIFEST)
     except FileProblem:

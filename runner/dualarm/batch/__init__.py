@@ -14,7 +14,6 @@ import sys
 from pathlib import Path
 
 from dualarm.cli import EXIT_BAD_INPUT, EXIT_OK, EXIT_RUN_FAILED
-from dualarm.config import ConfigError
 
 DEFAULT_OUT = Path("reports/batch")
 
@@ -59,6 +58,7 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
     from dualarm.batch.store import RunStore, foreign_entries, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+    from dualarm.config import ConfigError
     from dualarm_fmu.build import build_fmu, built_source_sha256
     from dualarm.results import run_dir_lock
 
