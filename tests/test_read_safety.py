@@ -11,6 +11,7 @@ from __future__ import annotations
 import hashlib
 import json
 import os
+import shutil
 import subprocess
 import sys
 import tempfile
@@ -193,15 +194,19 @@ def _bombs(fmu_path: Path, tmp_path: Path) -> dict[str, tuple[Path, str]]:
 
 
 def test_damaged_fmus_are_found_refused_at_load_and_rebuilt_leaving_no_temp_folder(fmu_path, tmp_path,
-                                                                                     private_tmp):
+                                                                                     private_tmp, monkeypatch):
+    monkeypatch.setenv("DUALARM_CACHE_DIR", str(tmp_path / "cache"))
+    cached = default_path("native")
+    cached.parent.mkdir(parents=True)
     assert fmu_problem(fmu_path) is None
     for name, (path, expected) in _bombs(fmu_path, tmp_path).items():
         assert expected in (fmu_problem(path) or ""), (name, fmu_problem(path))
         with pytest.raises(FMUDamaged, match="^" + str(path)):
             PlantFMU(path)
         assert not any(private_tmp.iterdir()), f"{name}: a temporary folder was left"
-        build_fmu(path, backend="native")
-        assert fmu_problem(path) is None and fmu_sha256(path) == fmu_sha256(fmu_path), f"{name}: rebuilt"
+        shutil.copyfile(path, cached)                   # the same damage in the cache: rebuilt by the next build
+        assert build_fmu(backend="native") == cached
+        assert fmu_problem(cached) is None and fmu_sha256(cached) == fmu_sha256(fmu_path), f"{name}: rebuilt"
     assert not Path("/tmp/dualarm-planted").exists()
 
 
