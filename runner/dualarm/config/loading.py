@@ -24,6 +24,9 @@ the line) when it
   key, a duplicate key, or a merge key ``<<`` (not supported: the message names it and its line;
   write the keys out instead).
 
+Numbers are read as YAML 1.2 reads them: ``1.0e4`` and ``1e-3`` are floats (:data:`YAML12_FLOAT`), not
+the strings of PyYAML's YAML 1.1 rules.
+
 JSON records are parsed by :mod:`json` from at most their bound's bytes and then walked (no recursion)
 to check their depth and node count.
 """
@@ -145,6 +148,28 @@ def _construct_mapping(loader: _BoundedLoader, node: yaml.MappingNode, deep: boo
 
 
 _BoundedLoader.add_constructor(yaml.resolver.BaseResolver.DEFAULT_MAPPING_TAG, _construct_mapping)
+
+
+#: Numbers with an exponent that YAML 1.2 (and JSON) read as floats but PyYAML's YAML 1.1 rules leave as
+#: strings: an exponent without a sign or a mantissa without a dot (``1.0e4``, ``1e-3``, ``2E5``).
+YAML12_FLOAT = re.compile(r"^[-+]?(?:[0-9][0-9_]*(?:\.[0-9_]*)?|\.[0-9_]+)[eE][-+]?[0-9]+$")
+
+
+def _read_yaml12_floats(loader: type[yaml.SafeLoader] | type[yaml.SafeDumper]) -> None:
+    """Make ``loader`` (or a dumper's quoting) resolve :data:`YAML12_FLOAT` as floats, so that the values ``validate`` checks and those
+    the JSON Schema is given are the same numbers (``dualarm schema``; a string is never a number to either)."""
+    loader.add_implicit_resolver("tag:yaml.org,2002:float", YAML12_FLOAT, list("-+0123456789."))
+
+
+_read_yaml12_floats(_BoundedLoader)
+
+
+class SafeDumper(yaml.SafeDumper):
+    """``yaml.SafeDumper`` that quotes a string this module's loader would read as a float (``"1e3"``), so that
+    what is written reads back as it was."""
+
+
+_read_yaml12_floats(SafeDumper)
 
 
 class FileProblem(ValueError):
