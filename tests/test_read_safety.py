@@ -28,7 +28,7 @@ import dualarm.batch.executors
 import dualarm.batch.sweep
 import dualarm_fmu.build
 from dualarm.cli import main
-from dualarm.config import ConfigError, load_experiment
+from dualarm.config import ConfigError, load_experiment, load_raw
 from dualarm.config.loading import MAX_DEPTH, MAX_NODES, Bounds, FileProblem, _BoundedLoader, load_record
 from dualarm.experiment import versions
 from dualarm.fmi import PlantFMU
@@ -70,13 +70,20 @@ def test_a_flat_megabyte_list_is_refused_before_anything_is_composed(tmp_path, m
         assert len(error) < 700, "the message shows a prefix of the value, not the megabyte"
 
 
-def test_merge_keys_are_refused_naming_the_key_and_line(tmp_path, capsys):
+def test_merge_keys_are_supported_and_counted(tmp_path, capsys):
     path = tmp_path / "merge.yaml"
-    path.write_text("name: t\nbase: &b {type: ftsmc}\ncontrollers:\n  - name: f\n    <<: *b\n")
-    assert main(["validate", str(path)]) == 2
-    err = capsys.readouterr().err
-    assert f"{path}: line 5: expected valid YAML, got the merge key << (merge keys are not supported" in err, err
-    assert "could not determine a constructor" not in err
+    path.write_text("name: t\nbase: &b {type: ftsmc, K2: [1, 1, 1, 1, 1, 1]}\ncontrollers:\n"
+                    "  - {name: f, <<: *b, K2: [2, 2, 2, 2, 2, 2]}\n")
+    raw = load_raw(path)
+    assert raw["controllers"] == [{"name": "f", "type": "ftsmc", "K2": [2] * 6}], "the key written beside wins"
+    assert "could not determine a constructor" not in capsys.readouterr().err
+    bomb = tmp_path / "merge_bomb.yaml"      # merged aliases count as what they stand for
+    small = "name: t\n" + CONTROLLERS + "x: " + _bomb(levels=4) + "\n"          # 12 345 nodes: loads
+    bomb.write_text(small)
+    load_raw(bomb)
+    bomb.write_text(small + "".join(f"y{i}: {{<<: {{k: *a3}}}}\n" for i in range(9)))   # 9 x 11 111 more
+    with pytest.raises(ConfigError, match=f"a document of more than {MAX_NODES} YAML nodes"):
+        load_raw(bomb)
 
 
 @pytest.mark.parametrize("text, expected", [

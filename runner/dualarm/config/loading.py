@@ -21,8 +21,10 @@ the line) when it
   would expand to a billion items, or a flat list of a megabyte, is refused in a fraction of a
   second; a document within the bounds is then parsed again and composed);
 - has an alias that refers to its own anchor (a recursive value), a mapping or list used as a
-  key, a duplicate key, or a merge key ``<<`` (not supported: the message names it and its line;
-  write the keys out instead).
+  key, or a duplicate key.
+
+Merge keys (``<<: *defaults``, as in ``benchmarks/oscillation_cases.yaml``) are supported: the keys written
+beside one take precedence over the merged ones, and a merged alias counts as the nodes it stands for.
 
 JSON records are parsed by :mod:`json` from at most their bound's bytes and then walked (no recursion)
 to check their depth and node count.
@@ -134,8 +136,7 @@ def _construct_mapping(loader: _BoundedLoader, node: yaml.MappingNode, deep: boo
             raise ConstructorError(None, None, f"a {kind} as a key (keys are names or numbers)",
                                    key_node.start_mark)
         if key_node.tag == _MERGE_TAG:
-            raise ConstructorError(None, None, f"the merge key {key_node.value} (merge keys are not supported: "
-                                               "write the keys out)", key_node.start_mark)
+            continue          # merged by SafeConstructor below; the keys written beside it take precedence
         key = loader.construct_object(key_node, deep=deep)
         if key in seen:
             raise ConstructorError(None, None, f"duplicate key {key!r:.200} (first on line {seen[key] + 1})",
