@@ -44,10 +44,10 @@ import pandas as pd
 import yaml
 
 from dualarm.config import load_raw, validate
+from dualarm.config.loading import load_record
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import AXES
-from dualarm.metrics_file import read_metrics
 from dualarm.results import write_text_atomic
 
 ROOT = Path(__file__).resolve().parents[3]
@@ -165,7 +165,7 @@ def _runs(out: Path) -> list[dict]:
         path = out / "runs" / str(r["run_id"]) / "metrics.json"
         if not path.is_file():
             continue
-        metrics = read_metrics(path)
+        metrics = load_record(path)     # bounded, as every file read back from a batch
         window = bool(r.get("start_off_path"))
         result = {"case": r.get("sweep:case"), "setting": r.get("sweep:description"),
                   "networks": (metrics.get("networks") or {}).get(NETWORK)}
