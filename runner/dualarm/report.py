@@ -14,17 +14,19 @@ import math
 import os
 import sys
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
-import yaml
 from pydantic import ValidationError
 
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
+from dualarm.printable import printable
 from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
@@ -87,13 +89,14 @@ class RunRecord:
         return next((r for r, n in self.paper.items() if n == name), None)
 
 
-def _read_structured(path: Path, loader) -> dict:
-    if not path.is_file():
-        raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}")
+def _read_structured(path: Path) -> dict:
+    """A mapping from a YAML or JSON file of the run folder, read within the record bounds."""
     try:
-        data = loader(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+        data = load_record(path)
+    except FileProblem as exc:
+        if exc.missing:
+            raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}") from None
+        raise RunDirError(str(exc)) from None
     if not isinstance(data, dict):
         raise RunDirError(f"{path}: expected a mapping, got {type(data).__name__}")
     return data
@@ -114,8 +117,8 @@ def load_run(run_dir: Path) -> RunRecord:
     problem = damage(run_dir) if read_manifest(run_dir) is not None else None
     if problem is not None:
         raise RunDirError(f"{run_dir} is damaged: {problem}")
-    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
-    versions = _read_structured(run_dir / "versions.json", json.loads)
+    config = _read_structured(run_dir / "config.yaml")
+    versions = _read_structured(run_dir / "versions.json")
     metrics = read_metrics(run_dir / "metrics.json")
     names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
     if not names:
@@ -489,12 +492,24 @@ def _origin(simulated: bool) -> str:
             "of the simulation that wrote them (versions at the end).")
 
 
+def _version_note(record: RunRecord) -> list[str]:
+    """A note when the run folder was written by another dualarm version than the one drawing this report."""
+    written_by, running = record.versions.get("dualarm"), metadata.version("dualarm")
+    if written_by == running:
+        return []
+    shown = f"dualarm {_show(written_by)}" if isinstance(written_by, str) else "an unknown dualarm version"
+    return [f"Note: this folder was written by {shown}; this report is drawn by dualarm {running}. The results "
+            "are the saved ones; the report's sections, checks and wording are those of the version drawing it.", ""]
+
+
 def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, Path],
                     animation: Path | None, *, simulated: bool = False) -> str:
     """The text of report.md (depends only on the run directory's files, the drawn file names and whether
-    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``)."""
+    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``, and on the
+    version drawing it when that is not the version that wrote the folder). Control characters from the
+    config or the saved files are written as escapes (:func:`dualarm.printable.printable`)."""
     name = record.config.get("name", record.run_dir.name)
-    lines = [f"# {name}", "", _origin(simulated), ""]
+    lines = [f"# {name}", "", _origin(simulated), ""] + _version_note(record)
     lines += _what_ran(record)
     lines += _results(record) + window_lines(record) + stability_lines(record)
     lines += _closeness(record) + (magnitude_lines(record) if record.paper else [])
@@ -503,7 +518,7 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
     lines += _assumptions(record, params)
     lines += _figures(record, plots, animation)
     lines += _versions(record)
-    return "\n".join(lines)
+    return printable("\n".join(lines))
 
 
 # ------------------------------------------------------------------------------ entry points

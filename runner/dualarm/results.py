@@ -40,7 +40,6 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
-from dualarm.config.loading import SafeDumper
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -92,9 +91,11 @@ def files_under(folder: Path) -> set[str]:
 def read_manifest(folder: Path) -> dict[str, int] | None:
     """The files (relative path -> size in bytes) our manifest in ``folder`` lists, or None if it has
     no valid manifest of ours."""
+    from dualarm.config.loading import FileProblem, load_record   # here: the config package takes seconds to
+                                                                  # import, and a batch locks before that
     try:
-        data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
-    except (OSError, ValueError):
+        data = load_record(Path(folder) / MANIFEST)
+    except FileProblem:
         return None
     files = data.get("files") if isinstance(data, dict) else None
     if data.get("written_by") != WRITTEN_BY or not isinstance(files, dict) \
@@ -276,6 +277,7 @@ def write_timeseries(path: Path, header: Sequence[str], data: np.ndarray) -> Pat
 
 def write_config(path: Path, resolved: Mapping) -> Path:
     """``config.yaml``: the resolved config, loadable again with ``dualarm.config.load_raw``."""
+    from dualarm.config.loading import SafeDumper   # here: see read_manifest
     return write_text_atomic(path, yaml.dump(dict(resolved), Dumper=SafeDumper, sort_keys=False, allow_unicode=True))
 
 
