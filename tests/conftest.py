@@ -38,7 +38,7 @@ def any_fmu(request: pytest.FixtureRequest) -> tuple[str, Path]:
 @pytest.fixture()
 def use_fmu(monkeypatch: pytest.MonkeyPatch, fmu_path: Path) -> Path:
     """``dualarm run`` uses the session's FMU instead of building its own."""
-    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
+    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda fmi=2: fmu_path)
     return fmu_path
 
 

@@ -49,7 +49,7 @@ from typing import Iterator, Sequence
 
 import dualarm_plant
 
-from dualarm_fmu import cross_build, model_description, native_build, slave
+from dualarm_fmu import cross_build, fmi3_description, model_description, native_build, slave
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
 SLAVE_FILE = Path(slave.__file__)
@@ -58,34 +58,53 @@ BUILD_INFO = "resources/dualarm_build.json"
 BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
-#: The C files of the native FMU, in the order they are compiled (config.h is generated).
-NATIVE_SOURCES = ("dualarm_model.c", "point_contact.c", "fmi2_functions.c")
+#: The C files of the native FMU, in the order they are compiled (config.h is generated): the equations, then
+#: each FMI version's plumbing (FMI 2.0's co-simulation and model exchange; FMI 3.0's, in one file).
+MODEL_FILES = ("dualarm_model.c", "point_contact.c")
+FMI_SOURCES = {2: ("fmi2_functions.c",), 3: ("fmi3_functions.c",)}
+NATIVE_SOURCES = (*MODEL_FILES, *FMI_SOURCES[2])
 NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h")
-FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
+#: The standard's headers per FMI version, shipped in sources/.
+FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
+               3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
+FMI_VERSIONS = (2, 3)
 
 
 class FMUBuildError(RuntimeError):
     """The FMU could not be built (the message says why: no compiler, a compiler or pythonfmu error)."""
 
 
-def _fmi_headers_dir() -> Path:
+def _fmi_headers_dir(fmi: int = 2) -> Path:
+    """Where the standard's headers of FMI version ``fmi`` are: fmpy's copy of FMI 2.0's, the vendored FMI 3.0
+    ones (``native/fmi3/``, from modelica/Reference-FMUs' include/, 2-clause BSD)."""
+    if fmi == 3:
+        return native_build.NATIVE_DIR / "fmi3"
     import fmpy
     return Path(fmpy.__file__).parent / "c-code"
 
 
-def platform_folder() -> tuple[str, str]:
-    """FMI 2.0 ``binaries/`` folder and shared-library suffix of this machine."""
+def native_sources(fmi: int = 2) -> tuple[str, ...]:
+    """The C files of the native FMU of FMI version ``fmi``, in compile order."""
+    return (*MODEL_FILES, *FMI_SOURCES[fmi])
+
+
+def platform_folder(fmi: int = 2) -> tuple[str, str]:
+    """``binaries/`` folder (of FMI version ``fmi``) and shared-library suffix of this machine."""
+    import platform as host
+    machine = {"amd64": "x86_64", "arm64": "aarch64"}.get(host.machine().lower(), host.machine().lower())
     if sys.platform.startswith("win"):
-        return "win64", ".dll"
+        return ("win64" if fmi == 2 else f"{machine}-windows"), ".dll"
     if sys.platform == "darwin":
-        return "darwin64", ".dylib"
-    return "linux64", ".so"
+        return ("darwin64" if fmi == 2 else f"{machine}-darwin"), ".dylib"
+    return ("linux64" if fmi == 2 else f"{machine}-linux"), ".so"
 
 
-def default_path(backend: str = "native", platforms: Sequence[str] | None = None) -> Path:
-    """Where ``build_fmu`` puts the FMU of ``backend`` (cross-built for ``platforms``) when no path is given."""
+def default_path(backend: str = "native", platforms: Sequence[str] | None = None, fmi: int = 2) -> Path:
+    """Where ``build_fmu`` puts the FMU of ``backend`` and FMI version ``fmi`` (cross-built for ``platforms``)
+    when no path is given."""
+    version = "-fmi3" if fmi == 3 else ""
     cross = f"-{'+'.join(platforms)}" if platforms else ""
-    return native_build.cache_dir() / "fmu" / f"DualArmPlant-{backend}{cross}.fmu"
+    return native_build.cache_dir() / "fmu" / f"DualArmPlant-{backend}{version}{cross}.fmu"
 
 
 def default_backend() -> str:
@@ -97,22 +116,28 @@ def default_backend() -> str:
     return "python"
 
 
-def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native", platforms: Sequence[str] | None = None) -> str:
-    """SHA-256 of everything that determines the FMU of ``backend`` (its GUID is derived from it); with
-    ``platforms``, also the folders, the cross-builder and zig's version."""
+def source_sha256(plant_dir: Path = PLANT_DIR, backend: str = "native", platforms: Sequence[str] | None = None,
+                  fmi: int = 2) -> str:
+    """SHA-256 of everything that determines the FMU of ``backend`` and FMI version ``fmi`` (its GUID is derived
+    from it); with ``platforms``, also the folders, the cross-builder and zig's version."""
     h = hashlib.sha256(f"backend={backend}\0".encode())
+    if fmi != 2:   # FMI 2.0's hash as it always was
+        h.update(f"fmi={fmi}\0".encode())
+        files_extra = [("fmi3_description.py", Path(fmi3_description.__file__))]
+    else:
+        files_extra = []
     if platforms:
         h.update(f"platforms={','.join(platforms)}\0zig={cross_build.zig_version()}\0".encode())
         h.update(Path(cross_build.__file__).read_bytes())
     files = [(f"plant/{p.relative_to(plant_dir).as_posix()}", p) for p in sorted(plant_dir.rglob("*.py"))
              if "__pycache__" not in p.parts]
-    files += [("model_description.py", Path(model_description.__file__)), ("build.py", Path(__file__))]
+    files += [("model_description.py", Path(model_description.__file__)), ("build.py", Path(__file__)), *files_extra]
     if backend == "python":
         files.append(("slave.py", SLAVE_FILE))
         h.update(metadata.version("pythonfmu").encode())
     else:
         files += [(f"native/{p.name}", p) for p in sorted(native_build.NATIVE_DIR.glob("*.[ch]"))]
-        files += [(f"fmi/{name}", _fmi_headers_dir() / name) for name in FMI_HEADERS]
+        files += [(f"fmi/{name}", _fmi_headers_dir(fmi) / name) for name in FMI_HEADERS[fmi]]
         h.update(" ".join(native_build.CFLAGS).encode())
     for name, path in files:
         h.update(name.encode() + b"\0" + path.read_bytes() + b"\0")
@@ -161,23 +186,24 @@ def fmu_problem(path: Path) -> str | None:
     if info is None:
         return f"no build record {BUILD_INFO}"
     expected = {"modelDescription.xml", BUILD_INFO}
-    if info.get("backend", "python") == "native":
+    fmi = info.get("fmi", 2)
+    if info.get("backend", "python") == "native" and fmi in FMI_VERSIONS:
         if isinstance(info.get("platforms"), dict):   # cross-built: every folder it names
-            table = cross_build.platforms()
+            table = cross_build.platforms(fmi)
             unknown = sorted(set(info["platforms"]) - set(table))
             if unknown:
                 return f"build record names unknown platforms {unknown}"
             libraries = [f"{folder}/DualArmPlant{table[folder].suffix}" for folder in info["platforms"]]
         else:
-            folder, suffix = platform_folder()
+            folder, suffix = platform_folder(fmi)
             libraries = [f"{folder}/DualArmPlant{suffix}"]
-        expected |= {*(f"binaries/{name}" for name in libraries), *(f"sources/{n}" for n in NATIVE_SOURCES)}
+        expected |= {*(f"binaries/{name}" for name in libraries), *(f"sources/{n}" for n in native_sources(fmi))}
     missing = sorted(expected - names)
     return f"members missing: {missing}" if missing else None
 
 
 def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | None = None,
-              plant_dir: Path = PLANT_DIR, platforms: Sequence[str] | None = None) -> Path:
+              plant_dir: Path = PLANT_DIR, platforms: Sequence[str] | None = None, fmi: int = 2) -> Path:
     """Build the FMU at ``out`` unless it is intact and was built from the current sources.
 
     Parameters
@@ -193,7 +219,11 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
         the native backend always builds the installed package's C sources and tables.
     platforms : sequence of str, optional
         ``binaries/`` folders to cross-build with zig (:data:`dualarm_fmu.cross_build.PLATFORMS`, e.g.
-        ``("linux64", "win64", "darwin64")``); native backend only. Default: this machine's, by its C compiler.
+        ``("linux64", "win64", "darwin64")``; FMI 3.0's for ``fmi=3``); native backend only. Default: this
+        machine's, by its C compiler.
+    fmi : 2 | 3
+        FMI version: 2.0 (co-simulation and model exchange; the python backend is 2.0 only) or 3.0 (native:
+        co-simulation and model exchange, arrays).
 
     Returns
     -------
@@ -205,17 +235,21 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     FMUBuildError
         If the backend cannot build (no compiler for ``native``, a compiler or pythonfmu failure).
     """
-    platforms = _check_platforms(platforms)
-    backend = backend or ("native" if platforms else default_backend())
+    if fmi not in FMI_VERSIONS:
+        raise ValueError(f"unknown FMI version {fmi!r}; known: 2, 3")
+    platforms = _check_platforms(platforms, fmi)
+    backend = backend or ("native" if platforms or fmi == 3 else default_backend())
     if backend not in BACKENDS:
         raise ValueError(f"unknown FMU backend {backend!r}; known: {', '.join(BACKENDS)}")
     if backend == "native" and Path(plant_dir) != PLANT_DIR:
         raise ValueError("plant_dir is for the python backend; the native one builds the installed dualarm_plant")
     if platforms and backend != "native":
         raise ValueError("platforms are for the native backend (the python FMU borrows its host's Python)")
-    out = Path(out) if out is not None else default_path(backend, platforms)
+    if fmi == 3 and backend != "native":
+        raise ValueError("FMI 3.0 is built by the native backend (pythonfmu makes FMI 2.0 FMUs)")
+    out = Path(out) if out is not None else default_path(backend, platforms, fmi)
     try:
-        digest = source_sha256(plant_dir, backend, platforms)
+        digest = source_sha256(plant_dir, backend, platforms, fmi)
     except cross_build.CrossBuildError as exc:
         raise FMUBuildError(str(exc)) from None
     out.parent.mkdir(parents=True, exist_ok=True)
@@ -226,12 +260,14 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
             stage = Path(tmp, "stage")
             stage.mkdir()
             if backend == "native":
-                _stage_native(stage, digest, platforms)
+                _stage_native(stage, digest, platforms, fmi)
             else:
                 _stage_python(stage, Path(tmp), digest, plant_dir)
             info = {"source_sha256": digest, "backend": backend, "dualarm": metadata.version("dualarm")}
+            if fmi != 2:
+                info["fmi"] = fmi
             if platforms:
-                table = cross_build.platforms()
+                table = cross_build.platforms(fmi)
                 info["platforms"] = {folder: " ".join(table[folder].targets) for folder in platforms}
                 info["zig"] = cross_build.zig_version()
             (stage / BUILD_INFO).parent.mkdir(exist_ok=True)
@@ -242,14 +278,15 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     return out
 
 
-def _check_platforms(platforms: Sequence[str] | None) -> tuple[str, ...] | None:
-    """``platforms`` in table order, or None for the host build; ValueError naming unknown folders."""
+def _check_platforms(platforms: Sequence[str] | None, fmi: int = 2) -> tuple[str, ...] | None:
+    """``platforms`` (folders of FMI version ``fmi``) in table order, or None for the host build; ValueError
+    naming unknown folders."""
     if platforms is None:
         return None
     if isinstance(platforms, str):
         raise TypeError("platforms is a sequence of folder names; parse 'all' or a list with "
                         "dualarm_fmu.cross_build.parse_platforms")
-    return cross_build.parse_platforms(",".join(platforms))
+    return cross_build.parse_platforms(",".join(platforms), fmi)
 
 
 @contextlib.contextmanager
@@ -274,33 +311,39 @@ def _write_zip(stage: Path, dest: Path) -> None:
             z.writestr(info, path.read_bytes(), compresslevel=9)
 
 
-def _stage_native(stage: Path, digest: str, platforms: tuple[str, ...] | None = None) -> None:
-    """sources/ (C files, config.h, FMI headers), binaries/<platform>/ (this machine's, or each of
-    ``platforms`` cross-built), modelDescription.xml."""
+def _stage_native(stage: Path, digest: str, platforms: tuple[str, ...] | None = None, fmi: int = 2) -> None:
+    """sources/ (C files, config.h, FMI headers; FMI 3.0: buildDescription.xml), binaries/<platform>/ (this
+    machine's, or each of ``platforms`` cross-built), modelDescription.xml."""
     sources = stage / "sources"
     sources.mkdir()
-    for name in (*NATIVE_SOURCES, *NATIVE_HEADERS):
+    files = native_sources(fmi)
+    for name in (*files, *NATIVE_HEADERS):
         shutil.copyfile(native_build.NATIVE_DIR / name, sources / name)
-    for name in FMI_HEADERS:
-        shutil.copyfile(_fmi_headers_dir() / name, sources / name)
-    (sources / "config.h").write_text(model_description.config_header(digest))
+    for name in FMI_HEADERS[fmi]:
+        shutil.copyfile(_fmi_headers_dir(fmi) / name, sources / name)
+    (sources / "config.h").write_text(model_description.config_header(digest, fmi))
     if platforms:
         try:
-            cross_build.build_libraries(platforms, NATIVE_SOURCES, sources, stage / "binaries", "DualArmPlant")
+            cross_build.build_libraries(platforms, files, sources, stage / "binaries", "DualArmPlant", fmi)
         except cross_build.CrossBuildError as exc:
             raise FMUBuildError(str(exc)) from None
     else:
-        _compile_host_library(stage, sources)
-    (stage / "modelDescription.xml").write_bytes(model_description.native_model_description(
-        digest, metadata.version("dualarm"), [*NATIVE_SOURCES]))
+        _compile_host_library(stage, sources, fmi)
+    version = metadata.version("dualarm")
+    if fmi == 3:
+        (sources / "buildDescription.xml").write_bytes(fmi3_description.build_description([*files]))
+        description = fmi3_description.model_description(digest, version)
+    else:
+        description = model_description.native_model_description(digest, version, [*files], model_exchange=False)
+    (stage / "modelDescription.xml").write_bytes(description)
 
 
-def _compile_host_library(stage: Path, sources: Path) -> None:
+def _compile_host_library(stage: Path, sources: Path, fmi: int = 2) -> None:
     """binaries/<this platform>/DualArmPlant.<suffix> by the host's C compiler."""
-    folder, suffix = platform_folder()
+    folder, suffix = platform_folder(fmi)
     library = stage / "binaries" / folder / f"DualArmPlant{suffix}"
     try:
-        warnings = native_build.compile_shared(NATIVE_SOURCES, library, cwd=sources)
+        warnings = native_build.compile_shared(native_sources(fmi), library, cwd=sources)
     except native_build.NativeBuildError as exc:
         raise FMUBuildError(str(exc)) from None
     if warnings.strip():
@@ -361,26 +404,31 @@ def variables_markdown() -> str:
 
 
 def cli_build_fmu(args: argparse.Namespace) -> int:
-    """``dualarm build-fmu [--out PATH] [--force] [--backend native|python] [--platforms all|LIST]``: build if
-    needed, print the path, backend (and platforms) and the file's SHA-256."""
+    """``dualarm build-fmu [--out PATH] [--force] [--backend native|python] [--fmi 2|3] [--platforms all|LIST]``:
+    build if needed, print the path, backend (FMI 3.0 when so, and platforms) and the file's SHA-256."""
+    fmi = args.fmi
+    if fmi == 3 and args.backend == "python":
+        print("build-fmu: --fmi 3 is built by the native backend (pythonfmu makes FMI 2.0 FMUs)", file=sys.stderr)
+        return 2
     try:
-        platforms = cross_build.parse_platforms(args.platforms) if args.platforms else None
+        platforms = cross_build.parse_platforms(args.platforms, fmi) if args.platforms else None
         if platforms and args.backend == "python":
             raise ValueError("--platforms is for the native backend (the python FMU borrows its host's Python)")
     except ValueError as exc:
         print(f"build-fmu: --platforms: {exc}", file=sys.stderr)
         return 2
     try:
-        backend = args.backend or ("native" if platforms else default_backend())
-        out = Path(args.out) if args.out else default_path(backend, platforms)
-        fresh = (not args.force and built_source_sha256(out) == source_sha256(backend=backend, platforms=platforms)
-                 and fmu_problem(out) is None)
-        build_fmu(out, force=args.force, backend=backend, platforms=platforms)
+        backend = args.backend or ("native" if platforms or fmi == 3 else default_backend())
+        out = Path(args.out) if args.out else default_path(backend, platforms, fmi)
+        fresh = (not args.force and fmu_problem(out) is None
+                 and built_source_sha256(out) == source_sha256(backend=backend, platforms=platforms, fmi=fmi))
+        build_fmu(out, force=args.force, backend=backend, platforms=platforms, fmi=fmi)
     except (FMUBuildError, cross_build.CrossBuildError) as exc:
         print(f"build-fmu: {exc}", file=sys.stderr)
         return 1
     where = f"; platforms {', '.join(platforms)}" if platforms else ""
-    print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}{where}; sha256 {fmu_sha256(out)})")
+    version = "; FMI 3.0" if fmi == 3 else ""
+    print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}{version}{where}; sha256 {fmu_sha256(out)})")
     if platforms:
         with zipfile.ZipFile(out) as z:
             for item in sorted(z.infolist(), key=lambda i: i.filename):

@@ -16,7 +16,7 @@
 from __future__ import annotations
 
 import math
-from dataclasses import replace
+from dataclasses import dataclass, replace
 from functools import lru_cache
 from xml.etree import ElementTree as ET
 
@@ -43,6 +43,8 @@ INPUT_SCALARS = [s for sig in flat.INPUTS for s in sig.scalars()]
 OUTPUT_SCALARS = [s for sig in flat.OUTPUTS for s in sig.scalars()]
 VR_OUTPUTS = len(INPUT_SCALARS)
 VR_PARAMETERS = VR_OUTPUTS + len(OUTPUT_SCALARS)
+#: FMI 3.0's independent variable ``time`` (FMI 2.0 has none): the value reference after the flat table's.
+VR_TIME = VR_PARAMETERS + len(flat.PARAMETERS)
 
 # flat's checks as model-description ranges
 _RANGES = {"positive": ("0", None), "nonnegative": ("0", None), "sign": ("-1", "1"), "above_one": ("1", None)}
@@ -99,8 +101,104 @@ def initial_dependencies() -> dict[str, tuple[str, ...]]:
     return {n: tuple(v) for n, v in depends.items()}
 
 
+@dataclass(frozen=True)
+class Variable:
+    """One signal or field of :mod:`dualarm_plant.flat` as the model descriptions declare it.
+
+    FMI 2.0 declares it as its ``scalars`` (value references ``vr``, ``vr + 1``, ...); FMI 3.0 as one array
+    of ``shape`` with value reference ``vr`` when every element has one unit (:attr:`is_array`), else as the
+    same scalars. Either way the value reference of element k is ``vr + k`` in the C's flat table.
+
+    Attributes
+    ----------
+    name : the stem (``tau``, ``link_lengths``)
+    vr : value reference of the first element
+    shape : () for a scalar, (6,) for ``q``, (2, 3) for ``link_lengths``
+    scalars : the elements in C order (FMI 2.0 names, units, descriptions)
+    description : what the whole variable is
+    causality : "input", "output" or "parameter"
+    variability : "continuous" or "fixed"
+    initial : "calculated" for outputs, else None (the default of the causality)
+    starts : the elements' start values (``repr``), or None (outputs)
+    low, high : the declared range (``min``, ``max``) of every element, or None
+    """
+
+    name: str
+    vr: int
+    shape: tuple[int, ...]
+    scalars: tuple[flat.Scalar, ...]
+    description: str
+    causality: str
+    variability: str
+    initial: str | None
+    starts: tuple[str, ...] | None
+    low: str | None
+    high: str | None
+
+    @property
+    def is_array(self) -> bool:
+        """An FMI 3.0 array: more than one element, all of one unit."""
+        return len(self.scalars) > 1 and len({s.unit for s in self.scalars}) == 1
+
+
+@lru_cache(maxsize=1)
+def variables() -> tuple[Variable, ...]:
+    """Every variable in value-reference order: inputs, outputs, parameters (flat's order within each)."""
+    out, vr = [], 0
+    for causality, signals in (("input", flat.INPUTS), ("output", flat.OUTPUTS)):
+        for sig in signals:
+            scalars = tuple(sig.scalars())
+            starts = ("0.0",) * sig.size if causality == "input" else None
+            out.append(Variable(sig.key, vr, () if sig.size == 1 else (sig.size,), scalars, sig.description, causality,
+                                "continuous", "calculated" if causality == "output" else None, starts, None, None))
+            vr += sig.size
+    defaults = flat.flatten(PlantConfig())
+    for f in flat.FIELDS:
+        low, high = _RANGES.get(f.check, (None, None))
+        if f.codes:
+            numbers = [number for _, number in f.codes]
+            low, high = repr(min(numbers)), repr(max(numbers))
+        scalars = tuple(f.scalars())
+        out.append(Variable(f.stem, vr, f.shape, scalars, f.meaning, "parameter", "fixed", None,
+                            tuple(repr(defaults[s.name]) for s in scalars), low, high))
+        vr += len(scalars)
+    return tuple(out)
+
+
+#: Model exchange's continuous states, in order: the rigid grasp's ``[z, dz]``; each state's derivative is
+#: the output one step down this chain (der(z) = dz, der(dz) = ddz).
+STATES = ("z", "dz")
+DERIVATIVES = {"z": "dz", "dz": "ddz"}
+#: The knowns each output depends on in model exchange (the states it is a function of; "inputs": also
+#: tau and tau_d). "own": output element k is state element k. In co-simulation the outputs change only
+#: in a step, so these dependencies are the model exchange ones (a superset is allowed).
+OUTPUT_KNOWNS = {"z": ("own",), "dz": ("own",), "ddz": ("z", "dz", "inputs"), "q": ("z",), "dq": ("z", "dz"),
+                 "F": ("z", "dz", "inputs"), "Fz": ("z", "dz", "inputs"), "condition": ("z",)}
+
+
+def state_scalars() -> list[flat.Scalar]:
+    """The continuous states' scalars in state-vector order (z[1..3], dz[1..3])."""
+    by_name = {v.name: v for v in variables()}
+    return [s for name in STATES for s in by_name[name].scalars]
+
+
+def output_dependencies(variable: Variable, k: int) -> list[flat.Scalar]:
+    """The knowns (states, inputs) element ``k`` of an output or derivative ``variable`` depends on in model
+    exchange, as scalars."""
+    by_name = {v.name: v for v in variables()}
+    out: list[flat.Scalar] = []
+    for known in OUTPUT_KNOWNS[variable.name]:
+        if known == "own":
+            out.append(variable.scalars[k])
+        elif known == "inputs":
+            out += [s for v in variables() if v.causality == "input" for s in v.scalars]
+        else:
+            out += list(by_name[known].scalars)
+    return out
+
+
 def _variable(parent: ET.Element, name: str, vr: int, description: str, causality: str, variability: str,
-              real: dict[str, str], initial: str | None = None) -> None:
+              real: dict[str, str | None], initial: str | None = None) -> None:
     attrs = {"name": name, "valueReference": str(vr), "description": description, "causality": causality,
              "variability": variability}
     if initial:
@@ -109,40 +207,49 @@ def _variable(parent: ET.Element, name: str, vr: int, description: str, causalit
     ET.SubElement(var, "Real", {k: v for k, v in real.items() if v is not None})
 
 
-def model_variables() -> ET.Element:
-    """The ``ModelVariables`` element (value references 0.. in the order inputs, outputs, parameters)."""
+def model_variables(model_exchange: bool = False) -> ET.Element:
+    """The FMI 2.0 ``ModelVariables`` element (value references 0.. in the order inputs, outputs, parameters);
+    with ``model_exchange``, dz and ddz name the states they are derivatives of (``derivative``)."""
     mv = ET.Element("ModelVariables")
-    defaults = flat.flatten(PlantConfig())
-    for vr, s in enumerate(INPUT_SCALARS):
-        _variable(mv, s.name, vr, s.description, "input", "continuous", {"unit": s.unit or None, "start": "0.0"})
-    for k, s in enumerate(OUTPUT_SCALARS):
-        _variable(mv, s.name, VR_OUTPUTS + k, s.description, "output", "continuous", {"unit": s.unit or None},
-                  initial="calculated")
-    vr = VR_PARAMETERS
-    for f in flat.FIELDS:
-        low, high = _RANGES.get(f.check, (None, None))
-        if f.codes:
-            numbers = [number for _, number in f.codes]
-            low, high = repr(min(numbers)), repr(max(numbers))
-        for s in f.scalars():
-            _variable(mv, s.name, vr, s.description, "parameter", "fixed",
-                      {"unit": s.unit or None, "start": repr(defaults[s.name]), "min": low, "max": high})
-            vr += 1
+    index = {s.name: i + 1 for i, s in enumerate(s for v in variables() for s in v.scalars)}
+    of_state = {d: state for state, d in DERIVATIVES.items()} if model_exchange else {}
+    by_name = {v.name: v for v in variables()}
+    for v in variables():
+        for k, s in enumerate(v.scalars):
+            real = {"unit": s.unit or None, "start": v.starts[k] if v.starts else None, "min": v.low, "max": v.high}
+            if v.name in of_state:
+                real["derivative"] = str(index[by_name[of_state[v.name]].scalars[k].name])
+            _variable(mv, s.name, v.vr + k, s.description, v.causality, v.variability, real, v.initial)
     return mv
 
 
-def model_structure() -> ET.Element:
-    """``ModelStructure``: Outputs (no direct feedthrough) and InitialUnknowns (parameter dependencies)."""
-    index = {s.name: i + 1 for i, s in enumerate([*INPUT_SCALARS, *OUTPUT_SCALARS, *flat.PARAMETERS])}
+def model_structure(model_exchange: bool = False) -> ET.Element:
+    """FMI 2.0 ``ModelStructure``: Outputs, with model exchange Derivatives (and the outputs' dependencies on
+    states and inputs; without it none: outputs change only in a step), and InitialUnknowns (parameter
+    dependencies)."""
+    index = {s.name: i + 1 for i, s in enumerate(s for v in variables() for s in v.scalars)}
     deps = initial_dependencies()
+    outputs = [v for v in variables() if v.causality == "output"]
+    by_name = {v.name: v for v in variables()}
     ms = ET.Element("ModelStructure")
-    outputs = ET.SubElement(ms, "Outputs")
-    for s in OUTPUT_SCALARS:
-        ET.SubElement(outputs, "Unknown", index=str(index[s.name]), dependencies="")
+    element = ET.SubElement(ms, "Outputs")
+    for v in outputs:
+        for k, s in enumerate(v.scalars):
+            known = output_dependencies(v, k) if model_exchange else []
+            ET.SubElement(element, "Unknown", index=str(index[s.name]),
+                          dependencies=" ".join(map(str, sorted(index[d.name] for d in known))))
+    if model_exchange:
+        element = ET.SubElement(ms, "Derivatives")
+        for state in STATES:
+            derivative = by_name[DERIVATIVES[state]]
+            for k, s in enumerate(derivative.scalars):
+                ET.SubElement(element, "Unknown", index=str(index[s.name]), dependencies=" ".join(
+                    map(str, sorted(index[d.name] for d in output_dependencies(derivative, k)))))
     initial = ET.SubElement(ms, "InitialUnknowns")
-    for s in OUTPUT_SCALARS:
-        ET.SubElement(initial, "Unknown", index=str(index[s.name]),
-                      dependencies=" ".join(str(index[p]) for p in deps[s.name]))
+    for v in outputs:
+        for s in v.scalars:
+            ET.SubElement(initial, "Unknown", index=str(index[s.name]),
+                          dependencies=" ".join(str(index[p]) for p in deps[s.name]))
     return ms
 
 
@@ -164,27 +271,39 @@ def log_categories(categories: dict[str, str]) -> ET.Element:
     return element
 
 
-def native_model_description(source_sha256: str, version: str, source_files: list[str]) -> bytes:
-    """The native FMU's model description (needs no execution tool; sources listed for other platforms)."""
+#: Capabilities both FMI 2.0 interfaces (co-simulation, model exchange) declare.
+_FMI2_COMMON = {"modelIdentifier": MODEL_NAME, "needsExecutionTool": "false",
+                "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
+                "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"}
+DEFAULT_EXPERIMENT = {"startTime": "0.0", "stopTime": "3.0", "stepSize": "0.001"}
+
+
+def native_model_description(source_sha256: str, version: str, source_files: list[str],
+                             model_exchange: bool = True) -> bytes:
+    """The native FMU's FMI 2.0 model description: co-simulation and (``model_exchange``) model exchange (needs
+    no execution tool; sources listed for other platforms)."""
     root = ET.Element("fmiModelDescription", {
         "fmiVersion": "2.0", "modelName": MODEL_NAME, "guid": guid(source_sha256), "description": DESCRIPTION,
         "author": "dualarm project", "version": version, "generationTool": f"dualarm {version} (native backend)",
         "variableNamingConvention": "structured", "numberOfEventIndicators": "0"})
-    cs = ET.SubElement(root, "CoSimulation", {
-        "modelIdentifier": MODEL_NAME, "needsExecutionTool": "false", "canHandleVariableCommunicationStepSize": "true",
-        "canInterpolateInputs": "false", "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false",
-        "canBeInstantiatedOnlyOncePerProcess": "false", "canNotUseMemoryManagementFunctions": "false",
-        "canGetAndSetFMUstate": "true", "canSerializeFMUstate": "true", "providesDirectionalDerivative": "false"})
-    files = ET.SubElement(cs, "SourceFiles")
-    files.append(ET.Comment(BUILD_NOTE))
-    for name in source_files:
-        ET.SubElement(files, "File", name=name)
+    interfaces = []
+    if model_exchange:
+        interfaces.append(ET.SubElement(root, "ModelExchange", {**_FMI2_COMMON,
+                                                                "completedIntegratorStepNotNeeded": "true"}))
+    interfaces.append(ET.SubElement(root, "CoSimulation", {
+        **_FMI2_COMMON, "canHandleVariableCommunicationStepSize": "true", "canInterpolateInputs": "false",
+        "maxOutputDerivativeOrder": "0", "canRunAsynchronuously": "false"}))
+    for interface in interfaces:
+        files = ET.SubElement(interface, "SourceFiles")
+        files.append(ET.Comment(BUILD_NOTE))
+        for name in source_files:
+            ET.SubElement(files, "File", name=name)
     root.append(unit_definitions())
     root.append(log_categories(LOG_CATEGORIES))
-    ET.SubElement(root, "DefaultExperiment", startTime="0.0", stopTime="3.0", stepSize="0.001")
-    root.append(model_variables())
-    root.append(model_structure())
-    return _serialise(root)
+    ET.SubElement(root, "DefaultExperiment", DEFAULT_EXPERIMENT)
+    root.append(model_variables(model_exchange))
+    root.append(model_structure(model_exchange))
+    return serialise(root)
 
 
 def complete_python_description(xml: bytes, source_sha256: str) -> bytes:
@@ -204,16 +323,19 @@ def complete_python_description(xml: bytes, source_sha256: str) -> bytes:
     root.insert(children.index(root.find("CoSimulation")) + 1, unit_definitions())
     root.append(model_variables())
     root.append(model_structure())
-    return _serialise(root)
+    return serialise(root)
 
 
-def _serialise(root: ET.Element) -> bytes:
+def serialise(root: ET.Element) -> bytes:
+    """The XML document of ``root``, indented, with its declaration."""
     ET.indent(root, "  ")
     return ET.tostring(root, encoding="UTF-8", xml_declaration=True) + b"\n"
 
 
-def config_header(source_sha256: str) -> str:
-    """``config.h`` of the native FMU: GUID, value-reference layout, variable names, parameter defaults."""
+def config_header(source_sha256: str, fmi: int = 2) -> str:
+    """``config.h`` of the native FMU: GUID, value-reference layout, variable names, parameter defaults; for
+    FMI 3.0 also the value reference of ``time`` and each FMI 3.0 variable's element count by its value
+    reference (``da_fmi3_sizes``: 0 where no variable starts)."""
     names = [s.name for s in [*INPUT_SCALARS, *OUTPUT_SCALARS, *flat.PARAMETERS]]
     defaults = flat.flatten(PlantConfig())
     lines = [
@@ -226,5 +348,15 @@ def config_header(source_sha256: str) -> str:
         *(f'    "{n}",' for n in names), "};", "",
         "static const double da_parameter_defaults[DA_N_PARAMETERS] = {",
         *(f"    {float.hex(defaults[s.name])},  /* {s.name} = {defaults[s.name]!r} */" for s in flat.PARAMETERS),
-        "};", "", "#endif", ""]
+        "};", ""]
+    if fmi == 3:
+        sizes = [0] * len(names)
+        for v in variables():
+            for k in (range(1) if v.is_array else range(len(v.scalars))):
+                sizes[v.vr + k] = len(v.scalars) if v.is_array else 1
+        lines += [f"#define DA_VR_TIME {VR_TIME}", "",
+                  "/* FMI 3.0: elements of the variable with this value reference (0: none starts here). */",
+                  "static const unsigned char da_fmi3_sizes[DA_N_VARIABLES] = {",
+                  *(f"    {n},  /* {name} */" for n, name in zip(sizes, names)), "};", ""]
+    lines += ["#endif", ""]
     return "\n".join(lines)

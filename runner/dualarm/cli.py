@@ -74,8 +74,12 @@ def build_parser() -> argparse.ArgumentParser:
                    help="native (C, the default when a C compiler exists) or python (pythonfmu)")
     p.add_argument("--platforms", metavar="all|LIST",
                    help="cross-build the native FMU with zig (pip install 'dualarm[cross]') for these binaries/ "
-                        "folders: all, or a comma-separated list of linux64, win64, darwin64 (default: this "
-                        "machine's only, by its C compiler)")
+                        "folders: all, or a comma-separated list of linux64, win64, darwin64 (with --fmi 3: "
+                        "x86_64-linux, aarch64-linux, x86_64-windows, x86_64-darwin, aarch64-darwin) (default: "
+                        "this machine's only, by its C compiler)")
+    p.add_argument("--fmi", type=int, choices=[2, 3], default=2,
+                   help="FMI version: 2 (2.0, the default) or 3 (3.0, native backend); both with co-simulation "
+                        "and model exchange")
 
     p = add("bench")
     p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"])

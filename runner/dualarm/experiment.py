@@ -357,7 +357,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     fmu : PlantFMU, optional
         An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
     fmu_path : Path, optional
-        The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
+        The FMU file; default: built on demand by ``build_fmu(fmi=config.plant.fmi)`` (rebuilt if missing or
+        stale).
     progress : bool
         Show a tqdm progress bar on stderr.
 
@@ -370,7 +371,7 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     dualarm.results.OutDirError
         ``out_dir`` is something else (a file, a folder with other files) or another process writes it.
     """
-    fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
+    fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu(fmi=config.plant.fmi)
     variants = ablation_configs(config)
     total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
     with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated

@@ -1,9 +1,11 @@
 """The plant FMU through fmpy: the only module of the runner that touches fmpy.
 
-Value references are resolved once; each step sets all inputs in one ``fmi2SetReal`` call and
-``read`` gets all outputs in one ``fmi2GetReal`` call, through buffers allocated once. Those three
-per-step calls go to the library's functions directly (``argtypes`` unset, every argument a ctypes
-object made beforehand, the status checked here as fmpy checks it): fmpy's wrappers and ctypes'
+An FMI 2.0 FMU (``fmi2SetReal``, ``fmi2DoStep``, ``fmi2GetReal``) or an FMI 3.0 one (``fmi3SetFloat64``,
+``fmi3DoStep``, ``fmi3GetFloat64``, its arrays such as ``tau`` one value reference each), read from the model
+description: the same steps give the same numbers (the same C). Value references are resolved once; each
+step sets all inputs in one call and ``read`` gets all outputs in one call, through buffers allocated once.
+Those three per-step calls go to the library's functions directly (``argtypes`` unset, every argument a
+ctypes object made beforehand, the status checked here as fmpy checks it): fmpy's wrappers and ctypes'
 argument conversion cost more than a native FMU's whole step.
 
 >>> with PlantFMU("build/DualArmPlant.fmu") as fmu:          # doctest: +SKIP
@@ -26,8 +28,36 @@ from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import (FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
                        fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, fmi2Component, fmi2Real, fmi2True,
                        fmi2ValueReference, fmi2Warning, free)
+from fmpy.fmi3 import FMU3Slave, fmi3Boolean, fmi3Float64
 
 _STATUS = ("ok", "warning", "discard", "error", "fatal", "pending")
+
+
+def _covered(md) -> list[tuple[int, list[str]]]:
+    """(value reference, the flat scalar names it holds) of each model variable: one name in FMI 2.0, an FMI 3.0
+    array's elements (``tau`` -> ``tau[1]``..``tau[6]``)."""
+    stems = {**{sig.key: [s.name for s in sig.scalars()] for sig in (*flat.INPUTS, *flat.OUTPUTS)},
+             **{f.stem: [s.name for s in f.scalars()] for f in flat.FIELDS}}
+    return [(v.valueReference, stems.get(v.name, [v.name]) if getattr(v, "dimensions", None) else [v.name])
+            for v in md.modelVariables]
+
+
+def _refs(covered: list[tuple[int, list[str]]], names: list[str], fmu_path: Path) -> list[int]:
+    """The value references that hold ``names`` in this order (each whole array once)."""
+    owner = {n: (vr, held) for vr, held in covered for n in held}
+    missing = [n for n in names if n not in owner]
+    if missing:
+        raise ValueError(f"{fmu_path}: not a DualArmPlant FMU of this version, missing {missing}")
+    refs, order = [], []
+    for n in names:
+        vr, held = owner[n]
+        if vr not in refs:
+            refs.append(vr)
+            order += held
+    if order != names:
+        raise ValueError(f"{fmu_path}: not a DualArmPlant FMU of this version (its variables hold {order}, "
+                         f"expected {names})")
+    return refs
 
 
 def _slices(signals: tuple[flat.Signal, ...]) -> dict[str, slice]:
@@ -66,7 +96,8 @@ class PlantFMU:
     Parameters
     ----------
     fmu_path : Path
-        The FMU file; extracted once into a temporary folder (removed by ``close``).
+        The FMU file, FMI 2.0 or 3.0 (co-simulation); extracted once into a temporary folder (removed by
+        ``close``).
     instance_name : str
 
     Attributes
@@ -75,6 +106,8 @@ class PlantFMU:
         Slices of ``read()``'s array: ``z, dz, ddz, q, dq, F, Fz, condition``.
     messages : list[str]
         Every log line of this instance, ``"[status] category: message"``.
+    fmi : int
+        The FMU's FMI major version, 2 or 3.
     """
 
     OUTPUTS: dict[str, slice] = _slices(flat.OUTPUTS)
@@ -86,45 +119,71 @@ class PlantFMU:
         self._unzipdir = None
         self._fmu = None
         md = read_model_description(str(fmu_path))
-        refs = {v.name: v.valueReference for v in md.modelVariables}
+        self.fmi = 3 if md.fmiVersion.startswith("3") else 2
+        covered = _covered(md)
         inputs = [s.name for sig in flat.INPUTS for s in sig.scalars()]
         outputs = [s.name for sig in flat.OUTPUTS for s in sig.scalars()]
-        missing = [n for n in inputs + outputs if n not in refs]
-        if missing:
-            raise ValueError(f"{fmu_path}: not a DualArmPlant FMU of this version, missing {missing}")
-        self._parameter_refs = {s.name: refs[s.name] for s in flat.PARAMETERS if s.name in refs}
-        self._vr_in = (fmi2ValueReference * len(inputs))(*(refs[n] for n in inputs))
-        self._vr_out = (fmi2ValueReference * len(outputs))(*(refs[n] for n in outputs))
+        vr_in, vr_out = _refs(covered, inputs, fmu_path), _refs(covered, outputs, fmu_path)
+        #: parameter name -> (value reference, element, elements there)
+        self._parameter_refs = {n: (vr, held.index(n), len(held)) for vr, held in covered for n in held
+                                if n in {s.name for s in flat.PARAMETERS}}
+        self._vr_in = (fmi2ValueReference * len(vr_in))(*vr_in)
+        self._vr_out = (fmi2ValueReference * len(vr_out))(*vr_out)
         self._in = (fmi2Real * len(inputs))()
         self._out = (fmi2Real * len(outputs))()
         self._in_array = np.ctypeslib.as_array(self._in)
         self._out_array = np.ctypeslib.as_array(self._out)
-        self._callbacks = fmi2CallbackFunctions()
-        self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
-        self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
-        self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
         self._unzipdir = extract(str(fmu_path))
-        fmu = FMU2Slave(guid=md.guid, unzipDirectory=self._unzipdir,
-                        modelIdentifier=md.coSimulation.modelIdentifier, instanceName=instance_name)
         try:
-            fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            fmu = self._instantiate(md, instance_name)
         except Exception as exc:
-            fmu.freeLibrary()
             shutil.rmtree(self._unzipdir, ignore_errors=True)
-            raise FMUError("fmi2Instantiate", 4, 0.0, self.messages + [repr(exc)]) from exc
+            raise FMUError(f"fmi{self.fmi}Instantiate", 4, 0.0, self.messages + [repr(exc)]) from exc
         self._fmu = fmu
         # Own function objects (``dll[name]`` makes a new one; fmpy's keep their argtypes).
+        real = "Real" if self.fmi == 2 else "Float64"
+        self._names = tuple(f"fmi{self.fmi}{name}" for name in (f"Set{real}", "DoStep", f"Get{real}"))
         self._c = fmi2Component(fmu.component)
-        self._set_real, self._do_step, self._get_real = (fmu.dll[name] for name in ("fmi2SetReal", "fmi2DoStep",
-                                                                                     "fmi2GetReal"))
+        self._set_real, self._do_step, self._get_real = (fmu.dll[name] for name in self._names)
         for function in (self._set_real, self._do_step, self._get_real):
             function.restype = ctypes.c_int
-        self._n_in = ctypes.c_size_t(len(inputs))
-        self._n_out = ctypes.c_size_t(len(outputs))
-        self._true = ctypes.c_int(fmi2True)
+        n_in, n_out = ctypes.c_size_t(len(inputs)), ctypes.c_size_t(len(outputs))
+        if self.fmi == 3:   # (instance, vr, nvr, values, nValues); doStep's four results by reference
+            self._set_args = (self._c, self._vr_in, ctypes.c_size_t(len(vr_in)), self._in, n_in)
+            self._get_args = (self._c, self._vr_out, ctypes.c_size_t(len(vr_out)), self._out, n_out)
+            self._step_flags = (fmi3Boolean(True), *(ctypes.byref(x) for x in (fmi3Boolean(), fmi3Boolean(),
+                                                                                 fmi3Boolean(), fmi3Float64())))
+        else:               # (component, vr, nvr, values)
+            self._set_args = (self._c, self._vr_in, n_in, self._in)
+            self._get_args = (self._c, self._vr_out, n_out, self._out)
+            self._step_flags = (ctypes.c_int(fmi2True),)
+
+    def _instantiate(self, md, instance_name: str):
+        """fmpy's FMU2Slave or FMU3Slave, instantiated with this object's logger (the library unloaded on failure)."""
+        common = dict(guid=md.guid, unzipDirectory=self._unzipdir, modelIdentifier=md.coSimulation.modelIdentifier,
+                      instanceName=instance_name)
+        fmu = FMU3Slave(**common) if self.fmi == 3 else FMU2Slave(**common)
+        try:
+            if self.fmi == 3:
+                fmu.instantiate(loggingOn=True, logMessage=self._log3)
+            else:
+                self._callbacks = fmi2CallbackFunctions()
+                self._callbacks.logger = fmi2CallbackLoggerTYPE(self._log)
+                self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+                self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
+                fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+        except Exception:
+            fmu.freeLibrary()
+            raise
+        return fmu
 
     def _log(self, env, instance_name, status, category, message) -> None:
-        text = (message or b"").decode("utf-8", "replace").replace("%%", "%")
+        """FMI 2.0's logger: the message is a printf format (a literal % doubled)."""
+        self._log3(env, status, category, (message or b"").replace(b"%%", b"%"))
+
+    def _log3(self, env, status, category, message) -> None:
+        """FMI 3.0's logger: the message is plain text."""
+        text = (message or b"").decode("utf-8", "replace")
         label = _STATUS[status] if 0 <= status < len(_STATUS) else str(status)
         self.messages.append(f"[{label}] {(category or b'').decode('utf-8', 'replace')}: {text}")
 
@@ -167,17 +226,33 @@ class PlantFMU:
             if self._used:
                 fmu.reset()
             self._used = True
-            fmu.setupExperiment(startTime=start_time)
-            fmu.enterInitializationMode()
-            if parameters:
-                names = list(parameters)
-                fmu.setReal([self._parameter_refs[n] for n in names], [float(parameters[n]) for n in names])
-            fmu.exitInitializationMode()
+            if self.fmi == 3:
+                fmu.enterInitializationMode(startTime=start_time)
+                self._set_parameters3(parameters)
+                fmu.exitInitializationMode()   # into step mode (the instance has no event mode)
+            else:
+                fmu.setupExperiment(startTime=start_time)
+                fmu.enterInitializationMode()
+                if parameters:
+                    names = list(parameters)
+                    fmu.setReal([self._parameter_refs[n][0] for n in names], [float(parameters[n]) for n in names])
+                fmu.exitInitializationMode()
         except FMICallException as exc:
             raise self._fail(exc, start_time, first) from None
         errors = [m for m in self.messages[first:] if m.startswith(("[error]", "[fatal]"))]
         if errors:
             raise FMUError("fmi2ExitInitializationMode", 3, start_time, self.messages[first:])
+
+    def _set_parameters3(self, parameters: Mapping[str, float]) -> None:
+        """FMI 3.0: each array that holds a given parameter set whole (its other elements as the FMU has them)."""
+        arrays: dict[int, list[float]] = {}
+        for name, value in parameters.items():
+            vr, k, n = self._parameter_refs[name]
+            if vr not in arrays:
+                arrays[vr] = list(self._fmu.getFloat64([vr], n)) if n > 1 else [0.0]
+            arrays[vr][k] = float(value)
+        if arrays:
+            self._fmu.setFloat64(list(arrays), [x for values in arrays.values() for x in values])
 
     def step(self, t: float, h: float, tau: np.ndarray, tau_d: np.ndarray) -> None:
         """Set tau (6,) and tau_d (6,), N m, in one call, then ``fmi2DoStep(t, h)``.
@@ -191,19 +266,19 @@ class PlantFMU:
         self._in_array[:6] = tau
         self._in_array[6:] = tau_d
         first = len(self.messages)
-        status = self._set_real(self._c, self._vr_in, self._n_in, self._in)
+        status = self._set_real(*self._set_args)
         if status > fmi2Warning:
-            raise self._fail(FMICallException("fmi2SetReal", status), t, first)
-        status = self._do_step(self._c, ctypes.c_double(t), ctypes.c_double(h), self._true)
+            raise self._fail(FMICallException(self._names[0], status), t, first)
+        status = self._do_step(self._c, ctypes.c_double(t), ctypes.c_double(h), *self._step_flags)
         if status > fmi2Warning:
-            raise self._fail(FMICallException("fmi2DoStep", status), t, first)
+            raise self._fail(FMICallException(self._names[1], status), t, first)
 
     def read(self) -> np.ndarray:
-        """All outputs, (31,), in one ``fmi2GetReal`` call; slice with ``OUTPUTS``."""
+        """All outputs, (31,), in one ``fmi2GetReal`` (``fmi3GetFloat64``) call; slice with ``OUTPUTS``."""
         first = len(self.messages)
-        status = self._get_real(self._c, self._vr_out, self._n_out, self._out)
+        status = self._get_real(*self._get_args)
         if status > fmi2Warning:
-            raise self._fail(FMICallException("fmi2GetReal", status), float("nan"), first)
+            raise self._fail(FMICallException(self._names[2], status), float("nan"), first)
         return self._out_array.copy()
 
     def close(self) -> None:

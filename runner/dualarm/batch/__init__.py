@@ -53,7 +53,11 @@ def cli_batch(args: argparse.Namespace) -> int:
         for error in exc.errors:
             print(error, file=sys.stderr)
         return EXIT_BAD_INPUT
-    fmu_path = build_fmu()
+    versions = sorted({run.config.plant.fmi for run in planned})
+    if len(versions) > 1:
+        return _usage_error("a batch steps one FMU: its runs ask for FMI versions "
+                            f"{' and '.join(map(str, versions))} (plant.fmi); run them as two batches")
+    fmu_path = build_fmu(fmi=versions[0] if versions else 2)
     sha = built_source_sha256(fmu_path)
     if sha is None:
         return _usage_error(f"{fmu_path} carries no source hash (not built by dualarm build-fmu)")

@@ -70,10 +70,13 @@ class PlantSection(_Model):
     max_condition: Positive = Field(_S.max_condition,
                                     description="largest arm Jacobian condition number the plant (and the path "
                                                 "check) accepts")
+    fmi: Literal[2, 3] = Field(2, description="FMI version of the plant FMU the run steps: 2 (2.0) or 3 (3.0, "
+                                              "the native FMU built by build-fmu --fmi 3); the same C, the same "
+                                              "results")
 
     def params(self) -> PlantParams:
         """The nominal :class:`PlantParams`."""
-        fields = self.model_dump(exclude={"initial", "max_condition"})
+        fields = self.model_dump(exclude={"initial", "max_condition", "fmi"})
         return PlantParams(**{k: _as_tuple(v) for k, v in fields.items()})
 
 
