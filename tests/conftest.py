@@ -23,6 +23,12 @@ def fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fmu3_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMI 3.0 DualArmPlant FMU (native, this machine's binary) built once."""
+    return build_fmu(tmp_path_factory.mktemp("fmu3") / "DualArmPlant-fmi3.fmu", fmi=3)
+
+
+@pytest.fixture(scope="session")
 def python_fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The pythonfmu backend's FMU, built once."""
     return build_fmu(tmp_path_factory.mktemp("fmu_python") / "DualArmPlant.fmu", backend="python")

@@ -33,7 +33,7 @@ def short_run(tmp_path_factory, fmu_path):
     """``dualarm run experiments/paper_table1.yaml`` for 0.2 s with one ablation; (exit code, out dir, json line)."""
     import dualarm.experiment
     saved = dualarm.experiment.build_fmu
-    dualarm.experiment.build_fmu = lambda: fmu_path
+    dualarm.experiment.build_fmu = lambda fmi=2: fmu_path
     try:
         out = tmp_path_factory.mktemp("run") / "paper_short"
         args = ["run", str(PAPER), "--out", str(out), "--json"]
