@@ -59,8 +59,8 @@ BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 #: The C files of the native FMU, in the order they are compiled (config.h is generated).
-NATIVE_SOURCES = ("dualarm_model.c", "point_contact.c", "fmi2_functions.c")
-NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h")
+NATIVE_SOURCES = ("dualarm_model.c", "point_contact.c", "plant_instance.c", "fmi2_functions.c")
+NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h", "plant_instance.h")
 FMI_HEADERS = ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h")
 
 

@@ -1,10 +1,12 @@
 """The FMU's ``modelDescription.xml``, from the variable table of :mod:`dualarm_plant.flat`, for both backends.
 
 - Value references: inputs (``tau``, ``tau_d``), then outputs, then parameters, in ``flat`` order.
-- Inputs: ``continuous``, start 0. Parameters: ``fixed``, start = the default, exact (``repr``), and
-  ``min``/``max`` where the plant has a physical range (lengths, masses, inertias, gravity >= 0,
-  elbows in [-1, 1], ``max_condition`` >= 1) or a set of codes (``grasp`` in [0, 1]: a structural
-  parameter in effect, FMI 2.0 having no such causality). Outputs: ``continuous``, ``initial="calculated"``
+- Inputs: ``continuous``, start the torques that hold the object at the default pose (:func:`input_starts`;
+  disturbances 0). Parameters: ``fixed``, start = the default, exact (``repr``), and
+  ``min``/``max`` equal to what the FMU accepts (:func:`parameter_range`: lengths and masses
+  >= the least positive double, gravity >= 0, ``max_condition`` >= the least double above 1, elbows in
+  [-1, 1] and codes such as ``grasp`` in [0, 1], read as the nearer code; ``grasp`` is a structural parameter
+  in effect, FMI 2.0 having no such causality). Outputs: ``continuous``, ``initial="calculated"``
   (they are computed from the parameters at initialization), no start.
 - ``ModelStructure/Outputs``: every output with ``dependencies=""``: outputs change only in
   ``fmi2DoStep`` (the inputs are held over the step), so no output depends directly on an input.
@@ -20,7 +22,9 @@ from dataclasses import replace
 from functools import lru_cache
 from xml.etree import ElementTree as ET
 
+import numpy as np
 from dualarm_plant import Plant, PlantConfig, PlantError, flat
+from dualarm_plant.closed_chain import ClosedChain
 
 MODEL_NAME = "DualArmPlant"
 DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "
@@ -44,8 +48,11 @@ OUTPUT_SCALARS = [s for sig in flat.OUTPUTS for s in sig.scalars()]
 VR_OUTPUTS = len(INPUT_SCALARS)
 VR_PARAMETERS = VR_OUTPUTS + len(OUTPUT_SCALARS)
 
-# flat's checks as model-description ranges
-_RANGES = {"positive": ("0", None), "nonnegative": ("0", None), "sign": ("-1", "1"), "above_one": ("1", None)}
+#: flat's checks as closed ranges [min, max] that admit exactly the accepted values: FMI 2.0 bounds are
+#: inclusive, so "> 0" is min = the least positive double and "> 1" the least double above 1; a sign or a code
+#: accepts its whole range, read as the nearer code (flat.unflatten, plant_instance.c).
+_RANGES = {"positive": (5e-324, math.inf), "nonnegative": (0.0, math.inf), "sign": (-1.0, 1.0),
+           "above_one": (math.nextafter(1.0, 2.0), math.inf)}
 
 
 def guid(source_sha256: str) -> str:
@@ -113,22 +120,45 @@ def model_variables() -> ET.Element:
     """The ``ModelVariables`` element (value references 0.. in the order inputs, outputs, parameters)."""
     mv = ET.Element("ModelVariables")
     defaults = flat.flatten(PlantConfig())
-    for vr, s in enumerate(INPUT_SCALARS):
-        _variable(mv, s.name, vr, s.description, "input", "continuous", {"unit": s.unit or None, "start": "0.0"})
+    for vr, (s, start) in enumerate(zip(INPUT_SCALARS, input_starts())):
+        _variable(mv, s.name, vr, s.description, "input", "continuous", {"unit": s.unit or None, "start": repr(start)})
     for k, s in enumerate(OUTPUT_SCALARS):
         _variable(mv, s.name, VR_OUTPUTS + k, s.description, "output", "continuous", {"unit": s.unit or None},
                   initial="calculated")
     vr = VR_PARAMETERS
     for f in flat.FIELDS:
-        low, high = _RANGES.get(f.check, (None, None))
-        if f.codes:
-            numbers = [number for _, number in f.codes]
-            low, high = repr(min(numbers)), repr(max(numbers))
+        low, high = (None if math.isinf(b) else repr(b) for b in parameter_range(f))
         for s in f.scalars():
             _variable(mv, s.name, vr, s.description, "parameter", "fixed",
                       {"unit": s.unit or None, "start": repr(defaults[s.name]), "min": low, "max": high})
             vr += 1
     return mv
+
+
+@lru_cache(maxsize=1)
+def input_starts() -> tuple[float, ...]:
+    """Start values of the inputs (tau[1..6], tau_d[1..6]), N m: the torques that hold the object still at the
+    default pose, so that the DefaultExperiment with no inputs set runs to its stop time with the object held.
+
+    ``tau = b + J^T E^+ g_z`` at ``z0`` with ``dz = 0``: the arms' gravity torques plus the least-norm contact
+    wrenches that carry the object's weight (``ClosedChain.reference_torques``, ``contact_torques``), so that
+    ``M zddot = A^T (tau - b) - g_z = 0`` (to round-off); the disturbances start at 0.
+    """
+    config = PlantConfig()
+    chain = ClosedChain(config.params)
+    still = np.zeros(3)
+    terms = chain.terms(np.asarray(config.initial.z, dtype=float), still)
+    weight = np.array([0.0, config.params.object_mass * config.params.gravity, 0.0])
+    tau = chain.reference_torques(terms, still, still).reshape(6) + chain.contact_torques(terms, weight).reshape(6)
+    return (*(float(v) for v in tau), *([0.0] * 6))
+
+
+def parameter_range(field: flat.Field) -> tuple[float, float]:
+    """The closed range [min, max] of a parameter field's values that the FMU accepts (+-inf: unbounded)."""
+    if field.codes:
+        numbers = [number for _, number in field.codes]
+        return min(numbers), max(numbers)
+    return _RANGES.get(field.check, (-math.inf, math.inf))
 
 
 def model_structure() -> ET.Element:
@@ -218,7 +248,7 @@ def config_header(source_sha256: str) -> str:
     defaults = flat.flatten(PlantConfig())
     lines = [
         "/* Generated by dualarm_fmu.model_description from dualarm_plant.flat: do not edit. */",
-        "#ifndef DUALARM_CONFIG_H", "#define DUALARM_CONFIG_H", "",
+        "#ifndef DUALARM_CONFIG_H", "#define DUALARM_CONFIG_H", "", "#include <math.h>", "",
         f'#define DA_MODEL_GUID "{guid(source_sha256)}"',
         f"#define DA_VR_OUTPUTS {VR_OUTPUTS}", f"#define DA_VR_PARAMETERS {VR_PARAMETERS}",
         f"#define DA_N_VARIABLES {len(names)}", "",
@@ -226,5 +256,21 @@ def config_header(source_sha256: str) -> str:
         *(f'    "{n}",' for n in names), "};", "",
         "static const double da_parameter_defaults[DA_N_PARAMETERS] = {",
         *(f"    {float.hex(defaults[s.name])},  /* {s.name} = {defaults[s.name]!r} */" for s in flat.PARAMETERS),
+        "};", "",
+        "/* the declared min and max of each parameter: what the FMU accepts */",
+        "static const double da_parameter_min[DA_N_PARAMETERS] = {",
+        *(f"    {_c_double(parameter_range(f)[0])},  /* {s.name} */" for f in flat.FIELDS for s in f.scalars()),
+        "};", "",
+        "static const double da_parameter_max[DA_N_PARAMETERS] = {",
+        *(f"    {_c_double(parameter_range(f)[1])},  /* {s.name} */" for f in flat.FIELDS for s in f.scalars()),
+        "};", "",
+        "/* the inputs' start values (the model description's) */",
+        "static const double da_input_starts[DA_N_INPUTS] = {",
+        *(f"    {float.hex(v)},  /* {s.name} = {v!r} */" for s, v in zip(INPUT_SCALARS, input_starts())),
         "};", "", "#endif", ""]
     return "\n".join(lines)
+
+
+def _c_double(value: float) -> str:
+    """A C expression for a double: hexadecimal (exact), HUGE_VAL for infinities."""
+    return ("-HUGE_VAL" if value < 0 else "HUGE_VAL") if math.isinf(value) else float.hex(value)

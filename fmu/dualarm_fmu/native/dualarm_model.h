@@ -15,14 +15,29 @@
 
 #include <stddef.h>
 
-/* The FMU exports only fmi2* functions; a build of this file alone as a library for bindings
- * (dualarm.native_model) defines DA_EXPORT_MODEL to export these. */
+/* The FMU exports only fmi* functions, also when a tool builds sources/ without -fvisibility=hidden: every
+ * da_* function is DA_API (hidden from the shared library on ELF and Mach-O; on Windows only what is
+ * __declspec(dllexport), the fmi* functions, is exported). A build of the model alone as a library for bindings
+ * (dualarm.native_model) defines DA_EXPORT_MODEL to export them. DA_INTERNAL: the same, for the FMU's other
+ * shared parts (plant_instance.h), never exported. */
 #if defined(DA_EXPORT_MODEL) && defined(_WIN32)
 #define DA_API __declspec(dllexport)
 #elif defined(DA_EXPORT_MODEL) && defined(__GNUC__)
 #define DA_API __attribute__((visibility("default")))
+#elif defined(__GNUC__) && !defined(_WIN32)
+#define DA_API __attribute__((visibility("hidden")))
 #else
 #define DA_API
+#endif
+#if defined(__GNUC__) && !defined(_WIN32)
+#define DA_INTERNAL __attribute__((visibility("hidden")))
+#else
+#define DA_INTERNAL
+#endif
+
+/* -ffast-math assumes no NaN or infinity: the checks that refuse them (isfinite) would be compiled out. */
+#ifdef __FAST_MATH__
+#error "compile DualArmPlant without -ffast-math (and with -ffp-contract=off): its NaN and overflow checks need IEEE arithmetic"
 #endif
 
 /* Offsets into the parameter vector, in the order of dualarm_plant.flat.PARAMETERS (a test checks). */
@@ -154,12 +169,12 @@ DA_API void da_chain_contact_torques(const DaChain *chain, const DaChainState *s
 
 /* M x = r for a symmetric 3x3 M (upper triangle M00 M01 M02 M11 M12 M22) by closed-form Cholesky
  * (closed_chain._solve_spd3); DA_SINGULAR, naming `what`, if M is not positive definite. */
-DaStatus da_solve_spd3(const double M[6], double r0, double r1, double r2, double x[3], const char *what,
+DA_API DaStatus da_solve_spd3(const double M[6], double r0, double r1, double r2, double x[3], const char *what,
                        char *message, size_t size);
 
 /* ||J||_F^2 ||J^-1||_F^2 of one arm at absolute link angles, with the rows j of Jphi^-1
  * (closed_chain.condition_product). */
-double da_condition_product(const DaArm *k, double c1, double s1, double c2, double s2, double c3, double s3,
+DA_API double da_condition_product(const DaArm *k, double c1, double s1, double c2, double s2, double c3, double s3,
                             double j00, double j01, double j02, double j10, double j11, double j12);
 
 /* Plant: init from checked parameters and go to the initial state (t = 0, zero torques). */

@@ -54,7 +54,7 @@ DA_API double da_pc_condition(const DaChain *chain, const DaPcState *state);
 
 /* n RK4 steps of dt of x = [z, dz, q] (12) with tau_net held (Plant._advance_contact); *state is x's
  * evaluation on entry and on success. On failure x and *state are left as they were. */
-DaStatus da_pc_advance(const DaChain *chain, const double tau_net[6], double x[12], DaPcState *state, double dt,
+DA_API DaStatus da_pc_advance(const DaChain *chain, const double tau_net[6], double x[12], DaPcState *state, double dt,
                        long n, char *message, size_t size);
 
 #endif
