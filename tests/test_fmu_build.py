@@ -3,6 +3,7 @@ change or damage, reproducible bytes, the README table."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import re
 import shutil
@@ -13,13 +14,14 @@ from pathlib import Path
 
 import numpy as np
 from dualarm_plant import Plant, PlantConfig, flat
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Model
 from fmpy.validation import validate_fmu
 
 from dualarm_fmu import model_description
 from dualarm.cli import main
-from dualarm_fmu.build import (build_fmu, built_source_sha256, fmu_problem, fmu_sha256, source_sha256,
-                               variables_markdown)
+from dualarm_fmu.build import (NATIVE_SOURCES, build_fmu, built_source_sha256, fmu_problem, fmu_sha256,
+                               source_sha256, variables_markdown)
 
 README = Path(__file__).parents[1] / "fmu" / "README.md"
 
@@ -101,7 +103,7 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     assert not md.coSimulation.needsExecutionTool
     listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
-    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"]
+    assert listed == [*NATIVE_SOURCES] * 2, "each interface (model exchange, co-simulation) lists the sources"
     assert all(f"sources/{f}" in names for f in listed)
     library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
     ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
@@ -112,12 +114,44 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     assert exported and all(name.startswith("fmi2") for name in exported), "only the FMI API is exported"
 
 
-def test_model_structure_is_truthful(fmu_path):
-    """Outputs have no direct feedthrough (empty dependencies); initial unknowns list their parameters."""
+def test_model_structure_is_truthful(fmu_path, tmp_path):
+    """Outputs and derivatives depend on the states and inputs the model description says (moving each state
+    and input of a model exchange instance changes only the outputs that declare it); initial unknowns list
+    their parameters."""
     md = read_model_description(str(fmu_path))
     variables = md.modelVariables
     assert [u.variable.name for u in md.outputs] == [v.name for v in variables if v.causality == "output"]
-    assert all(u.dependencies == [] for u in md.outputs)
+    declared = {u.variable.name: {d.name for d in u.dependencies} for u in [*md.outputs, *md.derivatives]}
+    assert declared["z[1]"] == {"z[1]"} and declared["q[4]"] == {"z[1]", "z[2]", "z[3]"}
+    model = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu_path), str(tmp_path / "me")),
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="structure")
+    model.instantiate()
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    model.exitInitializationMode()
+    model.newDiscreteStates()
+    model.enterContinuousTimeMode()
+    refs = {v.name: v.valueReference for v in variables}
+    unknowns = list(declared)
+    states = [u.variable.derivative.name for u in md.derivatives]
+    x0 = np.array([model.getReal([refs[n]])[0] for n in states])
+    inputs = [v.name for v in variables if v.causality == "input"]
+    u0 = model.getReal([refs[n] for n in inputs])
+    base = np.array(model.getReal([refs[n] for n in unknowns]))
+    for known in [*states, *inputs]:
+        if known in states:
+            x = x0.copy()
+            x[states.index(known)] += 1e-4
+            model.setContinuousStates((ctypes.c_double * 6)(*x), 6)
+        else:
+            model.setReal([refs[known]], [u0[inputs.index(known)] + 0.1])
+        moved = np.array(model.getReal([refs[n] for n in unknowns]))
+        for name, a, b in zip(unknowns, base, moved):
+            assert a == b or known in declared[name], f"{name} moves with {known}, which it does not declare"
+        model.setContinuousStates((ctypes.c_double * 6)(*x0), 6)
+        model.setReal([refs[n] for n in inputs], u0)
+    model.terminate()
+    model.freeInstance()
     initial = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
     assert initial["z[1]"] == {"z0[1]"} and initial["dz[3]"] == {"dz0[3]"}
     assert {"link_masses[2,3]", "gravity", "dz0[3]"} <= initial["ddz[2]"]

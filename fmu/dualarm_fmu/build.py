@@ -58,12 +58,15 @@ BUILD_INFO = "resources/dualarm_build.json"
 BACKENDS = ("native", "python")
 _TAG_LENGTH = 16
 _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
-#: The C files of the native FMU, in the order they are compiled (config.h is generated): the equations, then
-#: each FMI version's plumbing (FMI 2.0's co-simulation and model exchange; FMI 3.0's, in one file).
-MODEL_FILES = ("dualarm_model.c", "point_contact.c")
-FMI_SOURCES = {2: ("fmi2_functions.c",), 3: ("fmi3_functions.c",)}
+#: The C files of the native FMU, in the order they are compiled (config.h is generated): the equations, the
+#: FMI-version-neutral instance layer, then the version-neutral model exchange layer and each FMI version's
+#: plumbing (FMI 2.0's shared and co-simulation functions, its model exchange ones; FMI 3.0's, in one file).
+MODEL_FILES = ("dualarm_model.c", "point_contact.c", "plant_instance.c")
+FMI_SOURCES = {2: ("model_exchange.c", "fmi2_functions.c", "fmi2_model_exchange.c"),
+               3: ("model_exchange.c", "fmi3_functions.c")}
 NATIVE_SOURCES = (*MODEL_FILES, *FMI_SOURCES[2])
-NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h")
+NATIVE_HEADERS = ("dualarm_model.h", "point_contact.h", "plant_instance.h", "model_exchange.h")
+FMI_PLUMBING_HEADERS = {2: ("fmi2_states.h",), 3: ()}
 #: The standard's headers per FMI version, shipped in sources/.
 FMI_HEADERS = {2: ("fmi2Functions.h", "fmi2FunctionTypes.h", "fmi2TypesPlatform.h"),
                3: ("fmi3Functions.h", "fmi3FunctionTypes.h", "fmi3PlatformTypes.h")}
@@ -317,7 +320,7 @@ def _stage_native(stage: Path, digest: str, platforms: tuple[str, ...] | None = 
     sources = stage / "sources"
     sources.mkdir()
     files = native_sources(fmi)
-    for name in (*files, *NATIVE_HEADERS):
+    for name in (*files, *NATIVE_HEADERS, *FMI_PLUMBING_HEADERS[fmi]):
         shutil.copyfile(native_build.NATIVE_DIR / name, sources / name)
     for name in FMI_HEADERS[fmi]:
         shutil.copyfile(_fmi_headers_dir(fmi) / name, sources / name)
@@ -334,7 +337,7 @@ def _stage_native(stage: Path, digest: str, platforms: tuple[str, ...] | None = 
         (sources / "buildDescription.xml").write_bytes(fmi3_description.build_description([*files]))
         description = fmi3_description.model_description(digest, version)
     else:
-        description = model_description.native_model_description(digest, version, [*files], model_exchange=False)
+        description = model_description.native_model_description(digest, version, [*files])
     (stage / "modelDescription.xml").write_bytes(description)
 
 

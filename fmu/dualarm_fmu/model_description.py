@@ -1,13 +1,19 @@
 """The FMU's ``modelDescription.xml``, from the variable table of :mod:`dualarm_plant.flat`, for both backends.
 
 - Value references: inputs (``tau``, ``tau_d``), then outputs, then parameters, in ``flat`` order.
-- Inputs: ``continuous``, start 0. Parameters: ``fixed``, start = the default, exact (``repr``), and
-  ``min``/``max`` where the plant has a physical range (lengths, masses, inertias, gravity >= 0,
-  elbows in [-1, 1], ``max_condition`` >= 1) or a set of codes (``grasp`` in [0, 1]: a structural
-  parameter in effect, FMI 2.0 having no such causality). Outputs: ``continuous``, ``initial="calculated"``
+- Inputs: ``continuous``, start the torques that hold the object at the default pose (:func:`input_starts`;
+  disturbances 0). Parameters: ``fixed``, start = the default, exact (``repr``), and
+  ``min``/``max`` equal to what the FMU accepts (:func:`parameter_range`: lengths and masses
+  >= the least positive double, gravity >= 0, ``max_condition`` >= the least double above 1, elbows in
+  [-1, 1] and codes such as ``grasp`` in [0, 1], read as the nearer code; ``grasp`` is a structural parameter
+  in effect, FMI 2.0 having no such causality). Outputs: ``continuous``, ``initial="calculated"``
   (they are computed from the parameters at initialization), no start.
-- ``ModelStructure/Outputs``: every output with ``dependencies=""``: outputs change only in
-  ``fmi2DoStep`` (the inputs are held over the step), so no output depends directly on an input.
+- Model exchange (the native FMU): the continuous states are ``z[1..3]``, ``dz[1..3]`` (:data:`STATES`);
+  ``dz[k]`` and ``ddz[k]`` carry ``derivative`` (``ModelStructure/Derivatives``).
+- ``ModelStructure/Outputs``: with model exchange, each output's dependencies on the states and inputs there
+  (:data:`OUTPUT_KNOWNS`: z on itself, ddz, F, Fz on every state and input, ...); in co-simulation the outputs
+  change only in a step (the inputs are held over it), which the same declaration covers (dependencies may be a
+  superset). Without model exchange (the python backend) every output has ``dependencies=""``.
 - ``ModelStructure/InitialUnknowns``: every output, with the parameters it depends on at
   initialization, found by perturbing each parameter of the numpy plant (see :func:`initial_dependencies`).
 - The GUID is derived from the source hash: identical sources give an identical description.
@@ -20,7 +26,9 @@ from dataclasses import dataclass, replace
 from functools import lru_cache
 from xml.etree import ElementTree as ET
 
+import numpy as np
 from dualarm_plant import Plant, PlantConfig, PlantError, flat
+from dualarm_plant.closed_chain import ClosedChain
 
 MODEL_NAME = "DualArmPlant"
 DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "
@@ -46,8 +54,11 @@ VR_PARAMETERS = VR_OUTPUTS + len(OUTPUT_SCALARS)
 #: FMI 3.0's independent variable ``time`` (FMI 2.0 has none): the value reference after the flat table's.
 VR_TIME = VR_PARAMETERS + len(flat.PARAMETERS)
 
-# flat's checks as model-description ranges
-_RANGES = {"positive": ("0", None), "nonnegative": ("0", None), "sign": ("-1", "1"), "above_one": ("1", None)}
+#: flat's checks as closed ranges [min, max] that admit exactly the accepted values: FMI 2.0 bounds are
+#: inclusive, so "> 0" is min = the least positive double and "> 1" the least double above 1; a sign or a code
+#: accepts its whole range, read as the nearer code (flat.unflatten, plant_instance.c).
+_RANGES = {"positive": (5e-324, math.inf), "nonnegative": (0.0, math.inf), "sign": (-1.0, 1.0),
+           "above_one": (math.nextafter(1.0, 2.0), math.inf)}
 
 
 def guid(source_sha256: str) -> str:
@@ -148,16 +159,13 @@ def variables() -> tuple[Variable, ...]:
     for causality, signals in (("input", flat.INPUTS), ("output", flat.OUTPUTS)):
         for sig in signals:
             scalars = tuple(sig.scalars())
-            starts = ("0.0",) * sig.size if causality == "input" else None
+            starts = tuple(repr(v) for v in input_starts()[vr:vr + sig.size]) if causality == "input" else None
             out.append(Variable(sig.key, vr, () if sig.size == 1 else (sig.size,), scalars, sig.description, causality,
                                 "continuous", "calculated" if causality == "output" else None, starts, None, None))
             vr += sig.size
     defaults = flat.flatten(PlantConfig())
     for f in flat.FIELDS:
-        low, high = _RANGES.get(f.check, (None, None))
-        if f.codes:
-            numbers = [number for _, number in f.codes]
-            low, high = repr(min(numbers)), repr(max(numbers))
+        low, high = (None if math.isinf(b) else repr(b) for b in parameter_range(f))
         scalars = tuple(f.scalars())
         out.append(Variable(f.stem, vr, f.shape, scalars, f.meaning, "parameter", "fixed", None,
                             tuple(repr(defaults[s.name]) for s in scalars), low, high))
@@ -221,6 +229,32 @@ def model_variables(model_exchange: bool = False) -> ET.Element:
                 real["derivative"] = str(index[by_name[of_state[v.name]].scalars[k].name])
             _variable(mv, s.name, v.vr + k, s.description, v.causality, v.variability, real, v.initial)
     return mv
+
+
+@lru_cache(maxsize=1)
+def input_starts() -> tuple[float, ...]:
+    """Start values of the inputs (tau[1..6], tau_d[1..6]), N m: the torques that hold the object still at the
+    default pose, so that the DefaultExperiment with no inputs set runs to its stop time with the object held.
+
+    ``tau = b + J^T E^+ g_z`` at ``z0`` with ``dz = 0``: the arms' gravity torques plus the least-norm contact
+    wrenches that carry the object's weight (``ClosedChain.reference_torques``, ``contact_torques``), so that
+    ``M zddot = A^T (tau - b) - g_z = 0`` (to round-off); the disturbances start at 0.
+    """
+    config = PlantConfig()
+    chain = ClosedChain(config.params)
+    still = np.zeros(3)
+    terms = chain.terms(np.asarray(config.initial.z, dtype=float), still)
+    weight = np.array([0.0, config.params.object_mass * config.params.gravity, 0.0])
+    tau = chain.reference_torques(terms, still, still).reshape(6) + chain.contact_torques(terms, weight).reshape(6)
+    return (*(float(v) for v in tau), *([0.0] * 6))
+
+
+def parameter_range(field: flat.Field) -> tuple[float, float]:
+    """The closed range [min, max] of a parameter field's values that the FMU accepts (+-inf: unbounded)."""
+    if field.codes:
+        numbers = [number for _, number in field.codes]
+        return min(numbers), max(numbers)
+    return _RANGES.get(field.check, (-math.inf, math.inf))
 
 
 def model_structure(model_exchange: bool = False) -> ET.Element:
@@ -340,7 +374,7 @@ def config_header(source_sha256: str, fmi: int = 2) -> str:
     defaults = flat.flatten(PlantConfig())
     lines = [
         "/* Generated by dualarm_fmu.model_description from dualarm_plant.flat: do not edit. */",
-        "#ifndef DUALARM_CONFIG_H", "#define DUALARM_CONFIG_H", "",
+        "#ifndef DUALARM_CONFIG_H", "#define DUALARM_CONFIG_H", "", "#include <math.h>", "",
         f'#define DA_MODEL_GUID "{guid(source_sha256)}"',
         f"#define DA_VR_OUTPUTS {VR_OUTPUTS}", f"#define DA_VR_PARAMETERS {VR_PARAMETERS}",
         f"#define DA_N_VARIABLES {len(names)}", "",
@@ -348,6 +382,17 @@ def config_header(source_sha256: str, fmi: int = 2) -> str:
         *(f'    "{n}",' for n in names), "};", "",
         "static const double da_parameter_defaults[DA_N_PARAMETERS] = {",
         *(f"    {float.hex(defaults[s.name])},  /* {s.name} = {defaults[s.name]!r} */" for s in flat.PARAMETERS),
+        "};", "",
+        "/* the declared min and max of each parameter: what the FMU accepts */",
+        "static const double da_parameter_min[DA_N_PARAMETERS] = {",
+        *(f"    {_c_double(parameter_range(f)[0])},  /* {s.name} */" for f in flat.FIELDS for s in f.scalars()),
+        "};", "",
+        "static const double da_parameter_max[DA_N_PARAMETERS] = {",
+        *(f"    {_c_double(parameter_range(f)[1])},  /* {s.name} */" for f in flat.FIELDS for s in f.scalars()),
+        "};", "",
+        "/* the inputs' start values (the model description's) */",
+        "static const double da_input_starts[DA_N_INPUTS] = {",
+        *(f"    {float.hex(v)},  /* {s.name} = {v!r} */" for s, v in zip(INPUT_SCALARS, input_starts())),
         "};", ""]
     if fmi == 3:
         sizes = [0] * len(names)
@@ -360,3 +405,8 @@ def config_header(source_sha256: str, fmi: int = 2) -> str:
                   *(f"    {n},  /* {name} */" for n, name in zip(sizes, names)), "};", ""]
     lines += ["#endif", ""]
     return "\n".join(lines)
+
+
+def _c_double(value: float) -> str:
+    """A C expression for a double: hexadecimal (exact), HUGE_VAL for infinities."""
+    return ("-HUGE_VAL" if value < 0 else "HUGE_VAL") if math.isinf(value) else float.hex(value)
