@@ -5,6 +5,7 @@ runner steps either version with identical results."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 from pathlib import Path
 
@@ -162,3 +163,46 @@ def test_the_runner_steps_either_version_with_identical_results(versions, tmp_pa
         for c in m.values():
             c.pop("wall_time_s", None)
     assert metrics[0] == metrics[1]
+
+
+@pytest.mark.parametrize("fmi", [2, 3])
+def test_model_exchange_state_round_trip_and_another_interfaces_state_is_refused(versions, fmi, tmp_path, capfd):
+    """A model exchange FMU state restores the states it saved; a co-simulation instance refuses it, saying why
+    (fmpy's default logger prints)."""
+    from fmpy import extract
+    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi3 import FMU3Model, FMU3Slave
+    path = versions[fmi]
+    md = read_model_description(str(path))
+    common = dict(guid=md.guid, unzipDirectory=extract(str(path), str(tmp_path / "x")),
+                  modelIdentifier=md.modelExchange.modelIdentifier)
+    model, slave = (FMU3Model, FMU3Slave) if fmi == 3 else (FMU2Model, FMU2Slave)
+    model, slave = model(instanceName="me", **common), slave(instanceName="cs", **common)
+    prefix = f"fmi{fmi}"
+    state = "FMUState" if fmi == 3 else "FMUstate"
+    for fmu in (model, slave):
+        fmu.instantiate()
+        if fmi == 2:
+            fmu.setupExperiment(startTime=0.0)
+        fmu.enterInitializationMode()
+        fmu.exitInitializationMode()
+    model.updateDiscreteStates() if fmi == 3 else model.newDiscreteStates()
+    model.enterContinuousTimeMode()
+
+    def states() -> list[float]:
+        x = (ctypes.c_double * 6)()
+        getattr(model, f"{prefix}GetContinuousStates")(model.component, x, 6)
+        return list(x)
+
+    x0 = states()
+    saved = getattr(model, f"get{state}")()
+    model.setContinuousStates((ctypes.c_double * 6)(*[v + 0.001 for v in x0]), 6)
+    assert states() != x0
+    getattr(model, f"set{state}")(saved)
+    assert states() == x0, "the saved states are back"
+    serialized = getattr(model, f"serialize{state}")(saved)
+    with pytest.raises(FMICallException, match="status 3"):
+        getattr(slave, f"deserialize{state}" if fmi == 3 else "deSerializeFMUstate")(serialized)
+    assert "a state of a model exchange instance, this one is co-simulation" in capfd.readouterr().out
+    for fmu in (model, slave):
+        fmu.freeInstance()

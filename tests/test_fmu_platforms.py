@@ -28,7 +28,7 @@ from pathlib import Path
 import fmpy
 import numpy as np
 import pytest
-from fmpy import supported_platforms
+from fmpy import read_model_description, supported_platforms
 from fmpy.validation import validate_fmu
 from fmu_host_io import SOURCE, Unpacked, host_numbers, host_stdin
 
@@ -423,3 +423,163 @@ def test_aarch64_linux_library_runs_under_qemu_and_agrees_with_x86_64(qemu, aarc
                                                                        x86_64_results, holding_torque, run):
     got = _host_run(qemu, unpacked["linux64"], str(aarch64_library), run, holding_torque)
     np.testing.assert_allclose(got, x86_64_results[run], rtol=RTOL, atol=RTOL, err_msg=f"qemu: {run}")
+
+
+# --- FMI 3.0: every platform in its standard folder, aarch64-linux under qemu ------------------------------------
+
+ALL3 = cross_build.parse_platforms("all", fmi=3)
+FMI3_HEADERS = native_build.NATIVE_DIR / "fmi3"
+SOURCE3 = SOURCE.with_name("fmu3_host.c")
+
+
+@pytest.fixture(scope="module")
+def cross3_fmu(tmp_path_factory) -> Path:
+    """``build-fmu --fmi 3 --platforms all`` (zig's cache warm from the FMI 2.0 build's targets)."""
+    return build_fmu(tmp_path_factory.mktemp("cross3") / "DualArmPlant-fmi3.fmu", platforms=ALL3, fmi=3)
+
+
+@pytest.fixture(scope="module")
+def unpacked3(cross3_fmu, tmp_path_factory) -> dict[str, Unpacked]:
+    folder = tmp_path_factory.mktemp("cross3_unpacked")
+    table = cross_build.platforms(3)
+    return {name: Unpacked(cross3_fmu, folder, name, table[name].suffix) for name in ALL3}
+
+
+def test_fmi3_all_platforms_build_twice_to_the_same_bytes(cross3_fmu, tmp_path, capsys):
+    again = tmp_path / "again" / "DualArmPlant-fmi3.fmu"
+    assert main(["build-fmu", "--fmi", "3", "--platforms", "all", "--out", str(again)]) == 0
+    out = capsys.readouterr().out
+    assert (f"(built; backend native; FMI 3.0; platforms {', '.join(ALL3)}; sha256 {fmu_sha256(cross3_fmu)})"
+            in out)
+    assert fmu_sha256(again) == fmu_sha256(cross3_fmu), "a second build gives the same FMU bytes"
+    print(out)
+    with zipfile.ZipFile(cross3_fmu) as a, zipfile.ZipFile(again) as b:
+        libraries = sorted(n for n in a.namelist() if n.startswith("binaries/"))
+        assert [n.split("/")[1] for n in libraries] == sorted(ALL3), "FMI 3.0's standard folders, one each"
+        for name in libraries:
+            assert a.read(name) == b.read(name), f"{name}: byte-identical"
+            assert re.search(rf"{re.escape(name)} +\d+ bytes, sha256 {hashlib.sha256(a.read(name)).hexdigest()}", out)
+
+
+def test_fmi3_cross_fmu_is_valid(cross3_fmu):
+    assert validate_fmu(str(cross3_fmu)) == []
+    assert set(supported_platforms(str(cross3_fmu))) >= {"c-code", *ALL3}
+    info = build_info(cross3_fmu)
+    assert info["fmi"] == 3 and info["platforms"]["aarch64-darwin"] == "aarch64-macos.11.0"
+    assert fmu_problem(cross3_fmu) is None
+
+
+def _fmi3_exports(unpacked3) -> set[str]:
+    exports = _elf(unpacked3["x86_64-linux"].library)["exports"]
+    assert len(exports) >= 80 and all(name.startswith("fmi3") for name in exports), sorted(exports)
+    return exports
+
+
+def test_fmi3_binaries_export_fmi3_only_and_import_the_system_only(unpacked3):
+    exports = _fmi3_exports(unpacked3)
+    _check_elf(unpacked3["x86_64-linux"].library, "Advanced Micro Devices X86-64", exports)
+    _check_elf(unpacked3["aarch64-linux"].library, "AArch64", exports)
+    pefile = pytest.importorskip("pefile")
+    pe = pefile.PE(str(unpacked3["x86_64-windows"].library))
+    assert pe.FILE_HEADER.Machine == pefile.MACHINE_TYPE["IMAGE_FILE_MACHINE_AMD64"] and pe.is_dll()
+    assert {s.name.decode() for s in pe.DIRECTORY_ENTRY_EXPORT.symbols} == exports
+    dlls = {entry.dll.decode().lower() for entry in pe.DIRECTORY_ENTRY_IMPORT}
+    assert all(d == "kernel32.dll" or d.startswith("api-ms-win-crt-") for d in dlls), sorted(dlls)
+    macho = pytest.importorskip("macholib.MachO")
+    for folder, cpu in (("x86_64-darwin", CPU_X86_64), ("aarch64-darwin", CPU_ARM64)):
+        path = unpacked3[folder].library
+        image = path.read_bytes()
+        thin = macho.MachO(str(path))
+        assert thin.fat is None and [h.header.cputype for h in thin.headers] == [cpu], "one architecture each"
+        commands = {lc.get_cmd_name(): (cmd, payload) for lc, cmd, payload in thin.headers[0].commands}
+        assert commands["LC_LOAD_DYLIB"][1].rstrip(b"\0") == b"/usr/lib/libSystem.B.dylib"
+        info = commands["LC_DYLD_INFO_ONLY"][0]
+        trie = export_trie(image[info.export_off:info.export_off + info.export_size])
+        assert trie == {"_" + name for name in exports} | MACHO_LINKER_SYMBOLS, sorted(trie)
+        if cpu == CPU_ARM64:
+            signature = commands["LC_CODE_SIGNATURE"][0]
+            assert code_signature_problems(image, signature.dataoff, signature.datasize) == []
+
+
+def _zig_host3(target: str, out: Path) -> Path:
+    """tests/c_host/fmu3_host.c cross-compiled by zig for ``target`` (the FMU's flags: zig's C runtime reused)."""
+    proc = subprocess.run([*cross_build.zig_command(), "cc", "-target", target, *native_build.CFLAGS,
+                           *cross_build.COMMON_FLAGS, "-Werror", "-D_POSIX_C_SOURCE=200809L", "-I", str(FMI3_HEADERS),
+                           str(SOURCE3), "-o", str(out), "-ldl"], capture_output=True, text=True,
+                          env=cross_build.zig_environment(out.parent / "zig-cache"), timeout=1200)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+#: Runs of tests/c_host/fmu3_host.c: name -> (scenario, steps, h s, torque offset from holding, N m).
+RUNS3 = {"step": ("step", STEPS, H, 0.5), "state": ("state", STEPS, H, 0.5), "me": ("me", 200, 1e-4, 0.5),
+         "1 s": ("step", 1000, H, 0.5)}
+
+
+def _host3_run(command: list[str], fmu: Unpacked, library: str, run: str, holding_torque: np.ndarray) -> np.ndarray:
+    scenario, steps, h, offset = RUNS3[run]
+    md = read_model_description(str(fmu.root))
+    inputs = [v for v in md.modelVariables if v.causality == "input"]
+    outputs = [v for v in md.modelVariables if v.causality == "output"]
+    size = lambda v: int(np.prod(v.shape)) if v.shape else 1   # noqa: E731
+    u = [*(holding_torque + offset), *np.zeros(6)]
+    stdin = " ".join(map(str, [steps, repr(h), len(inputs), *(v.valueReference for v in inputs),
+                               sum(map(size, inputs)), *map(repr, u), len(outputs),
+                               *(v.valueReference for v in outputs), sum(map(size, outputs))]))
+    proc = subprocess.run([*command, library, md.guid, scenario], input=stdin, env={}, capture_output=True,
+                          text=True, timeout=300)
+    return host_numbers(proc)
+
+
+@pytest.fixture(scope="module")
+def host3(tmp_path_factory) -> Path:
+    """fmu3_host.c for this machine by its C compiler."""
+    compiler = shutil.which("cc") or shutil.which("gcc")
+    if compiler is None:
+        pytest.skip("no C compiler")
+    out = tmp_path_factory.mktemp("host3") / "fmu3_host"
+    proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
+                           "-I", str(FMI3_HEADERS), str(SOURCE3), "-o", str(out), "-ldl"], capture_output=True,
+                          text=True)
+    assert proc.returncode == 0, proc.stderr
+    return out
+
+
+@pytest.fixture(scope="module")
+def x86_64_results3(host3, unpacked3, holding_torque) -> dict[str, np.ndarray]:
+    fmu = unpacked3["x86_64-linux"]
+    return {run: _host3_run([str(host3)], fmu, str(fmu.library), run, holding_torque) for run in RUNS3}
+
+
+def test_fmi3_x86_64_linux_library_agrees_with_the_runner_on_the_fmi2_fmu(x86_64_results3, fmu_path,
+                                                                          holding_torque):
+    """The zig-built FMI 3.0 library in a C host against the everyday FMI 2.0 FMU through PlantFMU."""
+    from dualarm.fmi import PlantFMU
+    with PlantFMU(fmu_path) as fmu:
+        fmu.initialize({})
+        for k in range(STEPS):
+            fmu.step(k * H, H, holding_torque + 0.5, np.zeros(6))
+        expected = fmu.read()
+    np.testing.assert_allclose(x86_64_results3["step"], expected, rtol=RTOL, atol=RTOL)
+    np.testing.assert_array_equal(x86_64_results3["state"], x86_64_results3["step"])
+    assert abs(x86_64_results3["1 s"][0] - x86_64_results3["step"][0]) > 0.1, "1 s: the object moves (x, m)"
+
+
+@pytest.fixture(scope="module")
+def qemu3(tmp_path_factory) -> list[str]:
+    qemu = shutil.which("qemu-aarch64")
+    if qemu is None or not (AARCH64_SYSROOT / "lib" / "ld-linux-aarch64.so.1").exists():
+        pytest.skip("qemu-user or the aarch64 glibc is not installed (Debian: apt-get install qemu-user "
+                    "libc6-arm64-cross)")
+    host = _zig_host3("aarch64-linux-gnu.2.17", tmp_path_factory.mktemp("aarch64_host3") / "fmu3_host")
+    return [qemu, "-L", str(AARCH64_SYSROOT), str(host)]
+
+
+@pytest.mark.parametrize("run", RUNS3)
+def test_fmi3_aarch64_linux_library_runs_under_qemu_and_agrees_with_x86_64(qemu3, unpacked3, x86_64_results3,
+                                                                            holding_torque, run):
+    fmu = unpacked3["aarch64-linux"]
+    got = _host3_run(qemu3, fmu, str(fmu.library), run, holding_torque)
+    difference = np.max(np.abs(got - x86_64_results3[run]) / (1 + np.abs(x86_64_results3[run])))
+    print(f"FMI 3.0 aarch64-linux under qemu, {run}: max relative difference to x86_64 {difference:.3g}")
+    np.testing.assert_allclose(got, x86_64_results3[run], rtol=RTOL, atol=RTOL, err_msg=f"qemu: {run}")
