@@ -10,8 +10,9 @@
   (they are computed from the parameters at initialization), no start.
 - ``ModelStructure/Outputs``: every output with ``dependencies=""``: outputs change only in
   ``fmi2DoStep`` (the inputs are held over the step), so no output depends directly on an input.
-- ``ModelStructure/InitialUnknowns``: every output, with the parameters it depends on at
-  initialization, found by perturbing each parameter of the numpy plant (see :func:`initial_dependencies`).
+- ``ModelStructure/InitialUnknowns``: every output, with the inputs and parameters it depends on at
+  initialization, found by perturbing each of them in the numpy plant (:func:`initial_dependencies`,
+  :func:`input_dependencies`: ddz, F and Fz follow the torques set in initialization mode).
 - The GUID is derived from the source hash: identical sources give an identical description.
 """
 
@@ -24,7 +25,6 @@ from xml.etree import ElementTree as ET
 
 import numpy as np
 from dualarm_plant import Plant, PlantConfig, PlantError, flat
-from dualarm_plant.closed_chain import ClosedChain
 
 MODEL_NAME = "DualArmPlant"
 DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid grasps or point contacts (grasp), "
@@ -33,14 +33,14 @@ DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid g
 BUILD_NOTE = (" Compile these C99 files into a shared library named DualArmPlant with -ffp-contract=off (for the "
               "exact agreement with the Python reference), and link the C maths library where it is separate "
               "(-lm on Linux): the equations call sin, cos, acos, atan2, sqrt and ceil. ")
-#: Log categories of the native FMU (fmi2_functions.c logs under these; a test checks).
+#: Log categories of the native FMU, in the order of plant_instance.c's da_log_category_names (a test checks):
+#: fmi2SetDebugLogging switches each on or off; warnings and above start on, logCalls with loggingOn.
 LOG_CATEGORIES = {
-    "logCalls": "Debug messages (only with logging on).",
-    "logStatusWarning": "Messages with status fmi2Warning (always).",
-    "logStatusDiscard": "Messages with status fmi2Discard: refused steps and why (always).",
-    "logStatusError": "Messages with status fmi2Error: misuse, bad parameters (always).",
-    "logStatusFatal": "Messages with status fmi2Fatal (always).",
-    "logStatusPending": "Messages with status fmi2Pending (never: doStep is synchronous).",
+    "logCalls": "Debug messages: the calls (on with loggingOn).",
+    "logStatusWarning": "Messages with status fmi2Warning (on unless switched off).",
+    "logStatusDiscard": "Messages with status fmi2Discard: refused steps and why (on unless switched off).",
+    "logStatusError": "Messages with status fmi2Error: misuse, bad parameters (on unless switched off).",
+    "logStatusFatal": "Messages with status fmi2Fatal (never: no function returns it).",
 }
 
 INPUT_SCALARS = [s for sig in flat.INPUTS for s in sig.scalars()]
@@ -103,7 +103,32 @@ def initial_dependencies() -> dict[str, tuple[str, ...]]:
                 depends[n].append(p.name)
     geometry = {p for n in names if n.startswith("q[") for p in depends[n]} | set(depends["condition"])
     depends["condition"] = [p.name for p in flat.PARAMETERS if p.name in geometry]
-    return {n: tuple(v) for n, v in depends.items()}
+    inputs = input_dependencies()
+    return {n: (*inputs[n], *depends[n]) for n in names}
+
+
+def input_dependencies() -> dict[str, tuple[str, ...]]:
+    """Output name -> the inputs that change it at initialization (the torques set in initialization mode are
+    held at the start time: ddz, F and Fz follow them). Each input in turn is moved by 1 N m from its start
+    value at the default configuration and at both grasps (the rigid's and the point contact's)."""
+    names = [s.name for s in OUTPUT_SCALARS]
+    depends: dict[str, list[str]] = {n: [] for n in names}
+    starts = flat.input_starts()
+    for config in (PlantConfig(), flat.unflatten({**flat.flatten(PlantConfig()), "grasp": 1.0})):
+        plant = Plant(config)
+        state = plant.get_state()
+        reference = _outputs_with_inputs(plant, state, starts)
+        for k, s in enumerate(INPUT_SCALARS):
+            moved = _outputs_with_inputs(plant, state, [*starts[:k], starts[k] + 1.0, *starts[k + 1:]])
+            for n, a, b in zip(names, reference, moved):
+                if a != b and s.name not in depends[n]:
+                    depends[n].append(s.name)
+    return {n: tuple(s.name for s in INPUT_SCALARS if s.name in v) for n, v in depends.items()}
+
+
+def _outputs_with_inputs(plant: Plant, state, inputs) -> list[float]:
+    plant.set_state(replace(state, tau=np.array(inputs[:6]), tau_d=np.array(inputs[6:])))
+    return plant.output_floats()
 
 
 def _variable(parent: ET.Element, name: str, vr: int, description: str, causality: str, variability: str,
@@ -120,7 +145,7 @@ def model_variables() -> ET.Element:
     """The ``ModelVariables`` element (value references 0.. in the order inputs, outputs, parameters)."""
     mv = ET.Element("ModelVariables")
     defaults = flat.flatten(PlantConfig())
-    for vr, (s, start) in enumerate(zip(INPUT_SCALARS, input_starts())):
+    for vr, (s, start) in enumerate(zip(INPUT_SCALARS, flat.input_starts())):
         _variable(mv, s.name, vr, s.description, "input", "continuous", {"unit": s.unit or None, "start": repr(start)})
     for k, s in enumerate(OUTPUT_SCALARS):
         _variable(mv, s.name, VR_OUTPUTS + k, s.description, "output", "continuous", {"unit": s.unit or None},
@@ -133,24 +158,6 @@ def model_variables() -> ET.Element:
                       {"unit": s.unit or None, "start": repr(defaults[s.name]), "min": low, "max": high})
             vr += 1
     return mv
-
-
-@lru_cache(maxsize=1)
-def input_starts() -> tuple[float, ...]:
-    """Start values of the inputs (tau[1..6], tau_d[1..6]), N m: the torques that hold the object still at the
-    default pose, so that the DefaultExperiment with no inputs set runs to its stop time with the object held.
-
-    ``tau = b + J^T E^+ g_z`` at ``z0`` with ``dz = 0``: the arms' gravity torques plus the least-norm contact
-    wrenches that carry the object's weight (``ClosedChain.reference_torques``, ``contact_torques``), so that
-    ``M zddot = A^T (tau - b) - g_z = 0`` (to round-off); the disturbances start at 0.
-    """
-    config = PlantConfig()
-    chain = ClosedChain(config.params)
-    still = np.zeros(3)
-    terms = chain.terms(np.asarray(config.initial.z, dtype=float), still)
-    weight = np.array([0.0, config.params.object_mass * config.params.gravity, 0.0])
-    tau = chain.reference_torques(terms, still, still).reshape(6) + chain.contact_torques(terms, weight).reshape(6)
-    return (*(float(v) for v in tau), *([0.0] * 6))
 
 
 def parameter_range(field: flat.Field) -> tuple[float, float]:
@@ -266,7 +273,7 @@ def config_header(source_sha256: str) -> str:
         "};", "",
         "/* the inputs' start values (the model description's) */",
         "static const double da_input_starts[DA_N_INPUTS] = {",
-        *(f"    {float.hex(v)},  /* {s.name} = {v!r} */" for s, v in zip(INPUT_SCALARS, input_starts())),
+        *(f"    {float.hex(v)},  /* {s.name} = {v!r} */" for s, v in zip(INPUT_SCALARS, flat.input_starts())),
         "};", "", "#endif", ""]
     return "\n".join(lines)
 

@@ -17,6 +17,7 @@ from __future__ import annotations
 import importlib
 import json
 import traceback
+from dataclasses import replace
 from typing import Any
 
 import numpy as np
@@ -54,8 +55,10 @@ _STATE_FORMAT = __name__ + "/state-1"
 
 
 def _start_values() -> np.ndarray:
-    """Start value of every variable: zero inputs, the default plant's outputs, default parameters."""
+    """Start value of every variable: the holding torques (inputs), the default plant's outputs, default
+    parameters."""
     values = np.zeros(_PAR.stop)
+    values[_IN] = _flat.input_starts()
     values[_PAR] = [_flat.flatten(_plant.PlantConfig())[name] for name in _PARAMETER_NAMES]
     values[_OUT] = _plant.Plant(_plant.PlantConfig()).output_floats()
     return values
@@ -138,11 +141,18 @@ class DualArmPlant(Fmi2Slave):
     def _calculated_outputs(self) -> list[float]:
         """The outputs the current parameters give at initialization (NaN, logged, if they are refused)."""
         try:
-            return _plant.Plant(_flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters)))).output_floats()
+            return self._initial_plant().output_floats()
         except (ValueError, _plant.PlantError) as exc:
             self.log(f"getReal: outputs cannot be calculated from the parameters: {type(exc).__name__}: {exc}",
                      Fmi2Status.error)
             return [float("nan")] * len(_OUTPUTS)
+
+    def _initial_plant(self):
+        """The plant of the current parameters at t = 0 with the current inputs held (they set ddz, F, Fz)."""
+        plant = _plant.Plant(_flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters))))
+        plant.set_state(replace(plant.get_state(), tau=np.array(self._inputs[_TAU]),
+                                tau_d=np.array(self._inputs[_TAU_D])))
+        return plant
 
     # -- life cycle ------------------------------------------------------------------------------
 
@@ -153,8 +163,7 @@ class DualArmPlant(Fmi2Slave):
     def exit_initialization_mode(self) -> None:
         self._initialized = True
         try:
-            config = _flat.unflatten(dict(zip(_PARAMETER_NAMES, self._parameters)))
-            self._plant = _plant.Plant(config)
+            self._plant = self._initial_plant()
         except (ValueError, _plant.PlantError) as exc:
             self._failure = _flat.initialization_failed(self._start_time, exc)
             self._outputs = [float("nan")] * len(_OUTPUTS)

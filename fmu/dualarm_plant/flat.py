@@ -268,6 +268,29 @@ _DEFAULT_Q0 = tuple(ClosedChain(PlantParams()).configuration(np.asarray(InitialS
 _DEFAULTS = flatten(PlantConfig())
 
 
+def input_starts() -> tuple[float, ...]:
+    """Start values of the FMU's inputs (tau[1..6], tau_d[1..6]), N m: the torques that hold the default
+    plant still at its start pose, so that a run with no inputs set keeps the object where it is.
+
+    ``tau = b + J^T E^+ g_z`` at ``z0`` with ``dz = 0``: the arms' gravity torques plus the least-norm contact
+    wrenches that carry the object's weight (``ClosedChain.reference_torques``, ``contact_torques``), so that
+    ``M zddot = A^T (tau - b) - g_z = 0`` to round-off; the disturbances start at 0.
+    """
+    return _INPUT_STARTS
+
+
+def _holding_torques(config: PlantConfig) -> tuple[float, ...]:
+    chain = ClosedChain(config.params)
+    still = np.zeros(3)
+    terms = chain.terms(np.asarray(config.initial.z, dtype=float), still)
+    weight = np.array([0.0, config.params.object_mass * config.params.gravity, 0.0])
+    tau = chain.reference_torques(terms, still, still).reshape(6) + chain.contact_torques(terms, weight).reshape(6)
+    return tuple(float(v) for v in tau)
+
+
+_INPUT_STARTS = (*_holding_torques(PlantConfig()), *([0.0] * 6))
+
+
 def unflatten(values: Mapping[str, float]) -> PlantConfig:
     """The PlantConfig with these parameter values; parameters not given keep their defaults.
 
@@ -290,6 +313,7 @@ def unflatten(values: Mapping[str, float]) -> PlantConfig:
                 problems.append(f"{s.name}: expected a number, got {merged[s.name]!r}")
                 value = math.nan
             else:
+                value = _nearest_code(f, value)
                 problem = _check(f.check, value, f.codes)
                 if problem:
                     problems.append(f"{s.name}: expected {problem}, got {value!r}")
@@ -305,6 +329,16 @@ def unflatten(values: Mapping[str, float]) -> PlantConfig:
         groups["initial"]["q"] = None              # the rigid grasp's joint angles follow from z0
     return PlantConfig(params=PlantParams(**groups["params"]), initial=InitialState(**groups["initial"]),
                        integrator=IntegratorSettings(**groups["integrator"]))
+
+
+def _nearest_code(field: Field, value: float) -> float:
+    """A sign (+1 or -1) or a code's number within the field's range [least, greatest] read as the nearer one
+    (the greater on a tie): a Real FMU parameter can only declare a range, and accepts all of it. Any other
+    value is returned as it is."""
+    numbers = sorted(number for _, number in field.codes) if field.codes else [-1.0, 1.0] if field.check == "sign" else []
+    if not numbers or not numbers[0] <= value <= numbers[-1]:
+        return value
+    return min(reversed(numbers), key=lambda number: abs(number - value))
 
 
 def _check(rule: str, value: float, codes: tuple[tuple[str, float], ...] = ()) -> str:

@@ -79,9 +79,11 @@ static int allowed(DaInstance *c, const char *function, int mask) {
     return 0;
 }
 
+/* Every call is logged under logCalls (when that category is on), then checked against the table. */
 #define BEGIN(function, mask)                                                                                         \
     DaInstance *c = component;                                                                                        \
     if (!c) return fmi2Error;                                                                                         \
+    da_log(c, DA_LOG_OK, "%s", function);                                                                             \
     if (!allowed(c, function, mask)) return fmi2Error
 
 /* ------------------------------------------------------------------------------------------- life cycle */

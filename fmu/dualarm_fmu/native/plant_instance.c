@@ -216,9 +216,10 @@ static DaStatus build_plant(DaInstance *c, DaPlant *plant, double outputs[DA_N_O
     return status;
 }
 
-/* Before initialization the outputs are calculated from the parameters and inputs on demand. */
+/* Before initialization the outputs are calculated from the parameters and inputs on demand (after a failed
+ * initialization they are NaN). */
 static DaLevel current_outputs(DaInstance *c, const char *function) {
-    if (c->initialized || c->outputs_current) return DA_LOG_OK;
+    if (c->initialized || c->outputs_current || c->failure[0]) return DA_LOG_OK;
     DaStatus status = build_plant(c, &c->plant, c->outputs);
     if (status != DA_OK) {
         nan_outputs(c);
