@@ -1,6 +1,7 @@
 """The plant FMU in FMI hosts other than PlantFMU: ecospy in process (both backends), ecos' ``proxyfmu``
-process and its command line (native FMU: no Python there), fmpy's ``simulate_fmu`` (both), and the
-``fmu-manipulation-toolbox`` checkers (both). libcosim has its own file (test_fmu_libcosim.py).
+process (native FMU: no Python there), fmpy's ``simulate_fmu`` (both), and the ``fmu-manipulation-toolbox``
+checkers (both). libcosim has its own file (test_fmu_libcosim.py); the ecos command line (in an empty
+environment) is in test_fmu_workspace_limit.py, with every host at the workspace limit.
 
 Each simulating host is given the same inputs and communication points as a ``PlantFMU`` run of the same
 FMU: same arithmetic in the same library, so the outputs must agree bit for bit (the ecos command line
@@ -129,34 +130,6 @@ def _ecos_executable(name: str, folder: Path) -> Path:
     shutil.copyfile(Path(_ecospy().__file__).parent / "binaries" / name, exe)
     exe.chmod(0o755)
     return exe
-
-
-def test_ecos_command_line_runs_the_native_fmu_in_an_empty_environment(fmu_path, tmp_path):
-    """The ``ecos simulate`` executable (C++) with nothing in its environment but where its own libtbb is:
-    it loads and steps the native FMU (inputs at their start values, 0) and writes what PlantFMU gives.
-    Its CSV has six decimals (printf %f), so the comparison is to half a unit of the last one."""
-    ecos = _ecos_executable("ecos", tmp_path)
-    steps = 20
-    proc = subprocess.run([str(ecos), "simulate", "--path", str(fmu_path), "--stopTime", str(steps * H),
-                           "--stepSize", str(H), "--noParallel", "-l", "warn"], cwd=tmp_path, capture_output=True,
-                          text=True, env={"LD_LIBRARY_PATH": os.path.join(sys.prefix, "lib")}, timeout=120)
-    assert proc.returncode == 0, proc.stdout + proc.stderr
-    (csv,) = tmp_path.glob("*.csv")
-    header, *lines = csv.read_text().splitlines()
-    names = header.split(", ")                             # names such as grasp_points[1,2] hold a comma
-    table = np.array([[float(v) for v in line.split(", ")] for line in lines])
-    got = np.column_stack([table[:, names.index(f"instance::{n}[REAL]")] for n in OUTPUT_NAMES])
-    rows = []
-    with PlantFMU(fmu_path) as fmu:
-        fmu.initialize()
-        rows.append(fmu.read())
-        for k in range(steps):
-            fmu.step(k * H, H, np.zeros(6), np.zeros(6))
-            rows.append(fmu.read())
-    reference = np.array(rows)[:len(got)]                  # ecos writes the rows before its stop time
-    np.testing.assert_allclose(table[:, names.index("time")], np.arange(len(got)) * H, rtol=0, atol=1e-12)
-    assert len(got) >= steps - 1 and np.ptp(reference[:, 1]) > 1e-4, "the object should fall meanwhile"
-    np.testing.assert_allclose(got, reference, rtol=0, atol=5.000001e-7)  # %f: half a unit of the 6th decimal
 
 
 def _check(path, caplog) -> tuple[list, list[str]]:

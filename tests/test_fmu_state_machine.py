@@ -172,10 +172,14 @@ def test_leaving_the_workspace_ends_the_run_once(fmu):
     assert raw.getRealStatus(fmi2LastSuccessfulTime) == pytest.approx(t, abs=1e-12)   # the sum of the steps
     ends = [m for m in fmu.messages if "leaves its workspace" in m]
     assert len(ends) == 1 and ("UnreachablePoseError" in ends[0] or "SingularPoseError" in ends[0]), ends
+    assert np.all(np.isfinite(fmu.read())), "the outputs are those of the last good state"
+    first = len(fmu.messages)
     for _ in range(3):
         assert _call(raw.doStep, t, H) == 3
     assert len([m for m in fmu.messages if "leaves its workspace" in m]) == 1
-    assert np.all(np.isfinite(fmu.read())), "the outputs stay those of the last good state"
+    refusals = [m for m in fmu.messages[first:] if "must not be called" in m]
+    assert len(refusals) == 2 and "further refused calls are not logged" in refusals[1], refusals
+    assert np.all(np.isnan(fmu.read())), "a host that goes on past the end reads NaN, not frozen outputs"
 
 
 def test_a_state_saved_after_a_failed_initialization_is_restorable(fmu):

@@ -65,16 +65,27 @@ static const char *state_name(int s) {
     }
 }
 
+/* A new state; refusals are logged again (in the error state only the first is: a host that ignores statuses
+ * and calls on gets one line, not one per call). */
+static void enter(DaInstance *c, int state) {
+    c->fmi_state = state;
+    c->fmi_quiet = 0;
+}
+
 /* The status to return; an fmi2Error puts the instance in the error state. */
 static fmi2Status result(DaInstance *c, DaLevel status) {
-    if (status == DA_LOG_ERROR) c->fmi_state = ERROR_STATE;
+    if (status == DA_LOG_ERROR && c->fmi_state != ERROR_STATE) enter(c, ERROR_STATE);
     return (fmi2Status)status;
 }
 
 /* 1 if the instance is in a state of mask, else the error logged (and the error state). */
 static int allowed(DaInstance *c, const char *function, int mask) {
     if (c->fmi_state & mask) return 1;
-    da_log(c, DA_LOG_ERROR, "%s must not be called in state %s", function, state_name(c->fmi_state));
+    if (!c->fmi_quiet)
+        da_log(c, DA_LOG_ERROR, "%s must not be called in state %s%s", function, state_name(c->fmi_state),
+               c->fmi_state == ERROR_STATE ? "; further refused calls are not logged" : "");
+    if (c->fmi_state == STEP_FAILED && c->terminated) da_outputs_undefined(c);   /* a host going on past the end */
+    if (c->fmi_state == ERROR_STATE) c->fmi_quiet = 1;
     result(c, DA_LOG_ERROR);
     return 0;
 }
@@ -164,27 +175,27 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     BEGIN("fmi2EnterInitializationMode", MASK_EnterInitializationMode);
-    c->fmi_state = INITIALIZATION_MODE;
+    enter(c, INITIALIZATION_MODE);
     return fmi2OK;
 }
 
 fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     BEGIN("fmi2ExitInitializationMode", MASK_ExitInitializationMode);
     DaLevel status = da_initialize(c, "fmi2ExitInitializationMode");
-    if (status == DA_LOG_OK) c->fmi_state = STEP_COMPLETE;
+    if (status == DA_LOG_OK) enter(c, STEP_COMPLETE);
     return result(c, status);
 }
 
 fmi2Status fmi2Terminate(fmi2Component component) {
     BEGIN("fmi2Terminate", MASK_Terminate);
-    c->fmi_state = TERMINATED;
+    enter(c, TERMINATED);
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component component) {
     BEGIN("fmi2Reset", MASK_Reset);
     da_instance_reset(c);
-    c->fmi_state = INSTANTIATED;
+    enter(c, INSTANTIATED);
     return fmi2OK;
 }
 
@@ -245,7 +256,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN("fmi2DoStep", MASK_DoStep);
     DaLevel status = da_step(c, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
-    if (status == DA_LOG_DISCARD) c->fmi_state = STEP_FAILED;
+    if (status == DA_LOG_DISCARD) enter(c, STEP_FAILED);
     return result(c, status);
 }
 
@@ -346,7 +357,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     BEGIN("fmi2SetFMUstate", MASK_FMUstate);
-    return result(c, da_state_restore(c, "fmi2SetFMUstate", FMUstate));
+    const DaLevel status = da_state_restore(c, "fmi2SetFMUstate", FMUstate);
+    if (status == DA_LOG_OK) enter(c, c->fmi_state);   /* the saved state's */
+    return result(c, status);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {

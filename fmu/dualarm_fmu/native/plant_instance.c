@@ -309,6 +309,8 @@ DaLevel da_set_real(DaInstance *c, const char *function, const unsigned vr[], si
 
 /* ------------------------------------------------------------------------------------------- stepping */
 
+void da_outputs_undefined(DaInstance *c) { nan_outputs(c); }
+
 double da_time_tolerance(double t) { return 1e-9 + 8.0 * DBL_EPSILON * fabs(t); }
 
 int da_at_stop_time(const DaInstance *c) {

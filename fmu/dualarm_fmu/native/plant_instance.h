@@ -51,6 +51,7 @@ typedef struct {
     double start_time, stop_time, last_successful_time;
     int stop_time_defined;
     int fmi_state;                           /* the FMI plumbing's state machine; saved with the FMU state */
+    int fmi_quiet;                           /* the plumbing's: refusals already logged in this state (not saved) */
     char failure[2 * DA_MESSAGE_SIZE];       /* why initialization failed or the run ended */
     char message[DA_MESSAGE_SIZE];           /* scratch for the model's messages */
 } DaInstance;
@@ -101,6 +102,10 @@ DA_INTERNAL DaLevel da_step(DaInstance *c, const char *function, double t, doubl
 
 /* Largest |currentCommunicationPoint - instance time| accepted at time t, s: 1e-9 s + 8 ulp-scale of t. */
 DA_INTERNAL double da_time_tolerance(double t);
+
+/* Make the outputs NaN: a host went on past the end of the run (after a step that left the workspace), so
+ * whatever it records from now on is not a simulation (it reads NaN, not frozen numbers). */
+DA_INTERNAL void da_outputs_undefined(DaInstance *c);
 
 /* 1 if the stop time is defined and reached. */
 DA_INTERNAL int da_at_stop_time(const DaInstance *c);
