@@ -15,7 +15,6 @@ import ctypes
 import logging
 import os
 import shutil
-import subprocess
 import sys
 import zipfile
 from pathlib import Path
