@@ -9,6 +9,7 @@ import shutil
 import subprocess
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
@@ -101,7 +102,7 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     assert not md.coSimulation.needsExecutionTool
     listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
-    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"]
+    assert listed == ["dualarm_model.c", "point_contact.c", "plant_instance.c", "fmi2_functions.c"]
     assert all(f"sources/{f}" in names for f in listed)
     library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
     ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
@@ -113,7 +114,8 @@ def test_native_fmu_contents(fmu_path, tmp_path):
 
 
 def test_model_structure_is_truthful(fmu_path):
-    """Outputs have no direct feedthrough (empty dependencies); initial unknowns list their parameters."""
+    """Outputs have no direct feedthrough (empty dependencies); initial unknowns list their parameters and, for
+    ddz, F and Fz, the inputs (held at the start time)."""
     md = read_model_description(str(fmu_path))
     variables = md.modelVariables
     assert [u.variable.name for u in md.outputs] == [v.name for v in variables if v.causality == "output"]
@@ -127,9 +129,13 @@ def test_model_structure_is_truthful(fmu_path):
     assert "bases[2,1]" not in initial["q[1]"] and "q0[2]" not in initial["q[1]"]
     assert {"bases[1,1]", "bases[2,1]"} <= initial["condition"]
     ranges = {v.name: (v.min, v.max) for v in variables if v.causality == "parameter"}
-    assert ranges["link_masses[1,1]"] == ("0", None) and ranges["elbows[1]"] == ("-1", "1")
-    assert ranges["max_condition"] == ("1", None) and ranges["bases[1,1]"] == (None, None)
+    assert ranges["link_masses[1,1]"] == ("5e-324", None) and ranges["elbows[1]"] == ("-1.0", "1.0")
+    assert ranges["max_condition"] == ("1.0000000000000002", None) and ranges["bases[1,1]"] == (None, None)
     assert ranges["grasp"] == ("0.0", "1.0") and ranges["point_contact_E"] == ("-1.0", "1.0")
+    assert ranges["gravity"] == ("0.0", None)
+    inputs = {s.name for sig in flat.INPUTS for s in sig.scalars()}
+    assert initial["ddz[1]"] >= inputs and initial["F[4]"] >= inputs and initial["Fz[2]"] >= inputs
+    assert not initial["z[1]"] & inputs and not initial["condition"] & inputs, "only ddz, F, Fz follow the inputs"
 
 
 def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu):
@@ -145,7 +151,10 @@ def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu
     fmu.setReal([refs["z0[1]"]], [0.56])
     assert fmu.getReal([refs["z[1]"]]) == [0.56], "z in initialization mode follows z0"
     fmu.exitInitializationMode()
-    expected = Plant(flat.unflatten({"z0[1]": 0.56})).output_floats()
+    plant = Plant(flat.unflatten({"z0[1]": 0.56}))   # with the inputs' start values held, as in the FMU
+    starts = np.array(flat.input_starts())
+    plant.set_state(replace(plant.get_state(), tau=starts[:6], tau_d=starts[6:]))
+    expected = plant.output_floats()
     outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
     np.testing.assert_array_equal(fmu.getReal(outputs), expected, err_msg="outputs after initialization")
     fmu.terminate()

@@ -25,7 +25,7 @@ def test_unflatten_keeps_defaults_for_names_not_given():
 
 def test_unflatten_reports_every_problem_at_once():
     with pytest.raises(ValueError) as info:
-        flat.unflatten({"gravity": float("nan"), "elbows[2]": 0.0, "link_lengths[1,3]": -0.6, "mass": 1.0})
+        flat.unflatten({"gravity": float("nan"), "elbows[2]": 1.5, "link_lengths[1,3]": -0.6, "mass": 1.0})
     message = str(info.value)
     for expected in ("unknown parameter 'mass'", "gravity: expected a finite number",
                      "elbows[2]: expected +1 or -1", "link_lengths[1,3]: expected a positive number"):

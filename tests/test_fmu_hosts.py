@@ -40,13 +40,15 @@ def _inputs(k: int, hold: np.ndarray) -> np.ndarray:
     return np.concatenate([tau, tau_d])
 
 
-def _reference(fmu_path, hold: np.ndarray, times: np.ndarray, steps: np.ndarray | None = None) -> np.ndarray:
+def _reference(fmu_path, hold: np.ndarray, times: np.ndarray, steps: np.ndarray | None = None,
+               first_inputs_at_start: bool = False) -> np.ndarray:
     """PlantFMU's outputs (len(times), 31) at the communication points ``times`` (row 0: after initialization),
-    stepping by ``steps`` (default: the differences of ``times``)."""
+    stepping by ``steps`` (default: the differences of ``times``); with ``first_inputs_at_start``, the first
+    step's inputs are set in initialization mode (as simulate_fmu sets the table's first row)."""
     steps = np.diff(times) if steps is None else steps
     rows = []
     with PlantFMU(fmu_path) as fmu:
-        fmu.initialize()
+        fmu.initialize(inputs=_inputs(0, hold) if first_inputs_at_start else None)
         rows.append(fmu.read())
         for k in range(len(times) - 1):
             u = _inputs(k, hold)
@@ -71,7 +73,7 @@ def test_fmpy_simulate_fmu_gives_plant_fmu_outputs(any_fmu, holding_torque):
                           output=OUTPUT_NAMES)
     np.testing.assert_array_equal(result["time"], times)
     got = np.column_stack([result[n] for n in OUTPUT_NAMES])
-    np.testing.assert_array_equal(got, _reference(fmu_path, holding_torque, times),
+    np.testing.assert_array_equal(got, _reference(fmu_path, holding_torque, times, first_inputs_at_start=True),
                                   err_msg="simulate_fmu vs PlantFMU, all outputs")
 
 

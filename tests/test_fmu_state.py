@@ -131,13 +131,16 @@ def test_corrupt_serialized_state_is_logged_and_ignored(any_fmu, unzipdir, holdi
         flipped[len(data) // 2] ^= 0x40                        # one bit of a value: the checksum catches it
         foreign = bytearray(data)
         foreign[0:8] = b"OTHERFMU"
-        cases = {"short": (b"{not json", "expected"), "flipped": (bytes(flipped), "checksum"),
+        cases = {"short": (b"{not json", "wrong size"), "flipped": (bytes(flipped), "checksum"),
                  "foreign": (bytes(foreign), "not an FMU state of DualArmPlant")}
+        saved = inst.fmu.deSerializeFMUstate(bytes(data))
         for name, (blob, expected) in cases.items():
             with pytest.raises(FMICallException) as info:
                 inst.fmu.deSerializeFMUstate(blob)
             assert info.value.status == 3, name
             assert "DeSerializeFMUstate" in inst.messages[-1] and expected in inst.messages[-1], (name, inst.messages)
+            inst.fmu.setFMUstate(saved)   # an fmi2Error leaves the error state only this way (or fmi2Reset)
+        inst.fmu.freeFMUstate(saved)
     np.testing.assert_array_equal(inst.outputs(), before, err_msg="outputs after setting a corrupt state")
     after = _run(inst, 10, 5, holding_torque)
     inst.close()

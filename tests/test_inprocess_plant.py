@@ -73,9 +73,11 @@ def test_a_refused_step_is_a_discard_with_the_state_kept_in_both(fmu, holding_to
     assert_array_equal(plant.read(), before, err_msg="in-process outputs after the refused step")
     assert_array_equal(fmu.read(), before, err_msg="FMU outputs after the refused step")
     tau, tau_d = _inputs(20, holding_torque)
-    fmu.step(20 * H, H, tau, tau_d)
-    plant.step(20 * H, H, tau, tau_d)
-    assert_array_equal(plant.read(), fmu.read(), err_msg="outputs of the step after the refused one")
+    for host in (fmu, plant):   # stepFailed: the next step's fmi2SetReal is refused (the state table)
+        with pytest.raises(FMUError) as info:
+            host.step(20 * H, H, tau, tau_d)
+        assert (info.value.function, info.value.status) == ("fmi2SetReal", 3), str(info.value)
+    assert_array_equal(plant.read(), fmu.read(), err_msg="outputs after the refused steps")
 
 
 def test_bad_parameters_fail_as_in_the_fmu(fmu):
@@ -91,7 +93,7 @@ def test_bad_parameters_fail_as_in_the_fmu(fmu):
         assert np.all(np.isnan(host.read())), "outputs NaN after a failed initialization"
         with pytest.raises(FMUError) as info:
             host.step(0.0, H, np.zeros(6), np.zeros(6))
-        assert (info.value.function, info.value.status) == ("fmi2DoStep", 3), str(info.value)
+        assert (info.value.function, info.value.status) == ("fmi2SetReal", 3), str(info.value)
     assert "UnreachablePoseError" in plant.messages[-2], plant.messages
     for host in (fmu, plant):
         with pytest.raises(FMUError, match="object_mass") as info:

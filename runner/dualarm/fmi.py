@@ -144,8 +144,11 @@ class PlantFMU:
             return status
         self._set_real = self._do_step = self._get_real = refuse
 
-    def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0) -> None:
-        """Reset if already used, set parameters (names of ``dualarm_plant.flat``), enter and exit initialization.
+    def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0,
+                   inputs: np.ndarray | None = None) -> None:
+        """Reset if already used, set parameters (names of ``dualarm_plant.flat``) and ``inputs`` (tau and tau_d,
+        (12,), N m; default: the FMU's start values, the holding torques), enter and exit initialization. The
+        inputs held at the start time set the outputs ddz, F and Fz there.
 
         Raises
         ------
@@ -172,6 +175,8 @@ class PlantFMU:
             if parameters:
                 names = list(parameters)
                 fmu.setReal([self._parameter_refs[n] for n in names], [float(parameters[n]) for n in names])
+            if inputs is not None:
+                fmu.setReal(list(self._vr_in), np.asarray(inputs, dtype=float).reshape(12).tolist())
             fmu.exitInitializationMode()
         except FMICallException as exc:
             raise self._fail(exc, start_time, first) from None
