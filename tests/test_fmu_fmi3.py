@@ -125,20 +125,26 @@ def test_model_exchange_agrees_with_cosimulation(versions, fmi):
     assert difference.max() <= 1e-6
 
 
+#: What _collect received. fmpy's FMI 2.0 logger proxy keeps the last logger given to simulate_fmu in a global
+#: (its default callbacks call it from then on), so the logger must outlive the test: a module-level function.
+LOGGED: list[str] = []
+
+
+def _collect(*args) -> None:
+    LOGGED.append(args[-1].decode() if isinstance(args[-1], bytes) else str(args[-1]))
+
+
 @pytest.mark.filterwarnings("ignore::pytest.PytestUnraisableExceptionWarning")   # fmpy's callback re-raises
 @pytest.mark.parametrize("fmi", [2, 3])
 def test_leaving_the_workspace_ends_a_model_exchange_run(versions, fmi):
     """With no torques the arms drop the object: the run stops at the workspace's edge with the reason logged."""
-    messages = []
-
-    def logger(*args):
-        messages.append(args[-1].decode() if isinstance(args[-1], bytes) else str(args[-1]))
-
+    messages = LOGGED
+    messages.clear()
     start = {"tau": [0.0] * 6} if fmi == 3 else {f"tau[{k}]": 0.0 for k in range(1, 7)}
     # fmpy raises the FMU's fmi2Discard / fmi3Discard, or CVode fails on it inside its right-hand side
     with pytest.raises((FMICallException, RuntimeError)) as info:
         simulate_fmu(str(versions[fmi]), fmi_type="ModelExchange", stop_time=3.0, relative_tolerance=1e-8,
-                     start_values=start, logger=logger)
+                     start_values=start, logger=_collect)
     refused = [m for m in messages if "leave the plant's workspace" in m]
     print(f"FMI {fmi}.0 model exchange at the workspace's edge: {type(info.value).__name__}: {info.value}; "
           f"{len(refused)} refusal(s) logged, the first: {refused[:1]}")
@@ -166,11 +172,11 @@ def test_the_runner_steps_either_version_with_identical_results(versions, tmp_pa
 
 
 @pytest.mark.parametrize("fmi", [2, 3])
-def test_model_exchange_state_round_trip_and_another_interfaces_state_is_refused(versions, fmi, tmp_path, capfd):
-    """A model exchange FMU state restores the states it saved; a co-simulation instance refuses it, saying why
-    (fmpy's default logger prints)."""
+def test_model_exchange_state_round_trip_and_another_interfaces_state_is_refused(versions, fmi, tmp_path):
+    """A model exchange FMU state restores the states it saved; a co-simulation instance refuses it, saying why."""
     from fmpy import extract
-    from fmpy.fmi2 import FMU2Model, FMU2Slave
+    from fmpy.fmi2 import (FMU2Model, FMU2Slave, calloc, fmi2CallbackAllocateMemoryTYPE, fmi2CallbackFreeMemoryTYPE,
+                           fmi2CallbackFunctions, fmi2CallbackLoggerTYPE, free)
     from fmpy.fmi3 import FMU3Model, FMU3Slave
     path = versions[fmi]
     md = read_model_description(str(path))
@@ -180,8 +186,17 @@ def test_model_exchange_state_round_trip_and_another_interfaces_state_is_refused
     model, slave = model(instanceName="me", **common), slave(instanceName="cs", **common)
     prefix = f"fmi{fmi}"
     state = "FMUState" if fmi == 3 else "FMUstate"
+    messages: list[str] = []
+    if fmi == 2:
+        callbacks = fmi2CallbackFunctions()
+        callbacks.logger = fmi2CallbackLoggerTYPE(lambda env, name, status, category, text: messages.append(text))
+        callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
+        callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
     for fmu in (model, slave):
-        fmu.instantiate()
+        if fmi == 3:
+            fmu.instantiate(logMessage=lambda env, status, category, text: messages.append(text))
+        else:
+            fmu.instantiate(callbacks=callbacks)
         if fmi == 2:
             fmu.setupExperiment(startTime=0.0)
         fmu.enterInitializationMode()
@@ -203,6 +218,6 @@ def test_model_exchange_state_round_trip_and_another_interfaces_state_is_refused
     serialized = getattr(model, f"serialize{state}")(saved)
     with pytest.raises(FMICallException, match="status 3"):
         getattr(slave, f"deserialize{state}" if fmi == 3 else "deSerializeFMUstate")(serialized)
-    assert "a state of a model exchange instance, this one is co-simulation" in capfd.readouterr().out
+    assert any(b"a state of a model exchange instance, this one is co-simulation" in m for m in messages), messages
     for fmu in (model, slave):
         fmu.freeInstance()

@@ -11,7 +11,7 @@
 - Model exchange and co-simulation. The continuous states are ``z[1..3]`` and ``dz[1..3]`` (the rigid grasp's
   ``[z, dz]``); ``dz[k]`` carries ``derivative`` = the value reference of ``z[k]``, ``ddz[k]`` that of ``dz[k]``.
 - ``ModelStructure``: Output and ContinuousStateDerivative with model exchange's dependencies on states and
-  inputs, InitialUnknown with the parameters each output depends on (as in FMI 2.0, per array).
+  inputs, InitialUnknown with the inputs and parameters each output depends on (as in FMI 2.0, per array).
 """
 
 from __future__ import annotations
@@ -98,11 +98,11 @@ def model_structure() -> ET.Element:
         for k in range(len(derivative.scalars)):
             ET.SubElement(ms, "ContinuousStateDerivative", valueReference=str(_vr(derivative, k)),
                           dependencies=_dependencies(derivative, k))
-    parameters = {p.name: p for p in md.flat.PARAMETERS}
-    initial = md.initial_dependencies()
+    scalars = {s.name: s for v in md.variables() for s in v.scalars}
+    initial = md.initial_dependencies()   # inputs and parameters
     for v, k in outputs:
         elements = v.scalars if v.is_array else (v.scalars[k],)
-        depends = [parameters[p] for s in elements for p in initial[s.name]]
+        depends = [scalars[p] for s in elements for p in initial[s.name]]
         ET.SubElement(ms, "InitialUnknown", valueReference=str(_vr(v, k)), dependencies=_refs(depends))
     return ms
 

@@ -203,8 +203,11 @@ class PlantFMU:
             return status
         self._set_real = self._do_step = self._get_real = refuse
 
-    def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0) -> None:
-        """Reset if already used, set parameters (names of ``dualarm_plant.flat``), enter and exit initialization.
+    def initialize(self, parameters: Mapping[str, float] = {}, start_time: float = 0.0,
+                   inputs: np.ndarray | None = None) -> None:
+        """Reset if already used, set parameters (names of ``dualarm_plant.flat``) and ``inputs`` (tau and tau_d,
+        (12,), N m; default: the FMU's start values, the holding torques), enter and exit initialization. The
+        inputs held at the start time set the outputs ddz, F and Fz there.
 
         Raises
         ------
@@ -229,6 +232,8 @@ class PlantFMU:
             if self.fmi == 3:
                 fmu.enterInitializationMode(startTime=start_time)
                 self._set_parameters3(parameters)
+                if inputs is not None:
+                    fmu.setFloat64(list(self._vr_in), np.asarray(inputs, dtype=float).reshape(12).tolist())
                 fmu.exitInitializationMode()   # into step mode (the instance has no event mode)
             else:
                 fmu.setupExperiment(startTime=start_time)
@@ -236,6 +241,8 @@ class PlantFMU:
                 if parameters:
                     names = list(parameters)
                     fmu.setReal([self._parameter_refs[n][0] for n in names], [float(parameters[n]) for n in names])
+                if inputs is not None:
+                    fmu.setReal(list(self._vr_in), np.asarray(inputs, dtype=float).reshape(12).tolist())
                 fmu.exitInitializationMode()
         except FMICallException as exc:
             raise self._fail(exc, start_time, first) from None

@@ -105,7 +105,7 @@ fmi2Status fmi2SetupExperiment(fmi2Component component, fmi2Boolean toleranceDef
 
 fmi2Status fmi2EnterInitializationMode(fmi2Component component) {
     BEGIN("fmi2EnterInitializationMode", MASK_EnterInitializationMode);
-    c->fmi_state = INITIALIZATION_MODE;
+    enter(c, INITIALIZATION_MODE);
     return fmi2OK;
 }
 
@@ -113,24 +113,24 @@ fmi2Status fmi2ExitInitializationMode(fmi2Component component) {
     BEGIN("fmi2ExitInitializationMode", MASK_ExitInitializationMode);
     if (c->model_exchange) {
         DaLevel status = da_me_initialize(c, "fmi2ExitInitializationMode");
-        if (status == DA_LOG_OK) c->fmi_state = EVENT_MODE;
+        if (status == DA_LOG_OK) enter(c, EVENT_MODE);
         return result(c, status);
     }
     DaLevel status = da_initialize(c, "fmi2ExitInitializationMode");
-    if (status == DA_LOG_OK) c->fmi_state = STEP_COMPLETE;
+    if (status == DA_LOG_OK) enter(c, STEP_COMPLETE);
     return result(c, status);
 }
 
 fmi2Status fmi2Terminate(fmi2Component component) {
     BEGIN("fmi2Terminate", MASK_Terminate);
-    c->fmi_state = TERMINATED;
+    enter(c, TERMINATED);
     return fmi2OK;
 }
 
 fmi2Status fmi2Reset(fmi2Component component) {
     BEGIN("fmi2Reset", MASK_Reset);
     da_instance_reset(c);
-    c->fmi_state = INSTANTIATED;
+    enter(c, INSTANTIATED);
     return fmi2OK;
 }
 
@@ -193,7 +193,7 @@ fmi2Status fmi2DoStep(fmi2Component component, fmi2Real currentCommunicationPoin
     (void)noSetFMUStatePriorToCurrentPoint;
     BEGIN("fmi2DoStep", MASK_DoStep);
     DaLevel status = da_step(c, "fmi2DoStep", currentCommunicationPoint, communicationStepSize);
-    if (status == DA_LOG_DISCARD) c->fmi_state = STEP_FAILED;
+    if (status == DA_LOG_DISCARD) enter(c, STEP_FAILED);
     return result(c, status);
 }
 
@@ -294,7 +294,9 @@ fmi2Status fmi2GetFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {
 
 fmi2Status fmi2SetFMUstate(fmi2Component component, fmi2FMUstate FMUstate) {
     BEGIN("fmi2SetFMUstate", MASK_FMUstate);
-    return result(c, da_state_restore(c, "fmi2SetFMUstate", FMUstate));
+    const DaLevel status = da_state_restore(c, "fmi2SetFMUstate", FMUstate);
+    if (status == DA_LOG_OK) enter(c, c->fmi_state);   /* the saved state's */
+    return result(c, status);
 }
 
 fmi2Status fmi2FreeFMUstate(fmi2Component component, fmi2FMUstate *FMUstate) {

@@ -10,7 +10,7 @@
 
 fmi2Status fmi2EnterEventMode(fmi2Component component) {
     BEGIN("fmi2EnterEventMode", MASK_EnterEventMode);
-    c->fmi_state = EVENT_MODE;
+    enter(c, EVENT_MODE);
     return fmi2OK;
 }
 
@@ -31,7 +31,7 @@ fmi2Status fmi2NewDiscreteStates(fmi2Component component, fmi2EventInfo *eventIn
 
 fmi2Status fmi2EnterContinuousTimeMode(fmi2Component component) {
     BEGIN("fmi2EnterContinuousTimeMode", MASK_EnterContinuousTimeMode);
-    c->fmi_state = CONTINUOUS_TIME_MODE;
+    enter(c, CONTINUOUS_TIME_MODE);
     return fmi2OK;
 }
 

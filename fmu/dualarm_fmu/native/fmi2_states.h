@@ -67,23 +67,36 @@ static inline const char *state_name(int s) {
     }
 }
 
+/* A new state; refusals are logged again (in the error state only the first is: a host that ignores statuses
+ * and calls on gets one line, not one per call). */
+static inline void enter(DaInstance *c, int state) {
+    c->fmi_state = state;
+    c->fmi_quiet = 0;
+}
+
 /* The status to return; an fmi2Error puts the instance in the error state. */
 static inline fmi2Status result(DaInstance *c, DaLevel status) {
-    if (status == DA_LOG_ERROR) c->fmi_state = ERROR_STATE;
+    if (status == DA_LOG_ERROR && c->fmi_state != ERROR_STATE) enter(c, ERROR_STATE);
     return (fmi2Status)status;
 }
 
 /* 1 if the instance is in a state of mask, else the error logged (and the error state). */
 static inline int allowed(DaInstance *c, const char *function, int mask) {
     if (c->fmi_state & mask) return 1;
-    da_log(c, DA_LOG_ERROR, "%s must not be called in state %s", function, state_name(c->fmi_state));
+    if (!c->fmi_quiet)
+        da_log(c, DA_LOG_ERROR, "%s must not be called in state %s%s", function, state_name(c->fmi_state),
+               c->fmi_state == ERROR_STATE ? "; further refused calls are not logged" : "");
+    if (c->fmi_state == STEP_FAILED && c->terminated) da_outputs_undefined(c);   /* a host going on past the end */
+    if (c->fmi_state == ERROR_STATE) c->fmi_quiet = 1;
     result(c, DA_LOG_ERROR);
     return 0;
 }
 
+/* Every call is logged under logCalls (when that category is on), then checked against the table. */
 #define BEGIN(function, mask)                                                                                         \
     DaInstance *c = component;                                                                                        \
     if (!c) return fmi2Error;                                                                                         \
+    da_log(c, DA_LOG_OK, "%s", function);                                                                             \
     if (!allowed(c, function, mask)) return fmi2Error
 
 #endif
