@@ -173,3 +173,12 @@ def test_finished_runs_stay_finished_after_a_rebuild_and_from_another_working_di
     assert main(args) == 0
     again = last_json(capsys)
     assert (again["ran"], again["skipped"]) == (0, 2), again
+
+
+def test_a_batch_of_both_fmi_versions_is_refused_before_anything_is_written(tmp_path, fake_cli, capsys):
+    """One batch steps one FMU: a sweep over plant.fmi is refused (exit 2), nothing written."""
+    path = tmp_path / "both.yaml"
+    path.write_text(yaml.safe_dump(dict(BASE, sweep={"grid": {"plant.fmi": [2, 3]}})))
+    assert main(["batch", str(path), "--out", str(tmp_path / "out")]) == 2
+    assert "FMI versions 2 and 3 (plant.fmi)" in capsys.readouterr().err
+    assert not (tmp_path / "out").exists()

@@ -190,7 +190,9 @@ def fmu_problem(path: Path) -> str | None:
         return f"no build record {BUILD_INFO}"
     expected = {"modelDescription.xml", BUILD_INFO}
     fmi = info.get("fmi", 2)
-    if info.get("backend", "python") == "native" and fmi in FMI_VERSIONS:
+    if fmi not in FMI_VERSIONS:
+        return f"build record names unknown FMI version {fmi!r}"
+    if info.get("backend", "python") == "native":
         if isinstance(info.get("platforms"), dict):   # cross-built: every folder it names
             table = cross_build.platforms(fmi)
             unknown = sorted(set(info["platforms"]) - set(table))
