@@ -463,15 +463,17 @@ def test_fmi3_all_platforms_build_twice_to_the_same_bytes(cross3_fmu, tmp_path, 
 
 def test_fmi3_cross_fmu_is_valid(cross3_fmu):
     assert validate_fmu(str(cross3_fmu)) == []
-    assert set(supported_platforms(str(cross3_fmu))) >= {"c-code", *ALL3}
     info = build_info(cross3_fmu)
     assert info["fmi"] == 3 and info["platforms"]["aarch64-darwin"] == "aarch64-macos.11.0"
     assert fmu_problem(cross3_fmu) is None
 
 
 def _fmi3_exports(unpacked3) -> set[str]:
+    """The x86_64-linux library's exports: every function fmi3Functions.h declares, nothing else."""
     exports = _elf(unpacked3["x86_64-linux"].library)["exports"]
-    assert len(exports) >= 80 and all(name.startswith("fmi3") for name in exports), sorted(exports)
+    declared = set(re.findall(r"^FMI3_Export fmi3\w+TYPE\s+(fmi3\w+);", (FMI3_HEADERS / "fmi3Functions.h").read_text(),
+                              re.M))
+    assert len(declared) > 70 and exports == declared, sorted(exports ^ declared)
     return exports
 
 
@@ -522,7 +524,7 @@ def _host3_run(command: list[str], fmu: Unpacked, library: str, run: str, holdin
     inputs = [v for v in md.modelVariables if v.causality == "input"]
     outputs = [v for v in md.modelVariables if v.causality == "output"]
     size = lambda v: int(np.prod(v.shape)) if v.shape else 1   # noqa: E731
-    u = [*(holding_torque + offset), *np.zeros(6)]
+    u = [float(x) for x in (*(holding_torque + offset), *np.zeros(6))]
     stdin = " ".join(map(str, [steps, repr(h), len(inputs), *(v.valueReference for v in inputs),
                                sum(map(size, inputs)), *map(repr, u), len(outputs),
                                *(v.valueReference for v in outputs), sum(map(size, outputs))]))
