@@ -66,7 +66,8 @@ def test_the_model_description_and_readme_say_to_link_libm(fmu_path):
     with zipfile.ZipFile(fmu_path) as z:
         xml = z.read("modelDescription.xml").decode()
     assert "link the C maths library" in xml and "-lm" in xml
-    assert "-lm" in README.read_text() and "maths library" in README.read_text()
+    readme = " ".join(README.read_text().split())
+    assert "link the C maths library where it is separate (`-lm` on Linux" in readme
 
 
 @pytest.mark.parametrize("seed", [1, 2])

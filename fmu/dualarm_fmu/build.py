@@ -346,10 +346,11 @@ def variables_markdown() -> str:
     def units(us: tuple[str, ...]) -> str:
         return ", ".join(u or "1" for u in us)
 
+    starts = iter(flat.input_starts())
     for causality, signals in (("input", flat.INPUTS), ("output", flat.OUTPUTS)):
         for sig in signals:
             name = sig.key if sig.size == 1 else f"{sig.key}[1..{sig.size}]"
-            default = "0" if causality == "input" else ""
+            default = ", ".join(f"{next(starts):.6g}" for _ in range(sig.size)) if causality == "input" else ""
             rows.append(f"| `{name}` | {causality} | {units(sig.units)} | {default} | {sig.description} |")
     for f in flat.FIELDS:
         name = f.stem + ("[" + ",".join(f"1..{len(axis)}" for axis in f.labels) + "]" if f.labels else "")

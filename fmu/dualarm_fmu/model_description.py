@@ -32,7 +32,8 @@ DESCRIPTION = ("Dual-arm plant: two planar 3R arms holding one object by rigid g
 #: How to build sources/ (a comment in SourceFiles; FMI 2.0 has no element for compiler flags or libraries).
 BUILD_NOTE = (" Compile these C99 files into a shared library named DualArmPlant with -ffp-contract=off (for the "
               "exact agreement with the Python reference), and link the C maths library where it is separate "
-              "(-lm on Linux): the equations call sin, cos, acos, atan2, sqrt and ceil. ")
+              "(-lm on Linux): the equations call sin, cos, acos, atan2, sqrt and ceil. Not with -ffast-math "
+              "(the sources refuse it: their NaN and overflow checks need IEEE arithmetic). ")
 #: Log categories of the native FMU, in the order of plant_instance.c's da_log_category_names (a test checks):
 #: fmi2SetDebugLogging switches each on or off; warnings and above start on, logCalls with loggingOn.
 LOG_CATEGORIES = {

@@ -335,7 +335,10 @@ def _nearest_code(field: Field, value: float) -> float:
     """A sign (+1 or -1) or a code's number within the field's range [least, greatest] read as the nearer one
     (the greater on a tie): a Real FMU parameter can only declare a range, and accepts all of it. Any other
     value is returned as it is."""
-    numbers = sorted(number for _, number in field.codes) if field.codes else [-1.0, 1.0] if field.check == "sign" else []
+    if field.codes:
+        numbers = sorted(number for _, number in field.codes)
+    else:
+        numbers = [-1.0, 1.0] if field.check == "sign" else []
     if not numbers or not numbers[0] <= value <= numbers[-1]:
         return value
     return min(reversed(numbers), key=lambda number: abs(number - value))

@@ -37,7 +37,7 @@
 
 /* -ffast-math assumes no NaN or infinity: the checks that refuse them (isfinite) would be compiled out. */
 #ifdef __FAST_MATH__
-#error "compile DualArmPlant without -ffast-math (and with -ffp-contract=off): its NaN and overflow checks need IEEE arithmetic"
+#error "compile DualArmPlant without -ffast-math: its NaN and overflow checks need IEEE arithmetic"
 #endif
 
 /* Offsets into the parameter vector, in the order of dualarm_plant.flat.PARAMETERS (a test checks). */

@@ -34,7 +34,8 @@ typedef enum {
 } MachineState;
 
 /* The standard's table, co-simulation columns. */
-#define LIVE (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR_STATE)
+#define LIVE \
+    (INSTANTIATED | INITIALIZATION_MODE | STEP_COMPLETE | STEP_FAILED | STEP_CANCELED | TERMINATED | ERROR_STATE)
 #define MASK_SetDebugLogging (LIVE | STEP_IN_PROGRESS)
 #define MASK_SetupExperiment INSTANTIATED
 #define MASK_EnterInitializationMode INSTANTIATED
@@ -138,7 +139,8 @@ fmi2Component fmi2Instantiate(fmi2String instanceName, fmi2Type fmuType, fmi2Str
         return NULL;
     }
     *copy = *functions;
-    const DaHost host = {copy, functions->logger ? host_log : NULL, functions->allocateMemory, functions->freeMemory, 1};
+    const DaHost host = {copy, functions->logger ? host_log : NULL, functions->allocateMemory, functions->freeMemory,
+                         1};
     DaInstance *c = da_instance_create(name, &host, loggingOn != fmi2False);
     if (!c) {
         if (functions->freeMemory) functions->freeMemory(copy); else free(copy);

@@ -334,9 +334,11 @@ DaLevel da_step(DaInstance *c, const char *function, double t, double h) {
                "done", function, t, repr(h, hs), c->stop_time);
         return DA_LOG_ERROR;
     }
-    const DaPlant before = c->plant;
+    double t0, x0[DA_MAX_STATES], tau0[6], tau_d0[6];   /* to go back if the new state's outputs overflow */
+    da_plant_state(&c->plant, &t0, x0, tau0, tau_d0);
     double outputs[DA_N_OUTPUTS];
     DaStatus status = da_plant_step(&c->plant, c->inputs, c->inputs + 6, h, c->message, sizeof c->message);
+    const int stepped = status == DA_OK;   /* da_plant_step keeps the state when it fails */
     int finite_inputs = 1;
     for (int i = 0; i < 6; i++) finite_inputs = finite_inputs && isfinite(c->inputs[i] - c->inputs[6 + i]);
     /* refused before any substep: a non-finite input (tau - tau_d) or too many substeps */
@@ -344,7 +346,10 @@ DaLevel da_step(DaInstance *c, const char *function, double t, double h) {
     if (status == DA_OK) status = da_plant_outputs(&c->plant, outputs, c->message, sizeof c->message);
     if (status == DA_OK && !finite_outputs(c, outputs)) status = DA_NONFINITE;
     if (status != DA_OK) {
-        c->plant = before;
+        if (stepped) {   /* the state it was in, re-evaluated bit for bit (as a restored FMU state is) */
+            char unused[DA_MESSAGE_SIZE];
+            da_plant_set(&c->plant, t0, x0, tau0, tau_d0, unused, sizeof unused);
+        }
         (void)function;   /* the python backend's words (dualarm_plant.flat.step_discarded) */
         if (input_refused) {
             da_log(c, DA_LOG_DISCARD, "doStep from t = %.9g s with h = %s s discarded, state kept: %s: %s (restore "
@@ -432,8 +437,10 @@ int da_state_valid(const DaInstance *c, const char *function, const void *state,
     if (!problem) {
         memcpy(&s, state, sizeof s);   /* the bytes may be unaligned */
         if (memcmp(s.magic, MAGIC, sizeof MAGIC) != 0) problem = "not an FMU state of DualArmPlant";
-        else if (s.version != STATE_VERSION || s.size != sizeof s) problem = "an FMU state of another version of DualArmPlant";
-        else if (s.guid_hash != fnv1a(DA_MODEL_GUID, strlen(DA_MODEL_GUID))) problem = "an FMU state of another build (GUID)";
+        else if (s.version != STATE_VERSION || s.size != sizeof s)
+            problem = "an FMU state of another version of DualArmPlant";
+        else if (s.guid_hash != fnv1a(DA_MODEL_GUID, strlen(DA_MODEL_GUID)))
+            problem = "an FMU state of another build (GUID)";
         else if (s.checksum != fnv1a(&s, offsetof(SavedState, checksum))) problem = "a corrupt FMU state (checksum)";
         else if (s.failure[sizeof s.failure - 1] != '\0') problem = "a corrupt FMU state";
     }
