@@ -16,10 +16,9 @@ import sys
 import sysconfig
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
-from fmu_host_io import SOURCE, Unpacked, host_numbers, host_stdin
+from fmu_host_io import SOURCE, Unpacked, compile_host, host_numbers, host_stdin
 
 from dualarm.fmi import PlantFMU
 
@@ -29,16 +28,7 @@ STEPS = 40
 
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    out = tmp_path_factory.mktemp("c_host") / "fmu_host"
-    include = Path(fmpy.__file__).parent / "c-code"
-    proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
-                           "-I", str(include), str(SOURCE), "-o", str(out), "-ldl", "-lm"],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return compile_host(SOURCE, tmp_path_factory.mktemp("c_host") / "fmu_host")
 
 
 @pytest.fixture(scope="module")

@@ -14,16 +14,15 @@ entered: the FMU never returns fmi2Pending or fmi2Fatal.
 from __future__ import annotations
 
 import math
-import shutil
 import subprocess
 from dataclasses import replace
 from pathlib import Path
 
-import fmpy
 import numpy as np
 import pytest
 from dualarm_plant import Plant, PlantConfig, flat
 from fmpy import extract, read_model_description
+from fmu_host_io import compile_host
 from fmpy.fmi1 import FMICallException
 from fmpy.fmi2 import fmi2LastSuccessfulTime, fmi2Terminated
 
@@ -67,15 +66,7 @@ def unpacked(fmu_path, tmp_path_factory):
 
 @pytest.fixture(scope="module")
 def table(unpacked, tmp_path_factory) -> list[list[str]]:
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    host = tmp_path_factory.mktemp("state_table") / "state_table"
-    include = Path(fmpy.__file__).parent / "c-code"
-    proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
-                           "-I", str(include), str(SOURCE), "-o", str(host), "-ldl", "-lm"],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
+    host = compile_host(SOURCE, tmp_path_factory.mktemp("state_table") / "state_table")
     library, md = unpacked
     refs = {v.name: v.valueReference for v in md.modelVariables}
     run = subprocess.run(["env", "-i", str(host), str(library), md.guid, str(refs["tau[1]"]),
