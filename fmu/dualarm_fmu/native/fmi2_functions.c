@@ -9,7 +9,9 @@
  * to a state saved before, fmi2Reset, fmi2FreeInstance). fmi2DoStep: fmi2Discard (state stepFailed, state kept)
  * when the step cannot be taken; fmi2Terminated is then true if the plant left its workspace (the run is over:
  * the host stops), false for a non-finite input or too many substeps (another input or a shorter step may go
- * on). Either way going on needs fmi2SetFMUstate with a state saved before (stepFailed allows no fmi2DoStep).
+ * on). Either way going on needs fmi2SetFMUstate with a state saved before (stepFailed allows no fmi2DoStep); a
+ * host that calls on after the run has ended reads NaN outputs from then on. In the error state a refused call is
+ * logged once, not once per call. Every call is logged under logCalls when that category is on.
  * The FMU never runs a step asynchronously (no fmi2Pending, so no stepInProgress or stepCanceled) and never
  * returns fmi2Fatal.
  */
