@@ -17,13 +17,13 @@ from fmpy import extract, read_model_description
 SOURCE = Path(__file__).parent / "c_host" / "fmu_host.c"
 
 
-def compile_host(source: Path, out: Path) -> Path:
-    """A C host (``source``, one file with the FMI 2.0 headers fmpy ships) compiled by this machine's compiler,
-    warnings as errors; the test is skipped where there is no compiler."""
+def compile_host(source: Path, out: Path, include: Path | None = None) -> Path:
+    """A C host (``source``, one file with the FMI headers in ``include``, default the FMI 2.0 ones fmpy ships)
+    compiled by this machine's compiler, warnings as errors; the test is skipped where there is no compiler."""
     compiler = shutil.which("cc") or shutil.which("gcc")
     if compiler is None:
         pytest.skip("no C compiler")
-    include = Path(fmpy.__file__).parent / "c-code"
+    include = include or Path(fmpy.__file__).parent / "c-code"
     proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
                            "-I", str(include), str(source), "-o", str(out), "-ldl", "-lm"],
                           capture_output=True, text=True)

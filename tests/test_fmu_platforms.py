@@ -30,7 +30,7 @@ import numpy as np
 import pytest
 from fmpy import read_model_description, supported_platforms
 from fmpy.validation import validate_fmu
-from fmu_host_io import SOURCE, Unpacked, host_numbers, host_stdin
+from fmu_host_io import SOURCE, Unpacked, compile_host, host_numbers, host_stdin
 
 from dualarm.cli import main
 from dualarm_fmu import cross_build, native_build
@@ -76,13 +76,14 @@ def unpacked(cross_fmu, tmp_path_factory) -> dict[str, Unpacked]:
     return {name: Unpacked(cross_fmu, folder, name, table[name].suffix) for name in ALL}
 
 
-def _zig_host(target: str, out: Path) -> Path:
-    """tests/c_host/fmu_host.c cross-compiled by zig for ``target``, with the FMU's flags: zig then reuses the C
-    runtime it built for the FMU (other flags would build Windows' again, ~100 s of CPU)."""
+def _zig_host(target: str, out: Path, source: Path = SOURCE, include: Path = FMI_HEADERS) -> Path:
+    """A C host (tests/c_host/fmu_host.c, or ``source`` with the headers in ``include``) cross-compiled by zig for
+    ``target``, with the FMU's flags: zig then reuses the C runtime it built for the FMU (other flags would build
+    Windows' again, ~100 s of CPU)."""
     linux = ["-D_POSIX_C_SOURCE=200809L"] if "-linux" in target else []
     libs = ["-ldl", "-lm"] if "-linux" in target else []
     proc = subprocess.run([*cross_build.zig_command(), "cc", "-target", target, *native_build.CFLAGS,
-                           *cross_build.COMMON_FLAGS, "-Werror", *linux, "-I", str(FMI_HEADERS), str(SOURCE), "-o",
+                           *cross_build.COMMON_FLAGS, "-Werror", *linux, "-I", str(include), str(source), "-o",
                            str(out), *libs], capture_output=True, text=True,
                           env=cross_build.zig_environment(out.parent / "zig-cache"), timeout=1200)
     assert proc.returncode == 0, proc.stderr
@@ -92,15 +93,7 @@ def _zig_host(target: str, out: Path) -> Path:
 @pytest.fixture(scope="module")
 def host(tmp_path_factory) -> Path:
     """The C host compiled for this machine (x86_64 Linux) by its C compiler."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    out = tmp_path_factory.mktemp("host") / "fmu_host"
-    proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
-                           "-I", str(FMI_HEADERS), str(SOURCE), "-o", str(out), "-ldl", "-lm"],
-                          capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return compile_host(SOURCE, tmp_path_factory.mktemp("host") / "fmu_host")
 
 
 def _host_run(command: list[str], fmu: Unpacked, library: str, run: str, holding_torque: np.ndarray,
@@ -503,16 +496,6 @@ def test_fmi3_binaries_export_fmi3_only_and_import_the_system_only(unpacked3):
             assert code_signature_problems(image, signature.dataoff, signature.datasize) == []
 
 
-def _zig_host3(target: str, out: Path) -> Path:
-    """tests/c_host/fmu3_host.c cross-compiled by zig for ``target`` (the FMU's flags: zig's C runtime reused)."""
-    proc = subprocess.run([*cross_build.zig_command(), "cc", "-target", target, *native_build.CFLAGS,
-                           *cross_build.COMMON_FLAGS, "-Werror", "-D_POSIX_C_SOURCE=200809L", "-I", str(FMI3_HEADERS),
-                           str(SOURCE3), "-o", str(out), "-ldl"], capture_output=True, text=True,
-                          env=cross_build.zig_environment(out.parent / "zig-cache"), timeout=1200)
-    assert proc.returncode == 0, proc.stderr
-    return out
-
-
 #: Runs of tests/c_host/fmu3_host.c: name -> (scenario, steps, h s, torque offset from holding, N m).
 RUNS3 = {"step": ("step", STEPS, H, 0.5), "state": ("state", STEPS, H, 0.5), "me": ("me", 200, 1e-4, 0.5),
          "1 s": ("step", 1000, H, 0.5)}
@@ -536,15 +519,7 @@ def _host3_run(command: list[str], fmu: Unpacked, library: str, run: str, holdin
 @pytest.fixture(scope="module")
 def host3(tmp_path_factory) -> Path:
     """fmu3_host.c for this machine by its C compiler."""
-    compiler = shutil.which("cc") or shutil.which("gcc")
-    if compiler is None:
-        pytest.skip("no C compiler")
-    out = tmp_path_factory.mktemp("host3") / "fmu3_host"
-    proc = subprocess.run([compiler, "-std=c99", "-D_POSIX_C_SOURCE=200809L", "-O1", "-Wall", "-Wextra", "-Werror",
-                           "-I", str(FMI3_HEADERS), str(SOURCE3), "-o", str(out), "-ldl"], capture_output=True,
-                          text=True)
-    assert proc.returncode == 0, proc.stderr
-    return out
+    return compile_host(SOURCE3, tmp_path_factory.mktemp("host3") / "fmu3_host", FMI3_HEADERS)
 
 
 @pytest.fixture(scope="module")
@@ -573,7 +548,8 @@ def qemu3(tmp_path_factory) -> list[str]:
     if qemu is None or not (AARCH64_SYSROOT / "lib" / "ld-linux-aarch64.so.1").exists():
         pytest.skip("qemu-user or the aarch64 glibc is not installed (Debian: apt-get install qemu-user "
                     "libc6-arm64-cross)")
-    host = _zig_host3("aarch64-linux-gnu.2.17", tmp_path_factory.mktemp("aarch64_host3") / "fmu3_host")
+    host = _zig_host("aarch64-linux-gnu.2.17", tmp_path_factory.mktemp("aarch64_host3") / "fmu3_host", SOURCE3,
+                     FMI3_HEADERS)
     return [qemu, "-L", str(AARCH64_SYSROOT), str(host)]
 
 
