@@ -401,14 +401,19 @@ def test_aarch64_linux_library_exports_fmi2_only_and_needs_libc_and_libm(aarch64
     _check_elf(aarch64_library, "AArch64", _fmi2_exports(unpacked))
 
 
-@pytest.fixture(scope="module")
-def qemu(tmp_path_factory) -> list[str]:
+def _qemu_host(folder: Path, source: Path = SOURCE, include: Path = FMI_HEADERS) -> list[str]:
+    """The command that runs a C host cross-built for aarch64 Linux under qemu-user (skipped without them)."""
     qemu = shutil.which("qemu-aarch64")
     if qemu is None or not (AARCH64_SYSROOT / "lib" / "ld-linux-aarch64.so.1").exists():
         pytest.skip("qemu-user or the aarch64 glibc is not installed (Debian: apt-get install qemu-user "
                     "libc6-arm64-cross)")
-    host = _zig_host("aarch64-linux-gnu.2.17", tmp_path_factory.mktemp("aarch64_host") / "fmu_host")
+    host = _zig_host("aarch64-linux-gnu.2.17", folder / source.stem, source, include)
     return [qemu, "-L", str(AARCH64_SYSROOT), str(host)]
+
+
+@pytest.fixture(scope="module")
+def qemu(tmp_path_factory) -> list[str]:
+    return _qemu_host(tmp_path_factory.mktemp("aarch64_host"))
 
 
 @pytest.mark.parametrize("run", RUNS)
@@ -544,13 +549,7 @@ def test_fmi3_x86_64_linux_library_agrees_with_the_runner_on_the_fmi2_fmu(x86_64
 
 @pytest.fixture(scope="module")
 def qemu3(tmp_path_factory) -> list[str]:
-    qemu = shutil.which("qemu-aarch64")
-    if qemu is None or not (AARCH64_SYSROOT / "lib" / "ld-linux-aarch64.so.1").exists():
-        pytest.skip("qemu-user or the aarch64 glibc is not installed (Debian: apt-get install qemu-user "
-                    "libc6-arm64-cross)")
-    host = _zig_host("aarch64-linux-gnu.2.17", tmp_path_factory.mktemp("aarch64_host3") / "fmu3_host", SOURCE3,
-                     FMI3_HEADERS)
-    return [qemu, "-L", str(AARCH64_SYSROOT), str(host)]
+    return _qemu_host(tmp_path_factory.mktemp("aarch64_host3"), SOURCE3, FMI3_HEADERS)
 
 
 @pytest.mark.parametrize("run", RUNS3)

@@ -210,12 +210,6 @@ OUTPUT_KNOWNS = {"z": ("own",), "dz": ("own",), "ddz": ("z", "dz", "inputs"), "q
                  "F": ("z", "dz", "inputs"), "Fz": ("z", "dz", "inputs"), "condition": ("z",)}
 
 
-def state_scalars() -> list[flat.Scalar]:
-    """The continuous states' scalars in state-vector order (z[1..3], dz[1..3])."""
-    by_name = {v.name: v for v in variables()}
-    return [s for name in STATES for s in by_name[name].scalars]
-
-
 def output_dependencies(variable: Variable, k: int) -> list[flat.Scalar]:
     """The knowns (states, inputs) element ``k`` of an output or derivative ``variable`` depends on in model
     exchange, as scalars."""
