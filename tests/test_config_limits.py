@@ -165,7 +165,8 @@ def test_a_user_module_that_fails_on_import_is_a_config_error(tmp_path, monkeypa
     path.write_text(yaml.safe_dump({"name": "t", "controllers": [{"name": "mine", "type": f"{name}:Mine"}]}))
     assert main(["validate", str(path)]) == 2
     err = capsys.readouterr().err
-    assert f"{path}: controllers[0].type: expected one of" in err and f"importing '{name}' raised" in err, err
+    assert (f'{path}: controllers[0].type: expected "module:ClassName" naming a Controller subclass' in err
+            and f"importing '{name}' raised" in err), err
     assert found in err, err
 
 
@@ -203,4 +204,4 @@ def test_an_ablation_does_not_repeat_the_files_own_errors():
     assert len([e for e in errors if "trajectory.waypoints[0]" in e]) == 1, errors
     errors = errors_of(PAPER, "ablations.0.set={controllers.nn_ftsmc.rbf.width: 1.0e308}")
     assert errors == [f"{PAPER}: ablations[0] (period_1ms): controllers[1].rbf.width: expected less than or equal "
-                      f'to 1000000, got "1.0e308"'], "an ablation's own error is still listed"
+                      f'to 1000000, got 1e+308'], "an ablation's own error is still listed (1.0e308 read as a float)"
