@@ -77,7 +77,11 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
         return EXIT_BAD_INPUT
     if lock_later is not None:
         lock_later.enter_context(run_dir_lock(out))
-    fmu_path = build_fmu()
+    versions = sorted({run.config.plant.fmi for run in planned})
+    if len(versions) > 1:
+        return _usage_error("a batch steps one FMU: its runs ask for FMI versions "
+                            f"{' and '.join(map(str, versions))} (plant.fmi); run them as two batches")
+    fmu_path = build_fmu(fmi=versions[0] if versions else 2)
     sha = built_source_sha256(fmu_path)
     if sha is None:
         return _usage_error(f"{fmu_path} carries no source hash (not built by dualarm build-fmu)")
