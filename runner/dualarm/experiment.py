@@ -66,6 +66,7 @@ from dualarm.oscillation import check
 from dualarm.stability import predictions, stability_warnings
 from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
+from dualarm import timeseries_keep
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
@@ -82,17 +83,21 @@ class RunResult:
 
     Attributes
     ----------
-    out_dir : the run directory
+    out_dir : the run directory, or None for a run kept in memory only
     metrics : the content of metrics.json
     failed : True if a controller of the main run did not finish "ok" (exit code 1). A diverging
         ablation variant is a finding, recorded in ``metrics["ablations"]``, not a failure.
     errors : one line per such controller of the main run
+    runs : controller name -> its simulated run (every control step, whatever ``outputs.timeseries`` keeps)
+    versions : the content of versions.json
     """
 
-    out_dir: Path
+    out_dir: Path | None
     metrics: dict
     failed: bool
     errors: list[str] = field(default_factory=list)
+    runs: dict[str, "ControllerRun"] = field(default_factory=dict, repr=False)
+    versions: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -343,17 +348,18 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
     return [validate(variant_raw(resolved, ab), f"ablation {ab.name}") for ab in config.ablations]
 
 
-def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | None = None,
+def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: PlantFMU | None = None,
                    fmu_path: Path | None = None, progress: bool = False) -> RunResult:
-    """Simulate every controller (and every ablation), write the run directory atomically, draw the report.
+    """Simulate every controller (and every ablation); write the run directory atomically and draw the report.
 
     Parameters
     ----------
     config : ExperimentConfig
         Validated (``dualarm.config.validate``); a sweep block is ignored here.
-    out_dir : Path
+    out_dir : Path or None
         The run directory: created, or replaced as a whole if it is an earlier run folder of ours
         (``dualarm.results.atomic_run_dir``); checked and locked before anything is simulated.
+        None: nothing is written (the results are in the returned :class:`RunResult` only).
     fmu : PlantFMU, optional
         An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
     fmu_path : Path, optional
@@ -371,28 +377,52 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
         ``out_dir`` is something else (a file, a folder with other files) or another process writes it.
     """
     fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
+    if out_dir is None:
+        return _simulate(config, fmu, fmu_path, progress, None)
+    with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
+        result = _simulate(config, fmu, fmu_path, progress, Path(out_dir))
+        write_run_files(tmp, config, result)
+        write_report(tmp, simulated=True)
+    return result
+
+
+def _simulate(config: ExperimentConfig, fmu: PlantFMU | None, fmu_path: Path, progress: bool,
+              out_dir: Path | None) -> RunResult:
+    """Every controller and ablation of ``config`` simulated and scored (nothing written)."""
     variants = ablation_configs(config)
     total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
-    with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
-        runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
-        controllers = {name: r.metrics for name, r in runs.items()}
-        metrics = {"baseline": config.baseline_name, "controllers": controllers,
-                   "improvement_pct": improvements(controllers, config.baseline_name),
-                   "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
-                   "ablations": ablations,
-                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                   # the predictor's verdict per controller (0.3-2 s each)
-                   "stability": predictions(config) if config.outputs.stability else {},
-                   "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
-        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
-        for name, r in runs.items():
-            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
-        write_json(tmp / "metrics.json", _finite(metrics))
-        write_metrics_csv(tmp / "metrics.csv", metrics)
-        write_report(tmp, simulated=True)
+    runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
+    controllers = {name: r.metrics for name, r in runs.items()}
+    metrics = {"baseline": config.baseline_name, "controllers": controllers,
+               "improvement_pct": improvements(controllers, config.baseline_name),
+               "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
+               "ablations": ablations,
+               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+               # the predictor's verdict per controller (0.3-2 s each)
+               "stability": predictions(config) if config.outputs.stability else {},
+               "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
-    return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
+    return RunResult(out_dir=out_dir, metrics=_finite(metrics), failed=bool(errors), errors=errors, runs=runs,
+                     versions=versions(fmu_path))
+
+
+def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray | None:
+    """The rows of ``run.data`` that ``outputs.timeseries`` keeps (shape (m, len(run.header))), None for none."""
+    step = timeseries_keep.stride(config.outputs.timeseries)
+    return None if step is None else run.data[timeseries_keep.kept_rows(len(run.data), step)]
+
+
+def write_run_files(folder: Path, config: ExperimentConfig, result: RunResult) -> None:
+    """The run's config.yaml, versions.json, timeseries (as ``outputs.timeseries`` keeps them), metrics.json and
+    metrics.csv, into ``folder``."""
+    write_config(folder / "config.yaml", config.model_dump(mode="json"))
+    write_json(folder / "versions.json", result.versions)
+    for name, r in result.runs.items():
+        rows = kept_timeseries(config, r)
+        if rows is not None:
+            write_timeseries(folder / "timeseries" / f"{name}.csv", r.header, rows)
+    write_json(folder / "metrics.json", result.metrics)
+    write_metrics_csv(folder / "metrics.csv", result.metrics)
 
 
 def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,

@@ -22,6 +22,7 @@ import pandas as pd
 import yaml
 from pydantic import ValidationError
 
+from dualarm import timeseries_keep
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
@@ -121,14 +122,17 @@ def load_run(run_dir: Path) -> RunRecord:
     if not names:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
     period = (config.get("timing") or {}).get("control_period")
+    step = _kept_stride(run_dir, config)
     runs = {}
     for name in names:
-        path = run_dir / "timeseries" / f"{name}.csv"
-        if not path.is_file():
-            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        runs[name] = _read_timeseries(path, metrics["controllers"][name], period)
+        path = run_dir / "timeseries" / f"{name}.csv"
+        if step is None:
+            continue
+        if not path.is_file():
+            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
+        runs[name] = _read_timeseries(path, metrics["controllers"][name], period, step)
     return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
 
 
@@ -150,10 +154,21 @@ def _paper_roles(run_dir: Path, config: Mapping) -> dict[str, str]:
     return roles
 
 
-def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
+def _kept_stride(run_dir: Path, config: Mapping) -> int | None:
+    """Control steps between the rows of the run's timeseries (``outputs.timeseries`` of config.yaml; a folder
+    written before the setting existed kept every step), None if it kept none."""
+    setting = (config.get("outputs") or {}).get("timeseries", timeseries_keep.FULL)
+    try:
+        return timeseries_keep.stride(timeseries_keep.parse(setting))
+    except ValueError:
+        raise RunDirError(f"{run_dir / 'config.yaml'}: outputs.timeseries: expected {timeseries_keep.EXPECTED}, "
+                          f"got {setting!r:.60}") from None
+
+
+def _read_timeseries(path: Path, metrics: Mapping, period: Any, step: int = 1) -> pd.DataFrame:
     """One controller's timeseries, refused if truncated: it must end with a whole line and its rows
-    must run from t = 0 to metrics.json's ``t_end`` every ``control_period`` (no rows only for a
-    controller whose status is "error" and that failed before its first sample)."""
+    must run from t = 0 to metrics.json's ``t_end`` every ``step`` control periods, and hold its last
+    row (no rows only for a controller whose status is "error" and that failed before its first sample)."""
     t_end = metrics["t_end"]
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
@@ -170,8 +185,9 @@ def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
             raise RunDirError(f"{path}: missing column {col!r}")
     t = pd.to_numeric(frame["t"], errors="coerce").to_numpy(dtype=float)
     never_started = metrics["status"] == "error" and len(frame) == 0
-    rows = (round(t_end / period) + 1 if isinstance(period, (int, float)) and period > 0 and t_end is not None
-            and not never_started else len(frame))
+    rows = (len(timeseries_keep.kept_rows(round(t_end / period) + 1, step))
+            if isinstance(period, (int, float)) and period > 0 and t_end is not None and not never_started
+            else len(frame))
     # t is written with 12 significant digits: 1e-9 relative is far above its rounding, far below a period
     if not whole or len(frame) != rows or not np.all(np.isfinite(t)) or \
             (len(frame) and t_end is not None and not math.isclose(t[-1], t_end, rel_tol=1e-9, abs_tol=1e-12)):
@@ -320,7 +336,7 @@ def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
 
 def _results(record: RunRecord) -> list[str]:
     ctrl = record.metrics["controllers"]
-    names = list(record.runs)
+    names = list(ctrl)
     imp = record.metrics.get("improvement_pct", {}) or {}
     baseline = record.metrics.get("baseline")
     heading = "### RMSE beside the paper's Table 1" if record.paper else "### RMSE"
@@ -465,6 +481,8 @@ def _ablations(record: RunRecord) -> list[str]:
 
 def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | None) -> list[str]:
     lines = ["## Plots", ""]
+    if not record.runs:
+        return lines + ["No timeseries kept (config `outputs.timeseries: none`), so no plots.", ""]
     if not plots and animation is None:
         return lines + ["No plots requested (config `outputs`).", ""]
     for stem, path in plots.items():
@@ -541,23 +559,25 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
     gif = record.run_dir / "animation.gif"
-    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, outputs.plots)]
-    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
+    which = outputs.plots if record.runs else ()          # outputs.timeseries: none leaves nothing to draw
+    animate = outputs.animation and bool(record.runs)
+    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, which)]
+    targets += [record.run_dir / "report.md"] + ([gif] if animate else [])
     foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
                if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
     if foreign:
         raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
                           "(move them away first)")
-    plots = write_plots(data, plot_dir, outputs.plots)
+    plots = write_plots(data, plot_dir, which) if which else {}
     drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
     for name in sorted(own):   # our earlier plots and animation that this config no longer asks for
         if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
             (record.run_dir / name).unlink(missing_ok=True)
-    if outputs.animation:
+    if animate:
         from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
         write_animation(record.runs, params, gif, title=data.experiment)
-    text = render_markdown(record, params, plots, gif if outputs.animation else None, simulated=simulated)
+    text = render_markdown(record, params, plots, gif if animate else None, simulated=simulated)
     path = write_text_atomic(record.run_dir / "report.md", text)
     present = files_under(record.run_dir)
     write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)

@@ -37,6 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from dualarm import timeseries_keep
 from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, load_raw, set_key, validate
 from dualarm.config.checks import apply_set
 from dualarm.config.limits import CONFIRM_BATCH_RUNS, MAX_BATCH_RUNS, axis_count, sweep_run_count
@@ -123,7 +124,8 @@ def sweep_points(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 
 def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
-    """The runs of one raw (already overridden) experiment mapping.
+    """The runs of one raw (already overridden) experiment mapping (the batch's ``outputs.timeseries`` default
+    applied as in :func:`expand_files`).
 
     Raises
     ------
@@ -131,6 +133,7 @@ def expand_raw(raw: Mapping[str, Any], source: Path) -> list[PlannedRun]:
         Listing every error of the file and of every expanded run (a swept key that addresses
         nothing, a swept value the schema rejects), each run named by its swept values.
     """
+    raw = timeseries_keep.with_default(raw, timeseries_keep.BATCH_DEFAULT)
     return _expand(raw, source, validate(raw, str(source)))
 
 
@@ -172,6 +175,9 @@ def _expand(raw: Mapping[str, Any], source: Path, base: ExperimentConfig) -> lis
 def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confirmed: bool = False) -> list[PlannedRun]:
     """The runs of every file, after ``--set`` overrides; raises one ConfigError with every file's errors.
 
+    A file that does not set ``outputs.timeseries`` keeps its runs' timeseries every 10 steps
+    (:data:`dualarm.timeseries_keep.BATCH_DEFAULT`), and its resolved configs say so.
+
     The runs are counted from each file's validated sweep block before any is built: more than
     ``MAX_BATCH_RUNS`` in all is an error, and so is more than ``CONFIRM_BATCH_RUNS`` unless
     ``confirmed`` (``dualarm batch --yes``); either message gives the count and the control steps
@@ -182,6 +188,7 @@ def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confir
     for path in paths:
         try:
             raw = apply_overrides(load_raw(path), list(overrides), str(path))
+            raw = timeseries_keep.with_default(raw, timeseries_keep.BATCH_DEFAULT)
             bases.append((path, raw, validate(raw, str(path))))
         except ConfigError as exc:
             errors.extend(exc.errors)

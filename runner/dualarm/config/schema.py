@@ -12,6 +12,7 @@ from dualarm.controllers import CONTROLLERS, Controller, controller_class
 from dualarm.disturbance import DisturbanceSettings
 from dualarm.paper import TABLES, match_controllers
 from dualarm.plot_names import PLOT_NAMES
+from dualarm import timeseries_keep
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
 
@@ -156,14 +157,29 @@ PlotNames = Annotated[tuple[str, ...], BeforeValidator(_plot_names),
                                                 {"type": "array", "items": {"enum": list(PLOT_NAMES)}}]})]
 
 
+def _timeseries_setting(x: Any) -> str:
+    try:
+        return timeseries_keep.parse(x)
+    except ValueError:
+        raise _expected(timeseries_keep.EXPECTED) from None
+
+
+TimeseriesSetting = Annotated[str, BeforeValidator(_timeseries_setting), WithJsonSchema(timeseries_keep.JSON_SCHEMA)]
+
+
 class OutputsSection(_Model):
-    """What the report draws."""
+    """What a run keeps and what the report draws."""
 
     plots: PlotNames = Field(PLOT_NAMES, description='plots to draw: "all" or a list of names')
     animation: bool = Field(True, description="write animation.gif")
     stability: bool = Field(True, description="predict each controller's stability (dualarm stability, 0.3-2 s "
                                               "per controller) into metrics.json and the report; false for "
                                               "large sweeps that do not need it")
+    timeseries: TimeseriesSetting = Field(
+        timeseries_keep.FULL, description='timeseries/<controller>.csv rows kept: "full" (every control step), '
+                                          '"every N steps" (and the last row) or "none" (no timeseries, plots or '
+                                          f'animation; metrics unchanged). Default: full; a batch\'s runs: '
+                                          f'"{timeseries_keep.BATCH_DEFAULT}" unless the file sets it')
 
 
 class DivergenceSection(_Model):
