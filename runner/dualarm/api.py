@@ -161,7 +161,7 @@ def metrics_frame(results: Mapping[str, Any]) -> pd.DataFrame:
     frame = pd.DataFrame(rows, columns=header).set_index("controller")
     for column in frame.columns:
         if column == "error":
-            frame[column] = frame[column].replace("", None)
+            frame[column] = pd.Series([e or None for e in frame[column]], index=frame.index, dtype=object)
         elif column != "status":
             frame[column] = pd.to_numeric(frame[column].replace("", np.nan))
     return frame
