@@ -64,9 +64,8 @@ def test_resume_skips_finished_and_redoes_half_written_runs_and_force_redoes_all
     store = RunStore(out)
     half_written, stray = table["run_id"][0], table["run_id"][1]
     (store.run_dir(half_written) / MARKER).unlink()          # killed before the marker
-    shutil.rmtree(store.run_dir(stray))
-    store.run_dir(stray).mkdir()
-    (store.run_dir(stray) / "metrics.json").write_text("{trunc")  # killed while writing
+    store.run_dir(stray).rename(store.runs / f".{stray}.tmp-0123456789ab")   # killed while writing: only
+    (store.runs / f".{stray}.tmp-0123456789ab" / "metrics.json").write_text("{trunc")  # its temporary is left
     assert not store.is_finished(half_written) and not store.is_finished(stray)
 
     second = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
@@ -74,6 +73,7 @@ def test_resume_skips_finished_and_redoes_half_written_runs_and_force_redoes_all
     assert store.is_finished(half_written) and store.is_finished(stray)
     json.loads((store.run_dir(stray) / "metrics.json").read_text())
     assert pd.read_csv(second.summary).equals(table), "resumed batch, same summary"
+    assert not any(store.runs.glob(".*.tmp-*")), "the killed writer's temporary removed"
 
     third = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
     assert (third.ran, third.skipped) == (0, 4)

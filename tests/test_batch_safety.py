@@ -81,7 +81,9 @@ def test_sigterm_writes_the_summary_of_what_finished_and_exits_143(tmp_path, fak
     assert leftovers == [], "no temporary folders"
 
 
-def test_a_damaged_finished_run_is_reported_and_run_again(tmp_path, fake_fmu, capsys):
+def test_a_damaged_finished_run_is_run_again_unless_a_listed_file_changed(tmp_path, fake_fmu, capsys):
+    """A listed file missing: nothing of the user's, run again. A listed file changed (corrupt, or edited: the
+    manifest's sha256 cannot tell): kept, the run refused naming the file; once moved away, run again."""
     runs = planned([0.0, 1.0, 2.0, 3.0])
     out = tmp_path / "b"
     first = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
@@ -105,8 +107,16 @@ def test_a_damaged_finished_run_is_reported_and_run_again(tmp_path, fake_fmu, ca
     for rid in ids[:3]:
         assert f"run {rid} was finished but is damaged" in err, err
     assert "versions.json is missing" in err and "controllers: input should be a valid dictionary" in err
-    assert (second.ran, second.skipped, second.damaged, second.failed) == (3, 1, 3, 0)
-    assert set(pd.read_csv(second.summary)["status"]) == {"ok"}
+    for rid in (ids[0], ids[2]):
+        assert f"run {rid} refused, not run: " in err and "metrics.json changed since dualarm wrote it" in err, err
+    assert (second.ran, second.skipped, second.damaged, second.refused, second.failed) == (1, 1, 3, 2, 2)
+    assert (store.run_dir(ids[0]) / "metrics.json").read_text() == "{trunc", "kept"
+    assert (store.run_dir(ids[2]) / "metrics.json").read_text() == text.ljust(len(original)), "kept"
+    for rid in (ids[0], ids[2]):
+        store.run_dir(rid).rename(tmp_path / rid)     # the user moves them away: the next batch runs them
+    third = run_batch(runs, out, ProcessExecutor(FakeSession, fake_fmu, jobs=1), FMU_SHA)
+    assert (third.ran, third.refused, third.failed) == (2, 0, 0)
+    assert set(pd.read_csv(third.summary)["status"]) == {"ok"}
     assert all(store.is_finished(rid) for rid in ids)
 
 

@@ -184,4 +184,4 @@ def test_concurrent_builds_take_turns_and_agree(tmp_path):
     with ThreadPoolExecutor(2) as pool:
         paths = list(pool.map(lambda _: build_fmu(out, backend="native"), range(2)))
     assert paths == [out, out] and fmu_problem(out) is None
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".C.fmu.lock", "C.fmu"], "no partial files left"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["C.fmu"], "no partial files left, the lock file removed"

@@ -20,9 +20,14 @@ timestamps and sorted members, so identical sources give identical FMU bytes (wi
 platform folder, cross-compiled by zig (:mod:`dualarm_fmu.cross_build`); without it, the host's C
 compiler builds this machine's library only (the fast everyday build).
 
-A build takes a lock beside its output, writes a sibling temporary file and renames it into place.
-An existing FMU is rebuilt when its source hash differs or when it is damaged (bad CRC, missing
-member: :func:`fmu_problem`).
+A build takes a lock beside its output (``.<name>.lock``, removed afterwards; concurrent builds take
+turns), writes an exclusive temporary file beside it and renames it into place
+(:func:`dualarm.files.atomic_file`). An existing FMU is rebuilt when its source hash differs or when it
+is damaged (bad CRC, missing member: :func:`fmu_problem`). A path given by the caller
+(``build-fmu --out PATH``) is replaced only when it holds an FMU built by dualarm (its build record
+readable, :func:`build_info`): a file of the user's, a link or a folder there is refused
+(:class:`dualarm.files.NotOursError`), nothing written; the cache's own path is dualarm's, and a
+damaged file there is rebuilt whatever it holds.
 
 Default location: ``<cache>/fmu/DualArmPlant-<backend>.fmu`` (:func:`dualarm_fmu.native_build.cache_dir`:
 ``$DUALARM_CACHE_DIR``, else ``$XDG_CACHE_HOME/dualarm``, else ``~/.cache/dualarm``), the same
@@ -32,8 +37,6 @@ whatever the working directory.
 from __future__ import annotations
 
 import argparse
-import contextlib
-import fcntl
 import hashlib
 import json
 import os
@@ -45,10 +48,11 @@ import zipfile
 import zlib
 from importlib import metadata
 from pathlib import Path
-from typing import Iterator, Sequence
+from typing import BinaryIO, Sequence
 
 import dualarm_plant
 
+from dualarm.files import NotOursError, PathNameError, atomic_file, check_name, held_lock
 from dualarm_fmu import cross_build, model_description, native_build, slave
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
@@ -184,6 +188,7 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     ----------
     out : Path, optional
         Where the FMU goes (parent folders are created); default :func:`default_path` of the backend.
+        A file already there is replaced only if it is an FMU built by dualarm (:func:`check_fmu_target`).
     force : bool
         Rebuild even if the sources did not change.
     backend : "native" | "python", optional
@@ -204,6 +209,10 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
     ------
     FMUBuildError
         If the backend cannot build (no compiler for ``native``, a compiler or pythonfmu failure).
+    NotOursError
+        ``out`` holds something dualarm did not build (a file of the user's, a link, a folder).
+    dualarm.files.PathNameError
+        ``out`` names no file of its own (``.``, ``..``, ``/``) or too long a name.
     """
     platforms = _check_platforms(platforms)
     backend = backend or ("native" if platforms else default_backend())
@@ -213,15 +222,19 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
         raise ValueError("plant_dir is for the python backend; the native one builds the installed dualarm_plant")
     if platforms and backend != "native":
         raise ValueError("platforms are for the native backend (the python FMU borrows its host's Python)")
+    ours = out is None                    # the cache's path: anything there is ours to rebuild
     out = Path(out) if out is not None else default_path(backend, platforms)
+    check_name(out)
+    check_fmu_target(out, cache=ours)
     try:
         digest = source_sha256(plant_dir, backend, platforms)
     except cross_build.CrossBuildError as exc:
         raise FMUBuildError(str(exc)) from None
     out.parent.mkdir(parents=True, exist_ok=True)
-    with _lock(out):
+    with held_lock(out.with_name(f".{out.name}.lock"), wait=True):
         if not force and built_source_sha256(out) == digest and fmu_problem(out) is None:
             return out
+        check_fmu_target(out, cache=ours)   # again under the lock
         with tempfile.TemporaryDirectory(prefix=f".{out.name}.", dir=out.parent) as tmp:
             stage = Path(tmp, "stage")
             stage.mkdir()
@@ -236,10 +249,27 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
                 info["zig"] = cross_build.zig_version()
             (stage / BUILD_INFO).parent.mkdir(exist_ok=True)
             (stage / BUILD_INFO).write_text(json.dumps(info, indent=1, sort_keys=True) + "\n")
-            partial = Path(tmp, out.name)
-            _write_zip(stage, partial)
-            os.replace(partial, out)
+            with atomic_file(out) as handle:
+                _write_zip(stage, handle)
     return out
+
+
+def check_fmu_target(out: Path, *, cache: bool = False) -> None:
+    """Raise :class:`NotOursError` unless ``out`` is absent or a file that dualarm may replace by an FMU.
+
+    Never a folder or a link; outside the cache (``cache`` False: a path the user gave) only a file
+    carrying dualarm's build record (:func:`build_info`), so that ``--out thesis.pdf`` keeps the thesis.
+    """
+    out = Path(out)
+    if not os.path.lexists(out):
+        return
+    if out.is_symlink() or not out.is_file():
+        kind = "a symbolic link" if out.is_symlink() else "a folder" if out.is_dir() else "not a regular file"
+        raise NotOursError(f"{out} is {kind}; build-fmu writes an FMU file (give a file path, e.g. "
+                           f"{out / 'DualArmPlant.fmu' if out.is_dir() else 'DualArmPlant.fmu'}); nothing written")
+    if not cache and build_info(out) is None:
+        raise NotOursError(f"{out} exists and is not an FMU built by dualarm (no {BUILD_INFO}); it is kept and "
+                           "nothing was written (choose another --out)")
 
 
 def _check_platforms(platforms: Sequence[str] | None) -> tuple[str, ...] | None:
@@ -252,19 +282,8 @@ def _check_platforms(platforms: Sequence[str] | None) -> tuple[str, ...] | None:
     return cross_build.parse_platforms(",".join(platforms))
 
 
-@contextlib.contextmanager
-def _lock(out: Path) -> Iterator[None]:
-    """An exclusive lock on ``.<name>.lock`` beside ``out``: concurrent builds of one FMU take turns."""
-    with open(out.with_name(f".{out.name}.lock"), "a") as handle:
-        fcntl.flock(handle, fcntl.LOCK_EX)
-        try:
-            yield
-        finally:
-            fcntl.flock(handle, fcntl.LOCK_UN)
-
-
-def _write_zip(stage: Path, dest: Path) -> None:
-    """Zip ``stage`` into ``dest`` reproducibly: sorted members, fixed time stamps and permissions."""
+def _write_zip(stage: Path, dest: BinaryIO) -> None:
+    """Zip ``stage`` into the file ``dest`` reproducibly: sorted members, fixed time stamps and permissions."""
     with zipfile.ZipFile(dest, "w", zipfile.ZIP_DEFLATED) as z:
         for path in sorted(p for p in stage.rglob("*") if p.is_file()):
             info = zipfile.ZipInfo(path.relative_to(stage).as_posix(), date_time=_ZIP_TIME)
@@ -373,9 +392,14 @@ def cli_build_fmu(args: argparse.Namespace) -> int:
     try:
         backend = args.backend or ("native" if platforms else default_backend())
         out = Path(args.out) if args.out else default_path(backend, platforms)
+        check_name(out)
+        check_fmu_target(out, cache=not args.out)
         fresh = (not args.force and built_source_sha256(out) == source_sha256(backend=backend, platforms=platforms)
                  and fmu_problem(out) is None)
-        build_fmu(out, force=args.force, backend=backend, platforms=platforms)
+        build_fmu(args.out, force=args.force, backend=backend, platforms=platforms)
+    except (NotOursError, PathNameError) as exc:
+        print(f"build-fmu: {exc}", file=sys.stderr)
+        return 2
     except (FMUBuildError, cross_build.CrossBuildError) as exc:
         print(f"build-fmu: {exc}", file=sys.stderr)
         return 1

@@ -9,7 +9,6 @@ joint angles ``q`` and object pose ``z`` of each controller are drawn as they ar
 from __future__ import annotations
 
 import math
-import os
 from pathlib import Path
 
 import numpy as np
@@ -20,6 +19,7 @@ from matplotlib.figure import Figure
 
 from dualarm_plant import Grasp, PlanarArms, PlantParams
 
+from .files import atomic_file
 from .plots import columns
 
 #: Frames per simulated second, and the most frames in one GIF (longer runs are sampled sparser).
@@ -74,8 +74,9 @@ def _shared_palette(images: list[Image.Image]) -> list[Image.Image]:
 
 
 def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Path, *, title: str,
-                    fps: int = FPS, max_frames: int = MAX_FRAMES) -> Path:
-    """Write the GIF ``path`` atomically (temporary file in the same directory, then rename).
+                    fps: int = FPS, max_frames: int = MAX_FRAMES, inside: Path | None = None) -> Path:
+    """Write the GIF ``path`` atomically (:func:`dualarm.files.atomic_file`: an exclusive temporary, then
+    rename; ``inside`` the run folder holding it).
 
     Parameters
     ----------
@@ -146,7 +147,7 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
                 ax.draw_artist(artist)
         images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()))
     images = _shared_palette(images)
-    tmp = path.with_name(f".{path.stem}.tmp{path.suffix}")
-    images[0].save(tmp, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps), loop=0)
-    os.replace(tmp, path)
+    with atomic_file(path, inside=inside) as handle:
+        images[0].save(handle, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps),
+                       loop=0)
     return path

@@ -1,8 +1,10 @@
 """The ``dualarm`` command line: one subcommand per job, each handled by the module that owns it.
 
-Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage), 130 after
-Ctrl-C, 143 after SIGTERM (which stops a command the way Ctrl-C does: temporary files removed, a
-batch's summary of what finished written).
+Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage) or an environment
+that refuses (a read-only or full disk, no inodes, no permission, a name too long, a cache path that
+is a file: one line naming the path, :func:`environment_error`; every writer has removed its
+temporaries and locks by then), 130 after Ctrl-C, 143 after SIGTERM (which stops a command the way
+Ctrl-C does: temporary files removed, a batch's summary of what finished written).
 """
 
 from __future__ import annotations
@@ -13,6 +15,8 @@ import signal
 import sys
 from pathlib import Path
 from typing import Sequence
+
+from dualarm.files import NotOursError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143   # 128 + SIGINT, 128 + SIGTERM
@@ -51,6 +55,20 @@ _COMMANDS = {
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
     "stability": ("dualarm.stability", "predict each controller's stability: spectral radius, largest period and gain"),
 }
+
+
+def environment_error(command: str, exc: OSError) -> str:
+    """The one line printed for an error of the file system, naming ``$DUALARM_CACHE_DIR`` when the path is
+    in the cache (a cache folder that is a file, unwritable or full)."""
+    from dualarm.files import describe_os_error
+    from dualarm_fmu.native_build import cache_dir
+
+    line = f"dualarm {command}: {describe_os_error(exc)}"
+    cache = cache_dir()
+    if any(p is not None and (Path(p) == cache or cache in Path(p).parents) for p in (exc.filename, exc.filename2)):
+        line += (f"; {cache} is dualarm's cache folder: set DUALARM_CACHE_DIR to a writable folder of yours "
+                 "(or free space there)")
+    return line
 
 
 def _add_set_option(p: argparse.ArgumentParser) -> None:
@@ -125,6 +143,12 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return handler(args)
+    except OSError as exc:          # the environment refused (disk, permissions, names): no traceback
+        print(environment_error(args.command, exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except NotOursError as exc:     # a write would go through a link or over a file of the user's
+        print(f"dualarm {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Terminated:
         print("terminated", file=sys.stderr)
         return EXIT_TERMINATED

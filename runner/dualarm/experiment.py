@@ -64,7 +64,8 @@ from dualarm.metrics import AXES, controller_metrics, improvements, internal_wre
 from dualarm.network_analysis import analyse_runs
 from dualarm.oscillation import check
 from dualarm.stability import predictions, stability_warnings
-from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
+from dualarm.files import NotOursError, PathNameError
+from dualarm.results import (atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
@@ -384,12 +385,12 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
                    # the predictor's verdict per controller (0.3-2 s each)
                    "stability": predictions(config) if config.outputs.stability else {},
                    "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
-        write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-        write_json(tmp / "versions.json", versions(fmu_path))
+        write_config(tmp / "config.yaml", config.model_dump(mode="json"), inside=tmp)
+        write_json(tmp / "versions.json", versions(fmu_path), inside=tmp)
         for name, r in runs.items():
-            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
-        write_json(tmp / "metrics.json", _finite(metrics))
-        write_metrics_csv(tmp / "metrics.csv", metrics)
+            write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data, inside=tmp)
+        write_json(tmp / "metrics.json", _finite(metrics), inside=tmp)
+        write_metrics_csv(tmp / "metrics.csv", metrics, inside=tmp)
         write_report(tmp, simulated=True)
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
     return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
@@ -459,7 +460,7 @@ def cli_run(args: Any) -> int:
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     try:
         result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
-    except OutDirError as exc:
+    except (NotOursError, PathNameError) as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for line in stability_warnings(result.metrics["stability"]):

@@ -9,13 +9,13 @@ chattering signal and so does not change the picture.
 
 from __future__ import annotations
 
-import os
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
+from dualarm.files import atomic_file
 from dualarm.plot_names import PLOT_NAMES
 
 if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a run may draw none)
@@ -131,11 +131,11 @@ def _new_figure(rows: int, cols: int, size: tuple[float, float],
     return fig, axes
 
 
-def save_png(fig: Figure, path: Path) -> Path:
-    """Write a figure to ``path`` atomically (temporary file in the same directory, then rename)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
-    os.replace(tmp, path)
+def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
+    """Write a figure to ``path`` atomically (:func:`dualarm.files.atomic_file`: an exclusive temporary,
+    then rename; ``inside`` the folder of ours holding it, no link followed below it)."""
+    with atomic_file(path, inside=inside) as handle:
+        fig.savefig(handle, format="png", dpi=DPI, metadata={"Software": None})
     return path
 
 
@@ -315,8 +315,10 @@ def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str
     return [stem for stem, _ in _figures(data, which)]
 
 
-def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES) -> dict[str, Path]:
-    """Draw the requested plots into ``out_dir`` (created) as PNG files.
+def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES, *,
+                inside: Path | None = None) -> dict[str, Path]:
+    """Draw the requested plots into ``out_dir`` (created) as PNG files (``inside``: the run folder holding
+    ``out_dir``; no link followed below it, :func:`dualarm.files.atomic_file`).
 
     Parameters
     ----------
@@ -332,8 +334,7 @@ def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES
     unknown = sorted(set(which) - set(PLOT_NAMES))
     if unknown:
         raise ValueError(f"unknown plot names {unknown}; known: {list(PLOT_NAMES)}")
-    out_dir.mkdir(parents=True, exist_ok=True)
     written = {}
     for stem, draw in _figures(data, which):
-        written[stem] = save_png(draw(), out_dir / f"{stem}.png")
+        written[stem] = save_png(draw(), out_dir / f"{stem}.png", inside=inside)
     return written

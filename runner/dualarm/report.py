@@ -29,8 +29,9 @@ from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
-from dualarm.results import (OutDirError, RunDirError, damage, files_under, read_manifest, run_dir_lock,
-                             write_manifest, write_text_atomic)
+from dualarm.files import NotOursError, PathNameError, check_name, write_text
+from dualarm.results import (RunDirError, changed_files, damage, files_under, manifest_entries,
+                             read_manifest, run_dir_lock, write_manifest)
 from dualarm_plant import PlantParams
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -511,9 +512,11 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
 
     Only files of ours are replaced or removed: a file at one of the paths to draw that the run
-    folder's manifest does not list is refused (nothing drawn), and of the earlier plots and
-    animation only those the manifest lists are removed when the config no longer asks for them.
-    The manifest is rewritten last with what the folder now holds of ours.
+    folder's manifest does not list, or that it lists but that changed since it was written (an
+    edited report.md), is refused (nothing drawn), and of the earlier plots and animation only those
+    the manifest lists, unchanged, are removed when the config no longer asks for them. ``plots/``
+    must be a folder, not a link. The manifest is rewritten last with what the folder now holds of
+    ours (the files not redrawn keep the size and hash recorded when they were written).
 
     Parameters
     ----------
@@ -543,24 +546,34 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     gif = record.run_dir / "animation.gif"
     targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, outputs.plots)]
     targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
-    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
-               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
+    if os.path.lexists(plot_dir) and (plot_dir.is_symlink() or not plot_dir.is_dir()):
+        raise RunDirError(f"{record.run_dir}: plots is a symbolic link or not a folder; dualarm draws only into "
+                          "a plots folder of its own (nothing drawn; remove or rename it)")
+    names = {p.relative_to(record.run_dir).as_posix() for p in targets}
+    stale = {name for name in own if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif")
+             and name not in names}   # our earlier plots and animation that this config no longer asks for
+    foreign = sorted(name for name in names if os.path.lexists(record.run_dir / name) and name not in own)
     if foreign:
         raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
                           "(move them away first)")
-    plots = write_plots(data, plot_dir, outputs.plots)
+    changed = changed_files(record.run_dir, names | stale)
+    if changed:
+        raise RunDirError(f"{record.run_dir}: {', '.join(changed)} changed since dualarm wrote it; nothing was "
+                          "redrawn (your edits are kept: move the file away first)")
+    plots = write_plots(data, plot_dir, outputs.plots, inside=record.run_dir)
     drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
-    for name in sorted(own):   # our earlier plots and animation that this config no longer asks for
-        if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
-            (record.run_dir / name).unlink(missing_ok=True)
+    for name in sorted(stale - drawn):
+        (record.run_dir / name).unlink(missing_ok=True)
     if outputs.animation:
         from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
-        write_animation(record.runs, params, gif, title=data.experiment)
+        write_animation(record.runs, params, gif, title=data.experiment, inside=record.run_dir)
     text = render_markdown(record, params, plots, gif if outputs.animation else None, simulated=simulated)
-    path = write_text_atomic(record.run_dir / "report.md", text)
+    path = write_text(record.run_dir / "report.md", text, inside=record.run_dir)
     present = files_under(record.run_dir)
-    write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)
+    kept = {name: entry for name, entry in (manifest_entries(record.run_dir) or {}).items()
+            if name in present and name not in drawn}
+    write_manifest(record.run_dir, drawn & present, keep=kept)
     return path
 
 
@@ -570,10 +583,14 @@ def cli_report(args: Any) -> int:
     Exit 0 with the report's path printed, or 2 if DIR is not a readable run directory (the missing,
     damaged or foreign file named) or another dualarm process is writing it.
     """
+    run_dir = Path(args.dir)
+    if run_dir.name in ("", ".", ".."):
+        run_dir = run_dir.resolve()      # "report ." : the folder by its own name (its lock sits beside it)
     try:
-        with run_dir_lock(Path(args.dir)):
-            path = write_report(Path(args.dir))
-    except (RunDirError, OutDirError) as exc:
+        check_name(run_dir, "report")
+        with run_dir_lock(run_dir):
+            path = write_report(run_dir)
+    except (RunDirError, NotOursError, PathNameError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(path)

@@ -6,33 +6,37 @@ Layout (the brief's run-directory format)::
     report.md, plots/*.png, animation.gif, manifest.json (written last)
 
 ``manifest.json`` is the marker of a run folder written by dualarm: ``{"written_by": "dualarm",
-"files": {path: size}}`` lists every file we wrote (relative POSIX path, size in bytes), which
-also tells a damaged folder (a listed file missing or of another size, :func:`damage`).
-:func:`atomic_run_dir` only ever replaces a folder that is absent, empty, or carries our
-manifest *and holds nothing but the files it lists*; anything else at the target (a file, a
-link, a folder with a user's files, a run folder to which the user added a file) is refused
-with :class:`OutDirError`, nothing touched. The new folder is built in ``.<name>.tmp-<hex>``
-next to the target and renamed into place in one step (an old run folder of ours is renamed
-aside first, then removed), all under an exclusive ``fcntl.flock`` on the sibling lock file
-``.<name>.lock`` (removed on release); a second writer is refused at once rather than made to
-wait (``OutDirError`` naming the lock). A reader never sees
-a half-written folder; after an exception (Ctrl-C, SIGTERM, a failed write) the temporary
-folder is removed, and temporaries of writers killed outright are removed by the next writer
-under the lock. Folders and files are created with the default modes, so the umask decides
-their permissions. Single files are written with :func:`write_text_atomic` (a unique
-temporary name in the same folder, then ``os.replace``).
+"files": {path: {"size": bytes, "sha256": hex}}}`` lists every file we wrote (relative POSIX path),
+which also tells a damaged folder (a listed file missing or of another size, :func:`damage`) and a
+file changed since we wrote it (:func:`changed_files`: an edited ``report.md`` or ``metrics.csv``).
+A manifest of an older version lists sizes only (``{path: bytes}``); it is read, and its files are
+compared by size.
+
+Ownership (:func:`check_replaceable`): a folder may be replaced or removed only if it is absent,
+empty, or carries our manifest *and holds nothing but the files it lists, unchanged* (plus the
+names a caller adds, e.g. a batch's ``batch.json``); anything else at the target (a file, a link, a
+folder with a user's files or folders, a run folder to which the user added a file or whose listed
+file the user edited) is refused with :class:`OutDirError`, nothing touched.
+
+:func:`atomic_run_dir` builds the new folder in ``.<name>.tmp-<hex>`` next to the target and renames
+it into place in one step, under an exclusive ``flock`` on the sibling lock file ``.<name>.lock``
+(:func:`dualarm.files.held_lock`, removed on release; a second writer is refused at once,
+``OutDirError`` naming the lock). An old run folder of ours is renamed aside to ``.<name>.old-<hex>``
+first and checked again there (:func:`remove_run_dir`): if something swapped another folder in
+between the last check and the rename, that folder is put back and the replacement refused. A reader
+never sees a half-written folder; after an exception (Ctrl-C, SIGTERM, a failed write) the temporary
+folder is removed, and temporaries of writers killed outright are removed by the next writer under
+the lock. Every file is written by :mod:`dualarm.files` (exclusive temporaries, never through a link).
+Folders and files are created with the default modes, so the umask decides their permissions.
 """
 
 from __future__ import annotations
 
 import contextlib
 import csv
-import errno
-import fcntl
 import io
 import json
 import os
-import secrets
 import shutil
 from collections.abc import Iterable, Iterator, Mapping, Sequence
 from pathlib import Path, PurePosixPath
@@ -40,6 +44,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
+from dualarm.files import BusyError, NotOursError, check_name, held_lock, sha256_file, temporary_name, write_text
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -48,32 +53,8 @@ WRITTEN_BY = "dualarm"
 LISTED_FILES = 5
 
 
-class OutDirError(Exception):
+class OutDirError(NotOursError):
     """An output folder cannot be written: something not ours is there, or another process holds it."""
-
-
-def unique_sibling(path: Path, kind: str) -> Path:
-    """``.<name>.<kind>-<hex>`` next to ``path`` (not created)."""
-    return path.with_name(f".{path.name}.{kind}-{secrets.token_hex(6)}")
-
-
-def write_text_atomic(path: Path, text: str) -> Path:
-    """Write ``text`` to ``path`` through a unique temporary file in the same folder and ``os.replace``.
-
-    Readers see the old file or the whole new one, never a part. The file gets mode 0666 minus
-    the umask (the temporary is created with ``O_EXCL``, so two writers never share it).
-    """
-    path.parent.mkdir(parents=True, exist_ok=True)
-    tmp = unique_sibling(path, "tmp")
-    try:
-        with open(tmp, "x", encoding="utf-8", newline="") as f:
-            f.write(text)
-        os.replace(tmp, path)
-    except BaseException:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(tmp)
-        raise
-    return path
 
 
 def files_under(folder: Path) -> set[str]:
@@ -88,18 +69,42 @@ def files_under(folder: Path) -> set[str]:
     return found
 
 
-def read_manifest(folder: Path) -> dict[str, int] | None:
-    """The files (relative path -> size in bytes) our manifest in ``folder`` lists, or None if it has
-    no valid manifest of ours."""
+def _folders_under(folder: Path) -> set[str]:
+    """Every real folder under ``folder`` (relative POSIX paths)."""
+    found = set()
+    for root, dirs, _files in os.walk(folder):
+        found |= {Path(root, d).relative_to(folder).as_posix() for d in dirs if not os.path.islink(os.path.join(root, d))}
+    return found
+
+
+def manifest_entries(folder: Path) -> dict[str, tuple[int, str | None]] | None:
+    """The files our manifest in ``folder`` lists: relative path -> (size in bytes, sha256 or None for a
+    manifest of an older version), or None if it has no valid manifest of ours."""
     try:
         data = json.loads((Path(folder) / MANIFEST).read_text(encoding="utf-8"))
     except (OSError, ValueError):
         return None
     files = data.get("files") if isinstance(data, dict) else None
-    if data.get("written_by") != WRITTEN_BY or not isinstance(files, dict) \
-            or not all(isinstance(k, str) and _inside(k) and type(v) is int for k, v in files.items()):
+    if data.get("written_by") != WRITTEN_BY or not isinstance(files, dict):
         return None
-    return files
+    entries = {}
+    for name, value in files.items():
+        if not (isinstance(name, str) and _inside(name)):
+            return None
+        if type(value) is int:
+            entries[name] = (value, None)
+        elif isinstance(value, dict) and type(value.get("size")) is int and isinstance(value.get("sha256"), str):
+            entries[name] = (value["size"], value["sha256"])
+        else:
+            return None
+    return entries
+
+
+def read_manifest(folder: Path) -> dict[str, int] | None:
+    """The files (relative path -> size in bytes) our manifest in ``folder`` lists, or None if it has
+    no valid manifest of ours."""
+    entries = manifest_entries(folder)
+    return None if entries is None else {name: size for name, (size, _) in entries.items()}
 
 
 def _inside(name: str) -> bool:
@@ -108,11 +113,18 @@ def _inside(name: str) -> bool:
     return bool(parts) and not PurePosixPath(name).is_absolute() and ".." not in parts and "\0" not in name
 
 
-def write_manifest(folder: Path, files: Iterable[str]) -> Path:
-    """Mark ``folder`` as a run folder of ours listing ``files`` with their sizes (atomically; write it last)."""
+def write_manifest(folder: Path, files: Iterable[str],
+                   keep: Mapping[str, tuple[int, str | None]] | None = None) -> Path:
+    """Mark ``folder`` as a run folder of ours listing ``files`` with their sizes and sha256 (atomically;
+    write it last). ``keep``: entries of an earlier manifest (:func:`manifest_entries`) listed as they
+    were, for files this writer did not write (a redraw keeps what the simulation recorded)."""
     folder = Path(folder)
-    sizes = {name: (folder / name).lstat().st_size for name in sorted(files)}
-    return write_json(folder / MANIFEST, {"written_by": WRITTEN_BY, "files": sizes})
+    listed: dict[str, object] = {name: size if digest is None else {"size": size, "sha256": digest}
+                                 for name, (size, digest) in (keep or {}).items()}
+    listed |= {name: {"size": (folder / name).lstat().st_size, "sha256": sha256_file(folder / name)}
+               for name in files}
+    return write_json(folder / MANIFEST, {"written_by": WRITTEN_BY, "files": dict(sorted(listed.items()))},
+                      inside=folder)
 
 
 def damage(folder: Path) -> str | None:
@@ -130,38 +142,65 @@ def damage(folder: Path) -> str | None:
     return None
 
 
+def changed_files(folder: Path, names: Iterable[str] | None = None) -> list[str]:
+    """The files our manifest in ``folder`` lists (of ``names``, default all) that are present but not
+    as we wrote them: another size, another sha256, or no longer a regular file (a link put there)."""
+    entries = manifest_entries(folder) or {}
+    changed = []
+    for name in sorted(entries if names is None else set(names) & set(entries)):
+        size, digest = entries[name]
+        path = Path(folder) / name
+        try:
+            st = path.lstat()
+        except FileNotFoundError:
+            continue                      # a listed file removed: nothing of the user's to keep
+        if not os.path.isfile(path) or path.is_symlink() or st.st_size != size \
+                or (digest is not None and sha256_file(path) != digest):
+            changed.append(name)
+    return changed
+
+
 def _listing(names: Iterable[str]) -> str:
     names = sorted(names)
     shown = ", ".join(names[:LISTED_FILES])
     return shown + (f" and {len(names) - LISTED_FILES} more" if len(names) > LISTED_FILES else "")
 
 
-def check_replaceable(out_dir: Path) -> None:
+def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
     """Raise :class:`OutDirError` unless ``out_dir`` is absent, an empty folder, or a run folder of ours
-    holding only the files its manifest lists."""
+    holding only the files its manifest lists, as written (and the names in ``also``, which may stand
+    in a folder without a manifest: a batch's ``batch.json``)."""
     out_dir = Path(out_dir)
     if not os.path.lexists(out_dir):
         return
     if out_dir.is_symlink() or not out_dir.is_dir():
         kind = "a symbolic link" if out_dir.is_symlink() else "not a folder"
         raise OutDirError(f"{out_dir} exists and is {kind}; nothing was written (choose another --out)")
-    own = read_manifest(out_dir)
-    if own is None and any(out_dir.iterdir()):
+    also = set(also)
+    own = manifest_entries(out_dir)
+    entries = files_under(out_dir) | ({MANIFEST} if own is None and os.path.lexists(out_dir / MANIFEST) else set())
+    if own is None and entries - also:
         raise OutDirError(f"{out_dir} exists and is not a run folder written by dualarm (no valid {MANIFEST}); "
                           "nothing was written (choose a new or empty folder for --out)")
-    extra = files_under(out_dir) - set(own or ())
+    own = own or {}
+    ours = {str(PurePosixPath(name).parent) for name in own} | {"."}
+    ours |= {parent.as_posix() for name in own for parent in PurePosixPath(name).parents}
+    extra = (entries - set(own) - also) | {d for d in _folders_under(out_dir) if d not in ours}
     if extra:
         raise OutDirError(f"{out_dir} holds files dualarm did not write ({_listing(extra)}); nothing was written "
                           "(move them out of the folder or choose another --out)")
+    changed = changed_files(out_dir)
+    if changed:
+        raise OutDirError(f"{out_dir}: {_listing(changed)} changed since dualarm wrote it; nothing was written "
+                          "(your edits are kept: move the folder or the file away, or choose another --out)")
 
 
 @contextlib.contextmanager
 def run_dir_lock(out_dir: Path) -> Iterator[None]:
     """Hold the exclusive lock of ``out_dir`` (``fcntl.flock`` on ``.<name>.lock`` beside it).
 
-    Refuses at once with :class:`OutDirError` if another process holds it. The lock file is removed
-    on release; a waiter that opened it before then finds, after locking, that the path no longer
-    names its file and starts again, so removal never lets two holders in.
+    Refuses at once with :class:`OutDirError` if another process holds it; the lock file is removed on
+    release (:func:`dualarm.files.held_lock`).
     """
     out_dir = Path(out_dir)
     lock = out_dir.with_name(f".{out_dir.name}.lock")
@@ -169,40 +208,12 @@ def run_dir_lock(out_dir: Path) -> Iterator[None]:
         out_dir.parent.mkdir(parents=True, exist_ok=True)
     except OSError as exc:
         raise OutDirError(f"cannot create the folder {out_dir.parent}: {exc.strerror}") from None
-    while True:
-        fd = os.open(lock, os.O_RDWR | os.O_CREAT, 0o666)
-        held = False
-        try:
-            try:
-                fcntl.flock(fd, fcntl.LOCK_EX | fcntl.LOCK_NB)
-            except OSError as exc:
-                if exc.errno not in (errno.EWOULDBLOCK, errno.EAGAIN):
-                    raise
-                raise OutDirError(f"another dualarm process is writing {out_dir} (it holds {lock}); "
-                                  "wait for it to finish or choose another --out") from None
-            held = True
-            try:
-                same = os.stat(lock).st_ino == os.fstat(fd).st_ino
-            except FileNotFoundError:
-                same = False
-            if same:
-                break
-            held = False   # the holder before us removed that file: start again on a new one
-        except BaseException:
-            # Interrupted (Ctrl-C, SIGTERM) or refused before the lock was ours to use: a lock we hold
-            # is released with its file, as on a normal exit; one we do not hold is left to its holder.
-            if held:
-                with contextlib.suppress(FileNotFoundError):
-                    os.unlink(lock)
-            os.close(fd)
-            raise
-        os.close(fd)
     try:
-        yield
-    finally:
-        with contextlib.suppress(FileNotFoundError):
-            os.unlink(lock)
-        os.close(fd)
+        with held_lock(lock):
+            yield
+    except BusyError:
+        raise OutDirError(f"another dualarm process is writing {out_dir} (it holds {lock}); "
+                          "wait for it to finish or choose another --out") from None
 
 
 def _remove_leftovers(out_dir: Path) -> None:
@@ -213,13 +224,44 @@ def _remove_leftovers(out_dir: Path) -> None:
                 shutil.rmtree(stale, ignore_errors=True)
 
 
-def _swap_in(tmp: Path, out_dir: Path) -> None:
-    """Rename ``tmp`` to ``out_dir``; a folder already there is renamed aside first and removed after."""
+def _move_aside(out_dir: Path, also: Iterable[str]) -> Path | None:
+    """Rename ``out_dir`` (checked ours) to ``.<name>.old-<hex>`` and check it again there; returns that
+    path (None if ``out_dir`` is absent). If what was moved is not ours (another folder was swapped in
+    after the check), it is renamed back and :class:`OutDirError` raised."""
+    check_replaceable(out_dir, also)
     if not os.path.lexists(out_dir):
+        return None
+    old = temporary_name(out_dir, "old")
+    _before_rename_aside(out_dir)
+    os.rename(out_dir, old)
+    try:
+        check_replaceable(old, also)
+    except OutDirError:
+        os.rename(old, out_dir)          # the folder goes back where it was, untouched
+        raise OutDirError(f"{out_dir} changed while dualarm was replacing it (another folder was put in its "
+                          "place); it was put back untouched and nothing was written") from None
+    return old
+
+
+def _before_rename_aside(out_dir: Path) -> None:
+    """Nothing: the point between the last check of ``out_dir`` and its rename, where tests swap folders."""
+
+
+def remove_run_dir(out_dir: Path, also: Iterable[str] = ()) -> None:
+    """Remove a run folder of ours (:func:`check_replaceable` with ``also``): renamed aside, checked again
+    there, then deleted; anything else is refused with :class:`OutDirError`, nothing deleted."""
+    old = _move_aside(Path(out_dir), also)
+    if old is not None:
+        shutil.rmtree(old)
+
+
+def _swap_in(tmp: Path, out_dir: Path) -> None:
+    """Rename ``tmp`` to ``out_dir``; a run folder of ours already there is moved aside first (and checked
+    again, :func:`_move_aside`), then removed."""
+    old = _move_aside(out_dir, ())
+    if old is None:
         os.rename(tmp, out_dir)
         return
-    old = unique_sibling(out_dir, "old")
-    os.rename(out_dir, old)
     try:
         os.rename(tmp, out_dir)
     except BaseException:
@@ -233,25 +275,28 @@ def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
     """Yield a new temporary folder that becomes ``out_dir`` (with its manifest) when the block succeeds.
 
     ``out_dir`` is checked (:func:`check_replaceable`) on entry, again under :func:`run_dir_lock`,
-    and again before the swap. On an exception the temporary folder is removed and ``out_dir`` is
-    left as it was.
+    and again before and after it is moved aside for the swap. On an exception the temporary folder
+    is removed and ``out_dir`` is left as it was.
 
     Raises
     ------
     OutDirError
         ``out_dir`` is not ours to replace, or another process is writing it.
+    dualarm.files.PathNameError
+        ``out_dir`` names no folder of its own (``.``, ``..``, ``/``) or too long a name
+        (:func:`dualarm.files.check_name`).
     """
     out_dir = Path(out_dir)
+    check_name(out_dir)
     check_replaceable(out_dir)               # before the lock too: a refusal creates nothing, not even a lock file
     with run_dir_lock(out_dir):
         check_replaceable(out_dir)
         _remove_leftovers(out_dir)
-        tmp = unique_sibling(out_dir, "tmp")
+        tmp = temporary_name(out_dir, "tmp")
         os.mkdir(tmp)                        # mode 0777 minus the umask
         try:
             yield tmp
             write_manifest(tmp, files_under(tmp))
-            check_replaceable(out_dir)       # the user may have put something there meanwhile
             _swap_in(tmp, out_dir)
         except BaseException:
             shutil.rmtree(tmp, ignore_errors=True)
@@ -266,21 +311,22 @@ def column_names(blocks: Sequence[tuple[str, int]]) -> list[str]:
     return names
 
 
-def write_timeseries(path: Path, header: Sequence[str], data: np.ndarray) -> Path:
-    """One controller's timeseries as CSV (``%.12g``: more digits than any signal's accuracy)."""
+def write_timeseries(path: Path, header: Sequence[str], data: np.ndarray, *, inside: Path | None = None) -> Path:
+    """One controller's timeseries as CSV (``%.12g``: more digits than any signal's accuracy); ``inside``: the
+    folder of ours holding ``path`` (:func:`dualarm.files.atomic_file`), as for every writer here."""
     buf = io.StringIO()
     np.savetxt(buf, data, delimiter=",", header=",".join(header), comments="", fmt="%.12g")
-    return write_text_atomic(path, buf.getvalue())
+    return write_text(path, buf.getvalue(), inside=inside)
 
 
-def write_config(path: Path, resolved: Mapping) -> Path:
+def write_config(path: Path, resolved: Mapping, *, inside: Path | None = None) -> Path:
     """``config.yaml``: the resolved config, loadable again with ``dualarm.config.load_raw``."""
-    return write_text_atomic(path, yaml.safe_dump(dict(resolved), sort_keys=False, allow_unicode=True))
+    return write_text(path, yaml.safe_dump(dict(resolved), sort_keys=False, allow_unicode=True), inside=inside)
 
 
-def write_json(path: Path, obj: object) -> Path:
+def write_json(path: Path, obj: object, *, inside: Path | None = None) -> Path:
     """Pretty JSON (NaN written as null is not JSON's job: callers pass finite numbers or None)."""
-    return write_text_atomic(path, json.dumps(obj, indent=2, allow_nan=False) + "\n")
+    return write_text(path, json.dumps(obj, indent=2, allow_nan=False) + "\n", inside=inside)
 
 
 def metrics_rows(metrics: Mapping) -> tuple[list[str], list[list[object]]]:
@@ -302,14 +348,14 @@ def metrics_rows(metrics: Mapping) -> tuple[list[str], list[list[object]]]:
     return header, rows
 
 
-def write_metrics_csv(path: Path, metrics: Mapping) -> Path:
+def write_metrics_csv(path: Path, metrics: Mapping, *, inside: Path | None = None) -> Path:
     """``metrics.csv``: one row per controller (improvement columns empty for the baseline)."""
     header, rows = metrics_rows(metrics)
     buf = io.StringIO()
     writer = csv.writer(buf, lineterminator="\n")
     writer.writerow(header)
     writer.writerows(rows)
-    return write_text_atomic(path, buf.getvalue())
+    return write_text(path, buf.getvalue(), inside=inside)
 
 
 class RunDirError(ValueError):

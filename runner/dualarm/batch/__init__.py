@@ -31,6 +31,8 @@ def cli_batch(args: argparse.Namespace) -> int:
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
     from dualarm_fmu.build import build_fmu, built_source_sha256
+    from dualarm.batch.summary import check_summary
+    from dualarm.files import PathNameError, check_name
     from dualarm.results import OutDirError, run_dir_lock
 
     if args.jobs is not None and args.jobs < 1:
@@ -40,6 +42,10 @@ def cli_batch(args: argparse.Namespace) -> int:
     if args.executor == "process" and not args.dry_run:
         start_fork_server()   # the workers' imports, in the background while this process expands the files
     out = Path(args.out or DEFAULT_OUT)
+    try:
+        check_name(out)
+    except PathNameError as exc:
+        return _usage_error(str(exc))
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
     foreign = foreign_entries(out) if out.is_dir() else []
@@ -47,6 +53,12 @@ def cli_batch(args: argparse.Namespace) -> int:
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
         return _usage_error(f"--out {out}: not a batch folder written by dualarm (it holds {shown}); "
                             "nothing touched. Give a new or empty folder, or an earlier batch's")
+    try:
+        if out.is_dir():
+            RunStore(out).check()    # runs/ and plots/ ours, not links: before anything is run or written
+            check_summary(out)
+    except OutDirError as exc:
+        return _usage_error(f"--out {out}: {exc}")
     try:
         planned = expand_files(args.files, args.overrides, confirmed=args.yes)
     except ConfigError as exc:

@@ -14,6 +14,7 @@ from dualarm.batch.executors import Outcome, Task
 from dualarm.batch.store import ERROR, RunStore, plan_ids
 from dualarm.batch.summary import write_summary
 from dualarm.batch.sweep import PlannedRun
+from dualarm.results import OutDirError
 
 NOT_RUN = "not run"
 #: Statuses of a finished run that always appear in ``--json`` (0 if none); others appear when they occur.
@@ -29,10 +30,11 @@ class Executor(Protocol):
 @dataclass(frozen=True)
 class BatchResult:
     """Counts of a batch (``--json``): runs planned, ran now, skipped (finished before), damaged (finished
-    before but damaged, so run again), the number of runs per status, and the summary.csv path.
+    before but damaged, so run again), refused (their folder holds a file of the user's: not run, nothing
+    deleted), the number of runs per status, and the summary.csv path.
 
-    ``failed`` counts the runs that errored (status "error"; retried by the next batch) or did not run;
-    a diverged or oscillating run is a result, counted under its status.
+    ``failed`` counts the runs that errored (status "error"; retried by the next batch), did not run, or
+    were refused; a diverged or oscillating run is a result, counted under its status.
     """
 
     runs: int
@@ -41,44 +43,49 @@ class BatchResult:
     damaged: int
     statuses: dict[str, int]
     summary: Path
+    refused: int = 0
 
     @property
     def failed(self) -> int:
-        return sum(n for status, n in self.statuses.items() if status in (ERROR, NOT_RUN))
+        return sum(n for status, n in self.statuses.items() if status in (ERROR, NOT_RUN)) + self.refused
 
     def as_json(self) -> dict:
         counts = {status: n for status, n in self.statuses.items() if status not in (ERROR, NOT_RUN)}
         return {"runs": self.runs, "ran": self.ran, "skipped": self.skipped, "damaged": self.damaged,
-                **{status: counts.pop(status, 0) for status in RESULT_STATUSES}, **counts,
+                "refused": self.refused, **{status: counts.pop(status, 0) for status in RESULT_STATUSES}, **counts,
                 "failed": self.failed, "summary": str(self.summary)}
 
     def line(self) -> str:
         """The one-line text summary."""
         counts = ", ".join(f"{n} {status}" for status, n in self.statuses.items())
         damaged = f" ({self.damaged} damaged, run again)" if self.damaged else ""
-        return (f"{self.runs} runs: {self.ran} ran{damaged}, {self.skipped} skipped; {counts}; "
+        refused = f", {self.refused} refused (files of yours in their folders)" if self.refused else ""
+        return (f"{self.runs} runs: {self.ran} ran{damaged}, {self.skipped} skipped{refused}; {counts}; "
                 f"summary: {self.summary} and {self.summary.with_suffix('.md')}")
 
 
 def batch_counts(planned: Sequence[PlannedRun], out: Path, fmu_source_sha256: str, todo: Sequence[str], *,
-                 damaged: int = 0) -> BatchResult:
+                 damaged: int = 0, refused: Sequence[str] = ()) -> BatchResult:
     """The counts of ``out`` as it stands (also after an interrupt): every planned run by its recorded
     status; ``todo`` are the ids this batch set out to run (cleared before it ran them), so those
-    with a record now ran, and the others were skipped."""
+    with a record now ran, and the others were skipped; ``refused`` the ids of ``todo`` whose folder
+    was not ours to clear (not run: counted apart from the statuses their old records give)."""
     store = RunStore(out)
-    unique = list(dict.fromkeys(plan_ids(planned, fmu_source_sha256)))
+    unique = [rid for rid in dict.fromkeys(plan_ids(planned, fmu_source_sha256)) if rid not in refused]
     statuses = Counter((store.status(rid) or {}).get("status", NOT_RUN) for rid in unique)
     ordered = {s: statuses.pop(s) for s in (*RESULT_STATUSES, ERROR, NOT_RUN) if s in statuses}
-    ran = sum(1 for rid in todo if store.status(rid) is not None)
-    return BatchResult(len(unique), ran, len(unique) - len(todo), damaged, {**ordered, **statuses},
-                       Path(out) / "summary.csv")
+    ran = sum(1 for rid in todo if rid not in refused and store.status(rid) is not None)
+    return BatchResult(len(unique) + len(refused), ran, len(unique) + len(refused) - len(todo), damaged,
+                       {**ordered, **statuses}, Path(out) / "summary.csv", len(refused))
 
 
 def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_source_sha256: str, *,
               force: bool = False, progress: bool = False) -> BatchResult:
     """Run a batch into ``out``: every planned run not yet finished (all with ``force``), then the summary.
 
-    A finished run that is damaged (``RunStore.damage``) is reported on stderr and run again. On
+    A finished run that is damaged (``RunStore.damage``) is reported on stderr and run again. A run
+    whose folder is not ours to clear (a file of the user's in it, a listed file edited:
+    ``RunStore.clear``) is refused: reported on stderr, not run, nothing deleted; the others go on. On
     an interrupt (KeyboardInterrupt, which ``dualarm`` also raises on SIGTERM) the summary of what
     finished is written and the interrupt goes on.
 
@@ -98,13 +105,25 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
     for rid, problem in damaged.items():
         print(f"run {rid} was finished but is damaged ({problem}); running it again", file=sys.stderr)
     todo = store.todo(ids, force)
-    tasks = [Task(rid, unique[rid].config, store.clear(rid)) for rid in todo]
+    tasks, refused = [], []
+    for rid in todo:
+        try:
+            tasks.append(Task(rid, unique[rid].config, store.clear(rid)))
+        except OutDirError as exc:
+            refused.append(rid)
+            print(f"run {rid} refused, not run: {exc}", file=sys.stderr)
 
     with tqdm(total=len(tasks), unit="run", desc="batch", disable=not progress) as bar:
         def record(outcome: Outcome) -> None:
             run = unique[outcome.run_id]
             if outcome.archive is not None:
-                store.unpack(outcome.run_id, outcome.archive)
+                try:
+                    store.unpack(outcome.run_id, outcome.archive)
+                except OutDirError as exc:   # the user put a file in its folder meanwhile: kept, run refused
+                    refused.append(outcome.run_id)
+                    bar.write(f"run {outcome.run_id} refused, not installed: {exc}")
+                    bar.update(1)
+                    return
             store.mark(outcome.run_id, {
                 "status": outcome.status, "errors": outcome.errors, "run_id": outcome.run_id,
                 "file": str(run.source), "index": run.index, "params": run.params, "seed": run.seed,
@@ -121,4 +140,4 @@ def run_batch(planned: Sequence[PlannedRun], out: Path, executor: Executor, fmu_
             raise
 
     write_summary(planned, ids, store)
-    return batch_counts(planned, out, fmu_source_sha256, todo, damaged=len(damaged))
+    return batch_counts(planned, out, fmu_source_sha256, todo, damaged=len(damaged), refused=refused)

@@ -19,6 +19,14 @@ finished) or ``error`` (an exception, a crashed worker, a controller that raised
 retried by the next batch. A directory without ``batch.json`` is half-written (interrupted) and
 is redone; so is a finished one that is damaged (its manifest's files missing or resized,
 metrics.json unreadable or of the wrong shape), after saying so.
+
+Ownership, as for ``dualarm run`` (:mod:`dualarm.results`): a run folder is cleared for a new attempt
+only if it holds nothing but its manifest's files, unchanged, and ``batch.json``
+(:func:`dualarm.results.remove_run_dir`: checked, moved aside, checked again, deleted); a file of the
+user's in it, or a listed file the user edited, refuses that run (:class:`dualarm.results.OutDirError`)
+and nothing is deleted. ``runs/`` itself must be a folder (not a link) holding run folders and our
+temporaries only (:meth:`RunStore.check`), and every record is written without following a link
+(:mod:`dualarm.files`).
 """
 
 from __future__ import annotations
@@ -35,7 +43,8 @@ from typing import TYPE_CHECKING, Any, Mapping, Sequence
 
 from dualarm.config import ExperimentConfig
 from dualarm.metrics_file import read_metrics
-from dualarm.results import RunDirError, damage, unique_sibling, write_json
+from dualarm.files import open_folder, temporary_name
+from dualarm.results import MANIFEST, OutDirError, RunDirError, damage, remove_run_dir, write_json
 
 if TYPE_CHECKING:
     from dualarm.batch.sweep import PlannedRun
@@ -71,8 +80,10 @@ def pack_dir(path: Path) -> bytes:
 
 
 #: What a batch writes at the top of its folder (summary.write_summary, RunStore).
-BATCH_ENTRIES = frozenset({"runs", "summary.csv", "summary.md", "plots"})
-_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|summary\.md)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
+BATCH_ENTRIES = frozenset({"runs", "summary.csv", "summary.md", "plots", MANIFEST})
+_RUN_FOLDER = re.compile(f"[0-9a-f]{{{RUN_ID_DIGITS}}}")
+_RUN_TEMPORARY = re.compile(f"\\.[0-9a-f]{{{RUN_ID_DIGITS}}}\\.((tmp|old)-[0-9a-f]+|lock)")
+_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|summary\.md|manifest\.json)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
 
 
 def foreign_entries(root: Path) -> list[str]:
@@ -135,18 +146,40 @@ class RunStore:
         """The distinct ids among ``ids``, in order, that still have to run (all of them with ``force``)."""
         return [rid for rid in dict.fromkeys(ids) if force or not self.is_finished(rid)]
 
+    def check(self) -> None:
+        """Raise :class:`OutDirError` unless ``runs/`` is absent or a folder (not a link) holding only run
+        folders (named by their ids) and the temporaries and locks of their writers."""
+        if not os.path.lexists(self.runs):
+            return
+        if self.runs.is_symlink() or not self.runs.is_dir():
+            raise OutDirError(f"{self.runs} is a symbolic link or not a folder; a batch writes its runs only into "
+                              "a runs folder of its own (nothing written; remove or rename it)")
+        foreign = sorted(p.name for p in self.runs.iterdir()
+                         if not (_RUN_FOLDER.fullmatch(p.name) and p.is_dir() and not p.is_symlink())
+                         and not _RUN_TEMPORARY.fullmatch(p.name))
+        if foreign:
+            shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
+            raise OutDirError(f"{self.runs} holds entries a batch did not write ({shown}); nothing written "
+                              "(move them out)")
+
     def clear(self, rid: str) -> Path:
-        """Remove whatever an earlier attempt left of run ``rid``; returns its (absent) directory."""
+        """Remove what an earlier attempt left of run ``rid`` if it is all ours; returns its (absent) directory.
+
+        Raises
+        ------
+        OutDirError
+            The run folder holds a file of the user's or a listed file changed since it was written:
+            nothing deleted (:func:`dualarm.results.remove_run_dir`).
+        """
         path = self.run_dir(rid)
-        if path.exists():
-            shutil.rmtree(path)
-        self.runs.mkdir(parents=True, exist_ok=True)
+        os.close(open_folder(self.runs, inside=self.root))   # runs/ made, never through a link
+        remove_run_dir(path, also={MARKER})
         return path
 
     def unpack(self, rid: str, archive: bytes) -> None:
         """Install a run directory sent as a tar archive (by a remote worker), atomically."""
-        self.runs.mkdir(parents=True, exist_ok=True)
-        staging = unique_sibling(self.run_dir(rid), "tmp")
+        os.close(open_folder(self.runs, inside=self.root))
+        staging = temporary_name(self.run_dir(rid), "tmp")
         os.mkdir(staging)   # mode 0777 minus the umask, like every run folder
         try:
             with tarfile.open(fileobj=io.BytesIO(archive), mode="r") as tar:
@@ -159,6 +192,4 @@ class RunStore:
 
     def mark(self, rid: str, record: Mapping[str, Any]) -> None:
         """Write the run's ``batch.json`` (last, atomically); creates the directory for an error record."""
-        path = self.run_dir(rid)
-        path.mkdir(parents=True, exist_ok=True)
-        write_json(path / MARKER, dict(record))
+        write_json(self.run_dir(rid) / MARKER, dict(record), inside=self.root)

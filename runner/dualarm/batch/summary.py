@@ -13,6 +13,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import re
 from dataclasses import dataclass
 from pathlib import Path
@@ -27,7 +28,8 @@ from scipy import stats
 from dualarm.batch import cell_map
 from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
-from dualarm.results import RunDirError, write_text_atomic
+from dualarm.files import write_text
+from dualarm.results import OutDirError, RunDirError, changed_files, manifest_entries, write_manifest
 from dualarm.batch.sweep import PlannedRun
 from dualarm.plots import AXES, save_png
 
@@ -38,6 +40,8 @@ CONTROLLER_METRICS = ("rmse", "max_abs_error")
 CONTROLLER_SCALARS = ("rms_torque", "rms_internal_force")
 #: The status map's heatmaps (``<experiment>_map_<field>.png``).
 MAP_FIELDS = ("status", "improvement")
+#: The summary's files at the top of a batch folder (its plots go to plots/).
+SUMMARY_FILES = ("summary.csv", "summary.md")
 #: How runs that are not ok are marked in the sweep plots: marker, colour.
 NOT_OK_MARKS = {"oscillating": ("^", "#ff9800"), "diverged": ("X", "#e53935")}
 
@@ -354,7 +358,6 @@ def plot_against(frame: pd.DataFrame, key: str, names: Sequence[str], metric: st
 def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
     """Every experiment file's plots in ``out/plots``; returns file -> plot paths."""
     plot_dir = out / "plots"
-    plot_dir.mkdir(parents=True, exist_ok=True)
     written: dict[str, list[Path]] = {}
     for file, group in frame.groupby("file", sort=False):
         group = group.dropna(axis=1, how="all")
@@ -375,17 +378,59 @@ def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
             fig = cell_map.plot(map_cells, field, title)
             if fig is not None:
                 figures.append((f"{prefix}_map_{field}", fig))
-        written[str(file)] = [save_png(fig, plot_dir / f"{name}.png") for name, fig in figures]
+        written[str(file)] = [save_png(fig, plot_dir / f"{name}.png", inside=out) for name, fig in figures]
     return written
 
 
+def _summary_files(out: Path) -> list[str]:
+    """The summary's files present in the batch folder ``out`` (relative POSIX paths)."""
+    plots = out / "plots"
+    drawn = sorted(f"plots/{p.name}" for p in plots.iterdir()) if plots.is_dir() and not plots.is_symlink() else []
+    return [name for name in SUMMARY_FILES if os.path.lexists(out / name)] + drawn
+
+
+def check_summary(out: Path) -> None:
+    """Raise :class:`OutDirError` unless the summary of the batch folder ``out`` is ours to rewrite.
+
+    ``plots/`` must be a folder, not a link. The batch folder's ``manifest.json`` lists the summary's
+    files as written (size, sha256): a file there that it does not list, or one changed since it was
+    written (an edited summary.md), is refused, nothing written. A batch folder of an older version
+    (no manifest) may hold summary.csv, summary.md and PNG files in ``plots/`` only.
+    """
+    plots = out / "plots"
+    if os.path.lexists(plots) and (plots.is_symlink() or not plots.is_dir()):
+        raise OutDirError(f"{plots} is a symbolic link or not a folder; a batch draws only into a plots folder "
+                          "of its own (nothing written; remove or rename it)")
+    present = _summary_files(out)
+    own = manifest_entries(out)
+    if own is None:
+        foreign = [n for n in present if n.startswith("plots/") and not (n.endswith(".png") and (out / n).is_file()
+                                                                        and not (out / n).is_symlink())]
+    else:
+        foreign = [n for n in present if n not in own]
+    if foreign:
+        raise OutDirError(f"{out} holds files a batch did not write ({', '.join(foreign[:5])}); nothing written "
+                          "(move them out)")
+    changed = changed_files(out, present)
+    if changed:
+        raise OutDirError(f"{out}: {', '.join(changed[:5])} changed since dualarm wrote it; nothing written "
+                          "(your edits are kept: move the file away first)")
+
+
 def write_summary(runs: Sequence[PlannedRun], ids: Sequence[str], store: RunStore) -> Path:
-    """Write summary.csv, summary.md and plots into the batch directory; returns summary.csv's path."""
+    """Write summary.csv, summary.md and plots into the batch directory, then its manifest listing them;
+    returns summary.csv's path. Checked first (:func:`check_summary`): :class:`OutDirError` if a file of the
+    user's stands where the summary goes."""
     out = store.root
     out.mkdir(parents=True, exist_ok=True)
+    check_summary(out)
     frame = summary_rows(runs, ids, store)
     csv_path = out / "summary.csv"
-    write_text_atomic(csv_path, frame.to_csv(index=False))
+    write_text(csv_path, frame.to_csv(index=False), inside=out)
     plots = write_plots(frame, out)
-    write_text_atomic(out / "summary.md", summary_markdown(frame, plots, out))
+    write_text(out / "summary.md", summary_markdown(frame, plots, out), inside=out)
+    written = {"summary.csv", "summary.md", *(p.relative_to(out).as_posix() for ps in plots.values() for p in ps)}
+    present, own = set(_summary_files(out)), manifest_entries(out)
+    kept = {n: entry for n, entry in (own or {}).items() if n in present and n not in written}
+    write_manifest(out, written | (present if own is None else set()), keep=kept)   # an older folder's: ours
     return csv_path

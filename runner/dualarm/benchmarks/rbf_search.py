@@ -47,7 +47,7 @@ from dualarm.config import load_raw, validate
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import AXES
-from dualarm.results import write_text_atomic
+from dualarm.files import write_text
 
 ROOT = Path(__file__).resolve().parents[3]
 HELDOUT = ROOT / "experiments" / "heldout.yaml"
@@ -290,7 +290,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"python -m dualarm.benchmarks.rbf_search: {args.out} exists and is not a file this command wrote; "
                   "not overwritten", file=sys.stderr)
             return 2
-        write_text_atomic(args.out, plan())
+        write_text(args.out, plan())
         print(args.out)
         return 0
     if not (args.out / "summary.csv").is_file():
