@@ -187,7 +187,8 @@ def run(config: ExperimentConfig | str | Path | Mapping[str, Any], out: str | Pa
     out : None: nothing is written, the results are in the returned :class:`Run` only (the plant FMU and the
         nominal-model library are still built into the per-user cache, ``$DUALARM_CACHE_DIR`` or
         ``~/.cache/dualarm``, when missing). A folder: the run folder ``dualarm run --out`` writes (config.yaml,
-        versions.json, metrics, timeseries, plots, report.md, manifest.json), under the same rules.
+        versions.json, metrics, timeseries, plots, report.md, manifest.json), under the same rules: an earlier
+        run there of other settings or code is kept in its ``history/`` (``dualarm.run_history``).
     progress : a progress bar on stderr
 
     Returns
@@ -202,12 +203,13 @@ def run(config: ExperimentConfig | str | Path | Mapping[str, Any], out: str | Pa
     dualarm.results.OutDirError
         If ``out`` is not dualarm's to write (a file, a folder of yours) or another process writes it.
     """
+    file = None if isinstance(config, (ExperimentConfig, Mapping)) else str(config)
     if not isinstance(config, ExperimentConfig):
         config = load_experiment(config)
     if config.sweep is not None:
         raise ConfigError([f"{config.name}: sweep: expected no sweep block for dualarm.run (run sweeps with "
                            "'dualarm batch'), got a sweep"])
-    result = run_experiment(config, None if out is None else Path(out), progress=progress)
+    result = run_experiment(config, None if out is None else Path(out), progress=progress, file=file)
     return _from_result(config, result)
 
 

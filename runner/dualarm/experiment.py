@@ -47,7 +47,7 @@ import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -64,9 +64,11 @@ from dualarm.metrics import AXES, controller_metrics, improvements, internal_wre
 from dualarm.network_analysis import analyse_runs
 from dualarm.oscillation import check
 from dualarm.stability import predictions, stability_warnings
-from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
+from dualarm.files import NotOursError, PathNameError
+from dualarm.results import (atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
-from dualarm import timeseries_keep
+from dualarm import run_history, timeseries_keep
+from dualarm.provenance import provenance, utc_now
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
 from dualarm.trajectory import QuinticPath
@@ -349,7 +351,8 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
 
 
 def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: PlantFMU | None = None,
-                   fmu_path: Path | None = None, progress: bool = False) -> RunResult:
+                   fmu_path: Path | None = None, progress: bool = False, file: str | Path | None = None,
+                   overrides: Sequence[str] = ()) -> RunResult:
     """Simulate every controller (and every ablation); write the run directory atomically and draw the report.
 
     Parameters
@@ -366,6 +369,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
         The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
     progress : bool
         Show a tqdm progress bar on stderr.
+    file, overrides : the experiment file and the ``--set`` overrides the config was loaded with, recorded in
+        versions.json (``dualarm.provenance``)
 
     Returns
     -------
@@ -377,18 +382,20 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
         ``out_dir`` is something else (a file, a folder with other files) or another process writes it.
     """
     fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
+    origin = {"file": None if file is None else str(file), "overrides": list(overrides)}
     if out_dir is None:
-        return _simulate(config, fmu, fmu_path, progress, None)
-    with atomic_run_dir(out_dir) as tmp:   # out_dir checked and locked before anything is simulated
-        result = _simulate(config, fmu, fmu_path, progress, Path(out_dir))
+        return _simulate(config, fmu, fmu_path, progress, None, origin)
+    with atomic_run_dir(out_dir, retire=run_history.retire) as tmp:   # checked and locked before simulating
+        result = _simulate(config, fmu, fmu_path, progress, Path(out_dir), origin)
         write_run_files(tmp, config, result)
         write_report(tmp, simulated=True)
     return result
 
 
 def _simulate(config: ExperimentConfig, fmu: PlantFMU | None, fmu_path: Path, progress: bool,
-              out_dir: Path | None) -> RunResult:
+              out_dir: Path | None, origin: dict) -> RunResult:
     """Every controller and ablation of ``config`` simulated and scored (nothing written)."""
+    started = utc_now()
     variants = ablation_configs(config)
     total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
     runs, ablations = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
@@ -402,8 +409,10 @@ def _simulate(config: ExperimentConfig, fmu: PlantFMU | None, fmu_path: Path, pr
                "stability": predictions(config) if config.outputs.stability else {},
                "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
     errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+    made_by = versions(fmu_path)
+    made_by.update(provenance(config, made_by["fmu_source_sha256"], started=started, **origin))
     return RunResult(out_dir=out_dir, metrics=_finite(metrics), failed=bool(errors), errors=errors, runs=runs,
-                     versions=versions(fmu_path))
+                     versions=made_by)
 
 
 def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray | None:
@@ -415,14 +424,14 @@ def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray 
 def write_run_files(folder: Path, config: ExperimentConfig, result: RunResult) -> None:
     """The run's config.yaml, versions.json, timeseries (as ``outputs.timeseries`` keeps them), metrics.json and
     metrics.csv, into ``folder``."""
-    write_config(folder / "config.yaml", config.model_dump(mode="json"))
-    write_json(folder / "versions.json", result.versions)
+    write_config(folder / "config.yaml", config.model_dump(mode="json"), inside=folder)
+    write_json(folder / "versions.json", result.versions, inside=folder)
     for name, r in result.runs.items():
         rows = kept_timeseries(config, r)
         if rows is not None:
-            write_timeseries(folder / "timeseries" / f"{name}.csv", r.header, rows)
-    write_json(folder / "metrics.json", result.metrics)
-    write_metrics_csv(folder / "metrics.csv", result.metrics)
+            write_timeseries(folder / "timeseries" / f"{name}.csv", r.header, rows, inside=folder)
+    write_json(folder / "metrics.json", result.metrics, inside=folder)
+    write_metrics_csv(folder / "metrics.csv", result.metrics, inside=folder)
 
 
 def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,
@@ -488,8 +497,9 @@ def cli_run(args: Any) -> int:
         return EXIT_BAD_INPUT
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     try:
-        result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json)
-    except OutDirError as exc:
+        result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json, file=args.file,
+                                overrides=args.overrides or [])
+    except (NotOursError, PathNameError) as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     for line in stability_warnings(result.metrics["stability"]):
