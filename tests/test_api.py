@@ -174,6 +174,16 @@ def test_open_batch_gives_one_row_per_run_and_controller(fmu_path, tmp_path):
         dualarm.open_batch(tmp_path / "runs")
 
 
+def test_run_refuses_a_sweep_and_takes_a_path(use_fmu, tmp_path):
+    with pytest.raises(ConfigError, match="sweep"):
+        dualarm.run({**SMALL, "sweep": {"seeds": 2}})
+    path = tmp_path / "small.yaml"
+    path.write_text(yaml.safe_dump(SMALL))
+    run = dualarm.run(path, out=tmp_path / "out")
+    assert run.versions["file"] == str(path) and run.versions["overrides"] == []
+    assert (tmp_path / "out" / "manifest.json").is_file()
+
+
 def test_open_run_refuses_what_is_not_a_run_folder(tmp_path):
     with pytest.raises(RunDirError, match="no such directory"):
         dualarm.open_run(tmp_path / "absent")

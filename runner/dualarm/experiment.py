@@ -361,7 +361,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
         Validated (``dualarm.config.validate``); a sweep block is ignored here.
     out_dir : Path or None
         The run directory: created, or replaced as a whole if it is an earlier run folder of ours
-        (``dualarm.results.atomic_run_dir``); checked and locked before anything is simulated.
+        (``dualarm.results.atomic_run_dir``), which is kept in the new one's ``history/`` when its settings or
+        code differ (``dualarm.run_history``); checked and locked before anything is simulated.
         None: nothing is written (the results are in the returned :class:`RunResult` only).
     fmu : PlantFMU, optional
         An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
