@@ -162,13 +162,17 @@ def atomic_file(path: Path, *, inside: Path | None = None) -> Iterator[BinaryIO]
                 break
             except FileExistsError:
                 continue
+            except OSError as exc:   # named by the file meant, not by its temporary relative to the folder
+                raise OSError(exc.errno, exc.strerror, str(path)) from None
         try:
             with os.fdopen(fd, "wb") as handle:
                 yield handle
             os.replace(tmp, path.name, src_dir_fd=fd_dir, dst_dir_fd=fd_dir)
-        except BaseException:
+        except BaseException as exc:
             with contextlib.suppress(FileNotFoundError):
                 os.unlink(tmp, dir_fd=fd_dir)
+            if isinstance(exc, OSError) and exc.errno is not None and exc.filename in (None, tmp):
+                raise OSError(exc.errno, exc.strerror, str(path)) from None   # the file meant, not its temporary
             raise
     finally:
         os.close(fd_dir)
@@ -212,7 +216,8 @@ def describe_os_error(exc: OSError) -> str:
     paths = " -> ".join(str(p) for p in (exc.filename, exc.filename2) if p is not None)
     reason = exc.strerror or str(exc) or type(exc).__name__
     hint = _HINTS.get(exc.errno)
-    return (f"{paths}: " if paths else "") + reason + (f" ({hint})" if hint and hint.lower() != reason.lower() else "")
+    shown = hint is not None and reason.lower() not in hint.lower()
+    return (f"{paths}: " if paths else "") + reason + (f" ({hint})" if shown else "")
 
 
 @contextlib.contextmanager

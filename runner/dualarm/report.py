@@ -349,7 +349,8 @@ def _results(record: RunRecord) -> list[str]:
         rows.append(row)
     lines += _table(header, rows)
     lines += ["", "Improvement = 100 (RMSE of the baseline - RMSE) / RMSE of the baseline; "
-              "'-' where either run diverged.", ""]
+              "'-' where either run diverged.", ""] if baseline is not None else \
+        ["", "No baseline (config `baseline: null`): no improvement is computed.", ""]
     lines += _paper_ratios(record)
 
     lines += ["### Per controller", ""]

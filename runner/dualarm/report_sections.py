@@ -27,16 +27,18 @@ def window_lines(record) -> list[str]:
     if not all("window" in m for m in ctrl.values()):
         return []
     imp = record.metrics.get("improvement_pct_window", {}) or {}
+    improved = record.metrics.get("baseline") is not None      # baseline: null: no improvement column
     t0, t1 = next(iter(ctrl.values()))["window"]["t"]
     lines = [f"### Over the window t = {_num(t0)} to {_num(t1)} s", "",
              "| controller | status | RMSE x (m) | RMSE y (m) | RMSE theta (rad) | max abs e_x (m) | max abs e_y (m) "
-             "| max abs e_theta (rad) | improvement x, y, theta (%) |", "|---|---|---|---|---|---|---|---|---|"]
+             "| max abs e_theta (rad) |" + (" improvement x, y, theta (%) |" if improved else ""),
+             "|---|---|---|---|---|---|---|---|" + ("---|" if improved else "")]
     for name, m in ctrl.items():
         w = m["window"]
         i = imp.get(name)
         lines.append(f"| {name} | {m['status']} | " + " | ".join(_num(w["rmse"][a]) for a in AXES) + " | "
-                     + " | ".join(_num(w["max_abs_error"][a]) for a in AXES) + " | "
-                     + (", ".join(_num(i[a]) for a in AXES) if i else "-") + " |")
+                     + " | ".join(_num(w["max_abs_error"][a]) for a in AXES) + " |"
+                     + ((" " + (", ".join(_num(i[a]) for a in AXES) if i else "-") + " |") if improved else ""))
     return lines + ["", "For a run that starts off the path the whole-run figures include its reaching phase; "
                     "the window (config `metrics.window`) leaves the first second out.", ""]
 
