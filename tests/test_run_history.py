@@ -141,7 +141,9 @@ def test_versions_record_time_host_git_and_every_dependency(use_fmu, tmp_path):
     installed = {d.metadata["Name"].lower().replace("_", "-"): d.version for d in metadata.distributions()}
     assert v["dependencies"] == dict(sorted(installed.items())) and v["dependencies"]["numpy"] == v["numpy"]
     root = Path(dualarm.__file__).resolve().parent
-    try:
+    try:   # a checkout holding the package (tracked there), as an editable install of a clone is
+        subprocess.run(["git", "-C", str(root), "ls-files", "--error-unmatch", "__init__.py"], capture_output=True,
+                       check=True)
         commit = subprocess.run(["git", "-C", str(root), "rev-parse", "HEAD"], capture_output=True, text=True,
                                 check=True).stdout.strip()
     except (OSError, subprocess.CalledProcessError):

@@ -277,11 +277,13 @@ def open_batch(path: str | Path) -> pd.DataFrame:
 
 
 def _batch_run_ids(store: Any) -> list[str]:
-    """The run ids of the batch's summary.csv, or of every folder under runs/ when there is none."""
+    """The run ids of the batch's summary.csv, or of every folder under runs/ when it has none (or is unreadable)."""
     summary = store.root / "summary.csv"
-    if summary.is_file():
-        ids = pd.read_csv(summary, usecols=["run_id"], dtype=str)["run_id"].tolist()
+    try:
+        ids = pd.read_csv(summary, usecols=["run_id"], dtype=str)["run_id"].dropna().tolist()
         return list(dict.fromkeys(ids))
+    except (OSError, ValueError, pd.errors.ParserError, UnicodeDecodeError):   # none, or not one of ours
+        pass
     return sorted(p.name for p in store.runs.iterdir() if p.is_dir() and not p.name.startswith("."))
 
 
