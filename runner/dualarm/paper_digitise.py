@@ -29,6 +29,8 @@ from pathlib import Path
 
 import numpy as np
 
+from dualarm.files import write_text
+
 #: sha256 of the image the calibration below was read from.
 IMAGE_SHA256 = "1f0468b84c8601d77e28d0ccfdc21726c0d6aba412b691099d23275a1ec98fe7"
 #: The paper's line colours (RGB) and the largest colour distance (sum of |difference|) counted as the line.
@@ -133,11 +135,12 @@ def digitise(rgb: np.ndarray) -> list[tuple[str, str, float, float, int]]:
 
 
 def write_csv(samples: list[tuple[str, str, float, float, int]], out: Path) -> None:
-    """The samples as CSV (header ``figure,curve,t,value,visible``)."""
-    with open(out, "w", newline="") as f:
-        writer = csv.writer(f, lineterminator="\n")
-        writer.writerow(("figure", "curve", "t", "value", "visible"))
-        writer.writerows(samples)
+    """The samples as CSV (header ``figure,curve,t,value,visible``), written atomically (:mod:`dualarm.files`)."""
+    buffer = io.StringIO()
+    writer = csv.writer(buffer, lineterminator="\n")
+    writer.writerow(("figure", "curve", "t", "value", "visible"))
+    writer.writerows(samples)
+    write_text(out, buffer.getvalue())
 
 
 def read_digitised() -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]]:

@@ -49,6 +49,8 @@ from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
 WRITTEN_BY = "dualarm"
+#: The folders of a run folder's layout (older versions left them empty when nothing was drawn in them).
+RUN_FOLDERS = ("plots", "timeseries")
 #: Files an out-folder error message names before "and N more".
 LISTED_FILES = 5
 
@@ -183,8 +185,7 @@ def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
         raise OutDirError(f"{out_dir} exists and is not a run folder written by dualarm (no valid {MANIFEST}); "
                           "nothing was written (choose a new or empty folder for --out)")
     own = own or {}
-    ours = {str(PurePosixPath(name).parent) for name in own} | {"."}
-    ours |= {parent.as_posix() for name in own for parent in PurePosixPath(name).parents}
+    ours = {parent.as_posix() for name in own for parent in PurePosixPath(name).parents} | set(RUN_FOLDERS)
     extra = (entries - set(own) - also) | {d for d in _folders_under(out_dir) if d not in ours}
     if extra:
         raise OutDirError(f"{out_dir} holds files dualarm did not write ({_listing(extra)}); nothing was written "

@@ -35,6 +35,7 @@ import yaml
 from ..config import load_raw, validate, variant_raw
 from ..config.schema import Ablation
 from ..experiment import simulate
+from ..files import atomic_file
 from ..fmi import PlantFMU
 from ..oscillation import window_excess
 from .stability import EXPERIMENTS
@@ -268,8 +269,8 @@ def plot(r: CaseResult, path: Path) -> None:
         c.semilogy(np.fft.rfftfreq(len(x), t[1] - t[0]), spectrum + 1e-30, linewidth=0.7)
         c.set_xlabel("Hz")
         c.set_title("torque spectrum after the start transient (joints summed)", fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_file(path) as handle:
+        fig.savefig(handle, format="png")
 
 
 def main(argv: list[str] | None = None) -> int:
