@@ -196,6 +196,27 @@ def test_a_folder_swapped_in_before_a_batch_clears_a_run_is_put_back(tmp_path, m
     assert (run / "notes.txt").read_text() == "precious"
 
 
+def test_a_users_folder_left_aside_by_a_killed_writer_is_not_removed_as_a_leftover(tmp_path):
+    aside = tmp_path / ".run.old-0123456789ab"       # killed between moving a swapped-in folder aside and back
+    aside.mkdir()
+    (aside / "thesis.tex").write_text("precious")
+    ours = write_own_run(tmp_path / ".run.old-ba9876543210")   # one of ours: a leftover, removed
+    write_own_run(tmp_path / "run")
+    assert (aside / "thesis.tex").read_text() == "precious" and not ours.exists()
+
+
+def test_a_lock_name_taken_by_a_users_file_or_link_is_refused_and_kept(tmp_path, use_fmu, capsys):
+    victim = tmp_path / "bashrc"
+    victim.write_text("precious")
+    for planted in ("link", "file"):
+        lock = tmp_path / ".out.lock"
+        lock.symlink_to(victim) if planted == "link" else lock.write_text("my notes")
+        assert main(["run", str(PAPER), "--out", str(tmp_path / "out"), *SHORT]) == 2
+        assert str(lock) in one_line_error(capsys)
+        assert victim.read_text() == "precious" and os.path.lexists(lock) and not (tmp_path / "out").exists()
+        lock.unlink()
+
+
 # ----------------------------------------------------------------------------------- batch run folders
 @pytest.fixture
 def fake_batch(monkeypatch, fake_fmu, tmp_path):
@@ -420,6 +441,17 @@ def test_a_permission_error_exits_2_with_one_line(tmp_path, use_fmu, monkeypatch
     assert main(["run", str(PAPER), "--out", str(tmp_path / "out"), *SHORT]) == 2
     assert "Permission denied" in one_line_error(capsys)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_read_only_cache_holding_a_current_fmu_serves_it(mount, fmu_path, monkeypatch, capsys):
+    from dualarm_fmu.build import default_path
+    cache = mount("size=4m")
+    monkeypatch.setenv("DUALARM_CACHE_DIR", str(cache))
+    default_path("native").parent.mkdir(parents=True)
+    shutil.copyfile(fmu_path, default_path("native"))
+    subprocess.run(["mount", "-o", "remount,ro", str(cache)], check=True)
+    assert main(["build-fmu", "--backend", "native"]) == 0, capsys.readouterr().err
+    assert "up to date" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("out", [".", "/", "x/..", "n" * 300])

@@ -230,6 +230,8 @@ def build_fmu(out: Path | None = None, force: bool = False, *, backend: str | No
         digest = source_sha256(plant_dir, backend, platforms)
     except cross_build.CrossBuildError as exc:
         raise FMUBuildError(str(exc)) from None
+    if not force and built_source_sha256(out) == digest and fmu_problem(out) is None:
+        return out                        # intact and current: nothing to write (a read-only cache serves)
     out.parent.mkdir(parents=True, exist_ok=True)
     with held_lock(out.with_name(f".{out.name}.lock"), wait=True):
         if not force and built_source_sha256(out) == digest and fmu_problem(out) is None:

@@ -227,7 +227,8 @@ def held_lock(lock: Path, *, wait: bool = False) -> Iterator[None]:
     ``wait=False`` raises :class:`BusyError` at once when another process holds it; ``wait=True``
     takes turns. Removing the file on release never lets two holders in: a process that opened it
     before the removal finds, once it has the lock, that the path no longer names its file, and
-    starts again. The lock file is created without following a link (a link there is refused).
+    starts again. The lock file is created without following a link (a link there, or a file that holds
+    data, is refused with :class:`NotOursError`: lock files of ours are empty).
     """
     lock = Path(lock)
     while True:
@@ -240,6 +241,9 @@ def held_lock(lock: Path, *, wait: bool = False) -> Iterator[None]:
             raise
         held = False
         try:
+            if os.fstat(fd).st_size:          # ours are always empty: a file of the user's by that name stays
+                raise NotOursError(f"{lock} is not a lock file of dualarm's (it holds data); nothing written "
+                                   "(move it away)")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
             except OSError as exc:

@@ -218,11 +218,22 @@ def run_dir_lock(out_dir: Path) -> Iterator[None]:
 
 
 def _remove_leftovers(out_dir: Path) -> None:
-    """Temporary siblings of ``out_dir`` left by writers that were killed outright (call under the lock)."""
+    """Temporary siblings of ``out_dir`` left by writers that were killed outright (call under the lock).
+
+    A folder moved aside (``.old-``) is removed only if it is a run folder of ours
+    (:func:`check_replaceable`): a writer killed between moving a swapped-in folder aside and putting it
+    back leaves the user's folder there, and it stays.
+    """
     for kind in ("tmp", "old"):
         for stale in out_dir.parent.glob(f".{out_dir.name}.{kind}-*"):
-            if stale.is_dir() and not stale.is_symlink():
-                shutil.rmtree(stale, ignore_errors=True)
+            if not stale.is_dir() or stale.is_symlink():
+                continue
+            if kind == "old":
+                try:
+                    check_replaceable(stale)
+                except OutDirError:
+                    continue
+            shutil.rmtree(stale, ignore_errors=True)
 
 
 def _move_aside(out_dir: Path, also: Iterable[str]) -> Path | None:
