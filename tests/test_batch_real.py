@@ -105,8 +105,8 @@ def test_cli_json_counts_a_divergence_as_a_result_and_resume_skips_it(tmp_path, 
     args = ["batch", str(path), "--out", str(out), "--jobs", "2", "--json"]
     assert main(args) == 0, "a diverged run is a result: exit 0 when no run errored"
     first = json.loads(capsys.readouterr().out.strip().splitlines()[-1])
-    assert first == {"runs": 2, "ran": 2, "skipped": 0, "damaged": 0, "ok": 1, "diverged": 1, "oscillating": 0,
-                     "failed": 0, "summary": str(out / "summary.csv")}
+    assert first == {"runs": 2, "ran": 2, "skipped": 0, "damaged": 0, "refused": 0, "ok": 1, "diverged": 1,
+                     "oscillating": 0, "failed": 0, "summary": str(out / "summary.csv")}
     table = pd.read_csv(out / "summary.csv")
     assert sorted(table["status"]) == ["diverged", "ok"]
     assert "past the bound" in table.loc[table["status"] == "diverged", "error"].item()

@@ -66,7 +66,8 @@ def temporary_name(path: Path, kind: str = "tmp") -> Path:
 
 
 def check_name(path: Path, what: str = "--out") -> None:
-    """Raise :class:`PathNameError` unless the last component of ``path`` names a file or folder we can write beside.
+    """Raise :class:`PathNameError` unless the last component of ``path`` names a file or folder that our
+    temporaries can stand beside.
 
     Refused: ``''`` (``.``, ``/``), ``..`` (``x/..`` would name ``x``'s parent), and names too long for
     ``.<name>.tmp-<hex>`` (255 bytes at most on the usual file systems).
@@ -77,7 +78,7 @@ def check_name(path: Path, what: str = "--out") -> None:
     size = len(os.fsencode(name))
     if size + NAME_OVERHEAD > _NAME_MAX:
         raise PathNameError(f"{what} {path}: the name is {size} bytes long; at most {_NAME_MAX - NAME_OVERHEAD} "
-                         "(the file system's limit less our temporary names)")
+                            "(the file system's limit less our temporary names)")
 
 
 def open_folder(folder: Path, *, inside: Path | None = None, create: bool = True) -> int:

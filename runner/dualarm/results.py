@@ -144,9 +144,10 @@ def damage(folder: Path) -> str | None:
     return None
 
 
-def changed_files(folder: Path, names: Iterable[str] | None = None) -> list[str]:
+def changed_files(folder: Path, names: Iterable[str] | None = None, *, hashes: bool = True) -> list[str]:
     """The files our manifest in ``folder`` lists (of ``names``, default all) that are present but not
-    as we wrote them: another size, another sha256, or no longer a regular file (a link put there)."""
+    as we wrote them: another size, another sha256 (read only with ``hashes``), or no longer a regular
+    file (a link put there)."""
     entries = manifest_entries(folder) or {}
     changed = []
     for name in sorted(entries if names is None else set(names) & set(entries)):
@@ -157,7 +158,7 @@ def changed_files(folder: Path, names: Iterable[str] | None = None) -> list[str]
         except FileNotFoundError:
             continue                      # a listed file removed: nothing of the user's to keep
         if not os.path.isfile(path) or path.is_symlink() or st.st_size != size \
-                or (digest is not None and sha256_file(path) != digest):
+                or (hashes and digest is not None and sha256_file(path) != digest):
             changed.append(name)
     return changed
 
@@ -168,10 +169,11 @@ def _listing(names: Iterable[str]) -> str:
     return shown + (f" and {len(names) - LISTED_FILES} more" if len(names) > LISTED_FILES else "")
 
 
-def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
+def check_replaceable(out_dir: Path, also: Iterable[str] = (), *, hashes: bool = True) -> None:
     """Raise :class:`OutDirError` unless ``out_dir`` is absent, an empty folder, or a run folder of ours
     holding only the files its manifest lists, as written (and the names in ``also``, which may stand
-    in a folder without a manifest: a batch's ``batch.json``)."""
+    in a folder without a manifest: a batch's ``batch.json``). ``hashes=False`` compares the listed
+    files' sizes only (a quick check before the decisive one)."""
     out_dir = Path(out_dir)
     if not os.path.lexists(out_dir):
         return
@@ -190,7 +192,7 @@ def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
     if extra:
         raise OutDirError(f"{out_dir} holds files dualarm did not write ({_listing(extra)}); nothing was written "
                           "(move them out of the folder or choose another --out)")
-    changed = changed_files(out_dir)
+    changed = changed_files(out_dir, hashes=hashes)
     if changed:
         raise OutDirError(f"{out_dir}: {_listing(changed)} changed since dualarm wrote it; nothing was written "
                           "(your edits are kept: move the folder or the file away, or choose another --out)")
@@ -240,7 +242,7 @@ def _move_aside(out_dir: Path, also: Iterable[str]) -> Path | None:
     """Rename ``out_dir`` (checked ours) to ``.<name>.old-<hex>`` and check it again there; returns that
     path (None if ``out_dir`` is absent). If what was moved is not ours (another folder was swapped in
     after the check), it is renamed back and :class:`OutDirError` raised."""
-    check_replaceable(out_dir, also)
+    check_replaceable(out_dir, also, hashes=False)
     if not os.path.lexists(out_dir):
         return None
     old = temporary_name(out_dir, "old")
@@ -286,8 +288,9 @@ def _swap_in(tmp: Path, out_dir: Path) -> None:
 def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
     """Yield a new temporary folder that becomes ``out_dir`` (with its manifest) when the block succeeds.
 
-    ``out_dir`` is checked (:func:`check_replaceable`) on entry, again under :func:`run_dir_lock`,
-    and again before and after it is moved aside for the swap. On an exception the temporary folder
+    ``out_dir`` is checked (:func:`check_replaceable`, with the files' hashes) on entry, again under
+    :func:`run_dir_lock` and before it is moved aside for the swap (sizes), and again, with the hashes,
+    once moved aside. On an exception the temporary folder
     is removed and ``out_dir`` is left as it was.
 
     Raises
@@ -302,7 +305,7 @@ def atomic_run_dir(out_dir: Path) -> Iterator[Path]:
     check_name(out_dir)
     check_replaceable(out_dir)               # before the lock too: a refusal creates nothing, not even a lock file
     with run_dir_lock(out_dir):
-        check_replaceable(out_dir)
+        check_replaceable(out_dir, hashes=False)
         _remove_leftovers(out_dir)
         tmp = temporary_name(out_dir, "tmp")
         os.mkdir(tmp)                        # mode 0777 minus the umask
