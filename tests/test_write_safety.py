@@ -156,6 +156,16 @@ def test_a_manifest_of_an_older_version_lists_sizes_and_is_still_ours(tmp_path):
     assert (run / "metrics.json").read_text() == "new"
 
 
+def test_a_temporary_left_by_a_killed_writer_is_ours_but_a_link_by_its_name_is_not(tmp_path):
+    run = write_own_run(tmp_path / "run")
+    (run / "timeseries" / ".a.csv.tmp-0123456789ab").write_text("half")    # SIGKILL during a write
+    check_replaceable(run)
+    (tmp_path / "victim").write_text("precious")
+    (run / "timeseries" / ".b.csv.tmp-0123456789ab").symlink_to(tmp_path / "victim")
+    with pytest.raises(OutDirError, match="did not write"):
+        check_replaceable(run)
+
+
 def test_an_empty_folder_of_the_users_inside_a_run_folder_is_not_ours(tmp_path):
     run = write_own_run(tmp_path / "run")
     (run / "my_thesis").mkdir()

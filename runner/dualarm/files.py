@@ -32,6 +32,7 @@ import errno
 import fcntl
 import hashlib
 import os
+import re
 import secrets
 from collections.abc import Iterator
 from pathlib import Path
@@ -40,6 +41,7 @@ from typing import BinaryIO
 #: Characters our temporary and lock names add to a name: ".", ".tmp-" or ".old-" and 12 hex digits.
 NAME_OVERHEAD = 1 + 5 + 12
 _NAME_MAX = 255
+_TEMPORARY = re.compile(r"\..+\.tmp-[0-9a-f]{12}")
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | getattr(os, "O_CLOEXEC", 0)
 _NEW_FILE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 
@@ -63,6 +65,12 @@ class BusyError(NotOursError):
 def temporary_name(path: Path, kind: str = "tmp") -> Path:
     """``.<name>.<kind>-<12 hex>`` beside ``path`` (not created): a name no other writer picks."""
     return path.with_name(f".{path.name}.{kind}-{secrets.token_hex(6)}")
+
+
+def is_leftover(path: Path) -> bool:
+    """True for a regular file named as :func:`atomic_file`'s temporaries (``.<name>.tmp-<12 hex>``): what a
+    writer killed outright (SIGKILL, power loss) leaves; any other exit removes it."""
+    return _TEMPORARY.fullmatch(Path(path).name) is not None and Path(path).is_file() and not Path(path).is_symlink()
 
 
 def check_name(path: Path, what: str = "--out") -> None:

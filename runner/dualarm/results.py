@@ -44,7 +44,8 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
-from dualarm.files import BusyError, NotOursError, check_name, held_lock, sha256_file, temporary_name, write_text
+from dualarm.files import (BusyError, NotOursError, check_name, held_lock, is_leftover, sha256_file, temporary_name,
+                           write_text)
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -188,7 +189,8 @@ def check_replaceable(out_dir: Path, also: Iterable[str] = (), *, hashes: bool =
                           "nothing was written (choose a new or empty folder for --out)")
     own = own or {}
     ours = {parent.as_posix() for name in own for parent in PurePosixPath(name).parents} | set(RUN_FOLDERS)
-    extra = (entries - set(own) - also) | {d for d in _folders_under(out_dir) if d not in ours}
+    extra = {n for n in entries - set(own) - also if not is_leftover(out_dir / n)}   # a killed writer's: ours
+    extra |= {d for d in _folders_under(out_dir) if d not in ours}
     if extra:
         raise OutDirError(f"{out_dir} holds files dualarm did not write ({_listing(extra)}); nothing was written "
                           "(move them out of the folder or choose another --out)")

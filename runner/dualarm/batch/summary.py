@@ -28,7 +28,7 @@ from scipy import stats
 from dualarm.batch import cell_map
 from dualarm.batch.store import ERROR, RunStore
 from dualarm.metrics_file import read_metrics
-from dualarm.files import write_text
+from dualarm.files import is_leftover, write_text
 from dualarm.results import OutDirError, RunDirError, changed_files, manifest_entries, write_manifest
 from dualarm.batch.sweep import PlannedRun
 from dualarm.plots import AXES, save_png
@@ -385,7 +385,8 @@ def write_plots(frame: pd.DataFrame, out: Path) -> dict[str, list[Path]]:
 def _summary_files(out: Path) -> list[str]:
     """The summary's files present in the batch folder ``out`` (relative POSIX paths)."""
     plots = out / "plots"
-    drawn = sorted(f"plots/{p.name}" for p in plots.iterdir()) if plots.is_dir() and not plots.is_symlink() else []
+    drawn = sorted(f"plots/{p.name}" for p in plots.iterdir() if not is_leftover(p)) \
+        if plots.is_dir() and not plots.is_symlink() else []
     return [name for name in SUMMARY_FILES if os.path.lexists(out / name)] + drawn
 
 
