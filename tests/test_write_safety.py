@@ -8,10 +8,12 @@ disk or no inodes and a read-only one for EROFS (skipped with the reason otherwi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -225,6 +227,42 @@ def test_a_lock_name_taken_by_a_users_file_or_link_is_refused_and_kept(tmp_path,
         assert str(lock) in one_line_error(capsys)
         assert victim.read_text() == "precious" and os.path.lexists(lock) and not (tmp_path / "out").exists()
         lock.unlink()
+
+
+_SWAPPER = """
+import contextlib, os, sys
+run, users, spare, stop = sys.argv[1:]
+print("started", flush=True)
+while not os.path.exists(stop):
+    try:
+        os.rename(run, spare); os.rename(users, run); os.rename(spare, users)
+    except OSError:
+        for a, b in ((spare, run), (spare, users)):   # put a half-done exchange right
+            with contextlib.suppress(OSError):
+                os.rename(a, b)
+"""
+
+
+def test_a_process_swapping_folders_while_runs_are_replaced_never_gets_the_users_folder_deleted(tmp_path):
+    """The race of the issue, for real: another process exchanges the run folder and the user's folder in a
+    loop while 40 replacements run (main's logic lost the user's folder in about 1 trial of 10 like this one;
+    the hook test above is the deterministic case). The user's file survives, wherever it ends up."""
+    run, users, spare, stop = tmp_path / "run", tmp_path / "users", tmp_path / "spare", tmp_path / "stop"
+    write_own_run(run)
+    users.mkdir()
+    (users / "thesis.tex").write_text("precious")
+    swapper = subprocess.Popen([sys.executable, "-c", _SWAPPER, str(run), str(users), str(spare), str(stop)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert swapper.stdout.readline().strip() == "started"
+        for _ in range(40):
+            with contextlib.suppress(OutDirError, OSError):
+                write_own_run(run, "new")
+    finally:
+        stop.write_text("")
+        swapper.communicate(timeout=30)
+    found = list(tmp_path.rglob("thesis.tex"))
+    assert len(found) == 1 and found[0].read_text() == "precious", found
 
 
 # ----------------------------------------------------------------------------------- batch run folders
