@@ -491,6 +491,17 @@ def test_a_permission_error_exits_2_with_one_line(tmp_path, use_fmu, monkeypatch
     assert list(tmp_path.iterdir()) == []
 
 
+def test_a_cache_too_full_for_the_compiler_exits_2_with_one_line(mount, monkeypatch, capsys):
+    """The build's copy or the linker runs out of space (which one depends on the compiler's sizes)."""
+    if shutil.which(os.environ.get("CC", "cc")) is None:
+        pytest.skip("no C compiler: the native build is not attempted")
+    cache = mount("size=200k")
+    monkeypatch.setenv("DUALARM_CACHE_DIR", str(cache))
+    assert main(["build-fmu", "--backend", "native"]) == 2
+    assert "No space left on device" in one_line_error(capsys)
+    assert [p for p in cache.rglob("*") if not p.is_dir()] == [], "no temporary file or lock left"
+
+
 def test_a_read_only_cache_holding_a_current_fmu_serves_it(mount, fmu_path, monkeypatch, capsys):
     from dualarm_fmu.build import default_path
     cache = mount("size=4m")

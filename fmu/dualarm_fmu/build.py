@@ -52,7 +52,7 @@ from typing import BinaryIO, Sequence
 
 import dualarm_plant
 
-from dualarm.files import NotOursError, PathNameError, atomic_file, check_name, held_lock
+from dualarm.files import NotOursError, PathNameError, atomic_file, check_name, environment_line, held_lock
 from dualarm_fmu import cross_build, model_description, native_build, slave
 
 PLANT_DIR = Path(dualarm_plant.__file__).parent
@@ -403,8 +403,9 @@ def cli_build_fmu(args: argparse.Namespace) -> int:
         print(f"build-fmu: {exc}", file=sys.stderr)
         return 2
     except (FMUBuildError, cross_build.CrossBuildError) as exc:
-        print(f"build-fmu: {exc}", file=sys.stderr)
-        return 1
+        refused = environment_line(str(exc))       # a full or read-only disk: the environment, exit 2
+        print(f"build-fmu: {refused or exc}" + (f" (building {out})" if refused else ""), file=sys.stderr)
+        return 2 if refused else 1
     where = f"; platforms {', '.join(platforms)}" if platforms else ""
     print(f"{out} ({'up to date' if fresh else 'built'}; backend {backend}{where}; sha256 {fmu_sha256(out)})")
     if platforms:

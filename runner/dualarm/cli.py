@@ -71,6 +71,20 @@ def environment_error(command: str, exc: OSError) -> str:
     return line
 
 
+def build_environment_error(command: str, exc: RuntimeError) -> str | None:
+    """The one line for a build (the FMU's, the model library's) that failed because the file system
+    refused (the compiler's output says so: a full or read-only cache), or None for any other error."""
+    from dualarm.files import environment_line
+    from dualarm_fmu.build import FMUBuildError
+    from dualarm_fmu.native_build import NativeBuildError, cache_dir
+
+    found = environment_line(str(exc)) if isinstance(exc, (FMUBuildError, NativeBuildError)) else None
+    if found is None:
+        return None
+    return (f"dualarm {command}: the build in {cache_dir()} failed: {found}; set DUALARM_CACHE_DIR to a writable "
+            "folder of yours with free space (or free space there)")
+
+
 def _add_set_option(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="overrides", action="append", default=[], metavar="KEY=VALUE",
                    help="override a config key by dotted path (value parsed as a YAML scalar); repeatable")
@@ -148,6 +162,12 @@ def main(argv: Sequence[str] | None = None) -> int:
         return EXIT_BAD_INPUT
     except NotOursError as exc:     # a write would go through a link or over a file of the user's
         print(f"dualarm {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RuntimeError as exc:     # the FMU or the model library could not be built where it had to
+        line = build_environment_error(args.command, exc)
+        if line is None:
+            raise
+        print(line, file=sys.stderr)
         return EXIT_BAD_INPUT
     except Terminated:
         print("terminated", file=sys.stderr)

@@ -18,7 +18,8 @@ records and summary, the FMU and its cache, ``build-fmu --out``):
 - :func:`check_name`: a path whose last component can take our temporaries (not ``''``, ``.``, ``..``
   or ``/``, short enough for ``.<name>.tmp-<hex>``), checked before anything is written.
 - :func:`sha256_file`: what a manifest records of each file (``dualarm.results``).
-- :func:`describe_os_error`: the one line ``dualarm`` prints for a file system that refuses (exit 2).
+- :func:`describe_os_error`: the one line ``dualarm`` prints for a file system that refuses (exit 2);
+  :func:`environment_line`: that refusal found in a compiler's output.
 
 >>> write_text(run_dir / "plots" / "a.txt", "hi", inside=run_dir)   # doctest: +SKIP
 >>> with atomic_file(path) as f:                                      # doctest: +SKIP
@@ -227,6 +228,13 @@ def describe_os_error(exc: OSError) -> str:
     hint = _HINTS.get(exc.errno)
     shown = hint is not None and reason.lower() not in hint.lower()
     return (f"{paths}: " if paths else "") + reason + (f" ({hint})" if shown else "")
+
+
+def environment_line(text: str) -> str | None:
+    """The first line of a tool's output (a compiler's, a linker's) that reports one of the file system's
+    refusals above (``No space left on device``, ``Read-only file system``, ...), or None."""
+    reasons = [os.strerror(code) for code in _HINTS]
+    return next((line.strip() for line in text.splitlines() if any(r in line for r in reasons)), None)
 
 
 @contextlib.contextmanager
