@@ -8,10 +8,12 @@ disk or no inodes and a read-only one for EROFS (skipped with the reason otherwi
 
 from __future__ import annotations
 
+import contextlib
 import json
 import os
 import shutil
 import subprocess
+import sys
 from pathlib import Path
 
 import pytest
@@ -156,6 +158,16 @@ def test_a_manifest_of_an_older_version_lists_sizes_and_is_still_ours(tmp_path):
     assert (run / "metrics.json").read_text() == "new"
 
 
+def test_a_temporary_left_by_a_killed_writer_is_ours_but_a_link_by_its_name_is_not(tmp_path):
+    run = write_own_run(tmp_path / "run")
+    (run / "timeseries" / ".a.csv.tmp-0123456789ab").write_text("half")    # SIGKILL during a write
+    check_replaceable(run)
+    (tmp_path / "victim").write_text("precious")
+    (run / "timeseries" / ".b.csv.tmp-0123456789ab").symlink_to(tmp_path / "victim")
+    with pytest.raises(OutDirError, match="did not write"):
+        check_replaceable(run)
+
+
 def test_an_empty_folder_of_the_users_inside_a_run_folder_is_not_ours(tmp_path):
     run = write_own_run(tmp_path / "run")
     (run / "my_thesis").mkdir()
@@ -194,6 +206,63 @@ def test_a_folder_swapped_in_before_a_batch_clears_a_run_is_put_back(tmp_path, m
     with pytest.raises(OutDirError, match="changed while dualarm was replacing it"):
         remove_run_dir(run, also={"batch.json"})
     assert (run / "notes.txt").read_text() == "precious"
+
+
+def test_a_users_folder_left_aside_by_a_killed_writer_is_not_removed_as_a_leftover(tmp_path):
+    aside = tmp_path / ".run.old-0123456789ab"       # killed between moving a swapped-in folder aside and back
+    aside.mkdir()
+    (aside / "thesis.tex").write_text("precious")
+    ours = write_own_run(tmp_path / ".run.old-ba9876543210")   # one of ours: a leftover, removed
+    write_own_run(tmp_path / "run")
+    assert (aside / "thesis.tex").read_text() == "precious" and not ours.exists()
+
+
+def test_a_lock_name_taken_by_a_users_file_or_link_is_refused_and_kept(tmp_path, use_fmu, capsys):
+    victim = tmp_path / "bashrc"
+    victim.write_text("precious")
+    for planted in ("link", "file"):
+        lock = tmp_path / ".out.lock"
+        lock.symlink_to(victim) if planted == "link" else lock.write_text("my notes")
+        assert main(["run", str(PAPER), "--out", str(tmp_path / "out"), *SHORT]) == 2
+        assert str(lock) in one_line_error(capsys)
+        assert victim.read_text() == "precious" and os.path.lexists(lock) and not (tmp_path / "out").exists()
+        lock.unlink()
+
+
+_SWAPPER = """
+import contextlib, os, sys
+run, users, spare, stop = sys.argv[1:]
+print("started", flush=True)
+while not os.path.exists(stop):
+    try:
+        os.rename(run, spare); os.rename(users, run); os.rename(spare, users)
+    except OSError:
+        for a, b in ((spare, run), (spare, users)):   # put a half-done exchange right
+            with contextlib.suppress(OSError):
+                os.rename(a, b)
+"""
+
+
+def test_a_process_swapping_folders_while_runs_are_replaced_never_gets_the_users_folder_deleted(tmp_path):
+    """The race of the issue, for real: another process exchanges the run folder and the user's folder in a
+    loop while 40 replacements run (main's logic lost the user's folder in about 1 trial of 10 like this one;
+    the hook test above is the deterministic case). The user's file survives, wherever it ends up."""
+    run, users, spare, stop = tmp_path / "run", tmp_path / "users", tmp_path / "spare", tmp_path / "stop"
+    write_own_run(run)
+    users.mkdir()
+    (users / "thesis.tex").write_text("precious")
+    swapper = subprocess.Popen([sys.executable, "-c", _SWAPPER, str(run), str(users), str(spare), str(stop)],
+                               stdout=subprocess.PIPE, text=True)
+    try:
+        assert swapper.stdout.readline().strip() == "started"
+        for _ in range(40):
+            with contextlib.suppress(OutDirError, OSError):
+                write_own_run(run, "new")
+    finally:
+        stop.write_text("")
+        swapper.communicate(timeout=30)
+    found = list(tmp_path.rglob("thesis.tex"))
+    assert len(found) == 1 and found[0].read_text() == "precious", found
 
 
 # ----------------------------------------------------------------------------------- batch run folders
@@ -420,6 +489,28 @@ def test_a_permission_error_exits_2_with_one_line(tmp_path, use_fmu, monkeypatch
     assert main(["run", str(PAPER), "--out", str(tmp_path / "out"), *SHORT]) == 2
     assert "Permission denied" in one_line_error(capsys)
     assert list(tmp_path.iterdir()) == []
+
+
+def test_a_cache_too_full_for_the_compiler_exits_2_with_one_line(mount, monkeypatch, capsys):
+    """The build's copy or the linker runs out of space (which one depends on the compiler's sizes)."""
+    if shutil.which(os.environ.get("CC", "cc")) is None:
+        pytest.skip("no C compiler: the native build is not attempted")
+    cache = mount("size=200k")
+    monkeypatch.setenv("DUALARM_CACHE_DIR", str(cache))
+    assert main(["build-fmu", "--backend", "native"]) == 2
+    assert "No space left on device" in one_line_error(capsys)
+    assert [p for p in cache.rglob("*") if not p.is_dir()] == [], "no temporary file or lock left"
+
+
+def test_a_read_only_cache_holding_a_current_fmu_serves_it(mount, fmu_path, monkeypatch, capsys):
+    from dualarm_fmu.build import default_path
+    cache = mount("size=4m")
+    monkeypatch.setenv("DUALARM_CACHE_DIR", str(cache))
+    default_path("native").parent.mkdir(parents=True)
+    shutil.copyfile(fmu_path, default_path("native"))
+    subprocess.run(["mount", "-o", "remount,ro", str(cache)], check=True)
+    assert main(["build-fmu", "--backend", "native"]) == 0, capsys.readouterr().err
+    assert "up to date" in capsys.readouterr().out
 
 
 @pytest.mark.parametrize("out", [".", "/", "x/..", "n" * 300])

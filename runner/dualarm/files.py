@@ -18,7 +18,8 @@ records and summary, the FMU and its cache, ``build-fmu --out``):
 - :func:`check_name`: a path whose last component can take our temporaries (not ``''``, ``.``, ``..``
   or ``/``, short enough for ``.<name>.tmp-<hex>``), checked before anything is written.
 - :func:`sha256_file`: what a manifest records of each file (``dualarm.results``).
-- :func:`describe_os_error`: the one line ``dualarm`` prints for a file system that refuses (exit 2).
+- :func:`describe_os_error`: the one line ``dualarm`` prints for a file system that refuses (exit 2);
+  :func:`environment_line`: that refusal found in a compiler's output.
 
 >>> write_text(run_dir / "plots" / "a.txt", "hi", inside=run_dir)   # doctest: +SKIP
 >>> with atomic_file(path) as f:                                      # doctest: +SKIP
@@ -32,6 +33,7 @@ import errno
 import fcntl
 import hashlib
 import os
+import re
 import secrets
 from collections.abc import Iterator
 from pathlib import Path
@@ -40,6 +42,7 @@ from typing import BinaryIO
 #: Characters our temporary and lock names add to a name: ".", ".tmp-" or ".old-" and 12 hex digits.
 NAME_OVERHEAD = 1 + 5 + 12
 _NAME_MAX = 255
+_TEMPORARY = re.compile(r"\..+\.tmp-[0-9a-f]{12}")
 _DIR_FLAGS = os.O_RDONLY | os.O_DIRECTORY | getattr(os, "O_CLOEXEC", 0)
 _NEW_FILE = os.O_WRONLY | os.O_CREAT | os.O_EXCL | os.O_NOFOLLOW | getattr(os, "O_CLOEXEC", 0)
 
@@ -65,8 +68,15 @@ def temporary_name(path: Path, kind: str = "tmp") -> Path:
     return path.with_name(f".{path.name}.{kind}-{secrets.token_hex(6)}")
 
 
+def is_leftover(path: Path) -> bool:
+    """True for a regular file named as :func:`atomic_file`'s temporaries (``.<name>.tmp-<12 hex>``): what a
+    writer killed outright (SIGKILL, power loss) leaves; any other exit removes it."""
+    return _TEMPORARY.fullmatch(Path(path).name) is not None and Path(path).is_file() and not Path(path).is_symlink()
+
+
 def check_name(path: Path, what: str = "--out") -> None:
-    """Raise :class:`PathNameError` unless the last component of ``path`` names a file or folder we can write beside.
+    """Raise :class:`PathNameError` unless the last component of ``path`` names a file or folder that our
+    temporaries can stand beside.
 
     Refused: ``''`` (``.``, ``/``), ``..`` (``x/..`` would name ``x``'s parent), and names too long for
     ``.<name>.tmp-<hex>`` (255 bytes at most on the usual file systems).
@@ -77,7 +87,7 @@ def check_name(path: Path, what: str = "--out") -> None:
     size = len(os.fsencode(name))
     if size + NAME_OVERHEAD > _NAME_MAX:
         raise PathNameError(f"{what} {path}: the name is {size} bytes long; at most {_NAME_MAX - NAME_OVERHEAD} "
-                         "(the file system's limit less our temporary names)")
+                            "(the file system's limit less our temporary names)")
 
 
 def open_folder(folder: Path, *, inside: Path | None = None, create: bool = True) -> int:
@@ -220,6 +230,13 @@ def describe_os_error(exc: OSError) -> str:
     return (f"{paths}: " if paths else "") + reason + (f" ({hint})" if shown else "")
 
 
+def environment_line(text: str) -> str | None:
+    """The first line of a tool's output (a compiler's, a linker's) that reports one of the file system's
+    refusals above (``No space left on device``, ``Read-only file system``, ...), or None."""
+    reasons = [os.strerror(code) for code in _HINTS]
+    return next((line.strip() for line in text.splitlines() if any(r in line for r in reasons)), None)
+
+
 @contextlib.contextmanager
 def held_lock(lock: Path, *, wait: bool = False) -> Iterator[None]:
     """Hold an exclusive ``flock`` on the file ``lock`` (created), removed on release.
@@ -227,7 +244,8 @@ def held_lock(lock: Path, *, wait: bool = False) -> Iterator[None]:
     ``wait=False`` raises :class:`BusyError` at once when another process holds it; ``wait=True``
     takes turns. Removing the file on release never lets two holders in: a process that opened it
     before the removal finds, once it has the lock, that the path no longer names its file, and
-    starts again. The lock file is created without following a link (a link there is refused).
+    starts again. The lock file is created without following a link (a link there, or a file that holds
+    data, is refused with :class:`NotOursError`: lock files of ours are empty).
     """
     lock = Path(lock)
     while True:
@@ -240,6 +258,9 @@ def held_lock(lock: Path, *, wait: bool = False) -> Iterator[None]:
             raise
         held = False
         try:
+            if os.fstat(fd).st_size:          # ours are always empty: a file of the user's by that name stays
+                raise NotOursError(f"{lock} is not a lock file of dualarm's (it holds data); nothing written "
+                                   "(move it away)")
             try:
                 fcntl.flock(fd, fcntl.LOCK_EX | (0 if wait else fcntl.LOCK_NB))
             except OSError as exc:

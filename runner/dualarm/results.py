@@ -45,7 +45,8 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
-from dualarm.files import BusyError, NotOursError, check_name, held_lock, sha256_file, temporary_name, write_text
+from dualarm.files import (BusyError, NotOursError, check_name, held_lock, is_leftover, sha256_file, temporary_name,
+                           write_text)
 from dualarm.metrics import AXES
 
 MANIFEST = "manifest.json"
@@ -53,6 +54,8 @@ MANIFEST = "manifest.json"
 #: run folder of ours, owned on its own.
 HISTORY = "history"
 WRITTEN_BY = "dualarm"
+#: The folders of a run folder's layout (older versions left them empty when nothing was drawn in them).
+RUN_FOLDERS = ("plots", "timeseries")
 #: Files an out-folder error message names before "and N more".
 LISTED_FILES = 5
 
@@ -146,9 +149,10 @@ def damage(folder: Path) -> str | None:
     return None
 
 
-def changed_files(folder: Path, names: Iterable[str] | None = None) -> list[str]:
+def changed_files(folder: Path, names: Iterable[str] | None = None, *, hashes: bool = True) -> list[str]:
     """The files our manifest in ``folder`` lists (of ``names``, default all) that are present but not
-    as we wrote them: another size, another sha256, or no longer a regular file (a link put there)."""
+    as we wrote them: another size, another sha256 (read only with ``hashes``), or no longer a regular
+    file (a link put there)."""
     entries = manifest_entries(folder) or {}
     changed = []
     for name in sorted(entries if names is None else set(names) & set(entries)):
@@ -159,7 +163,7 @@ def changed_files(folder: Path, names: Iterable[str] | None = None) -> list[str]
         except FileNotFoundError:
             continue                      # a listed file removed: nothing of the user's to keep
         if not os.path.isfile(path) or path.is_symlink() or st.st_size != size \
-                or (digest is not None and sha256_file(path) != digest):
+                or (hashes and digest is not None and sha256_file(path) != digest):
             changed.append(name)
     return changed
 
@@ -170,10 +174,11 @@ def _listing(names: Iterable[str]) -> str:
     return shown + (f" and {len(names) - LISTED_FILES} more" if len(names) > LISTED_FILES else "")
 
 
-def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
+def check_replaceable(out_dir: Path, also: Iterable[str] = (), *, hashes: bool = True) -> None:
     """Raise :class:`OutDirError` unless ``out_dir`` is absent, an empty folder, or a run folder of ours
     holding only the files its manifest lists, as written (and the names in ``also``, which may stand
-    in a folder without a manifest: a batch's ``batch.json``)."""
+    in a folder without a manifest: a batch's ``batch.json``). ``hashes=False`` compares the listed
+    files' sizes only (a quick check before the decisive one)."""
     out_dir = Path(out_dir)
     if not os.path.lexists(out_dir):
         return
@@ -187,21 +192,20 @@ def check_replaceable(out_dir: Path, also: Iterable[str] = ()) -> None:
         raise OutDirError(f"{out_dir} exists and is not a run folder written by dualarm (no valid {MANIFEST}); "
                           "nothing was written (choose a new or empty folder for --out)")
     own = own or {}
-    ours = {str(PurePosixPath(name).parent) for name in own} | {"."}
-    ours |= {parent.as_posix() for name in own for parent in PurePosixPath(name).parents}
-    kept_files, kept_folders = _kept_history(out_dir) if own else (set(), set())
-    extra = (entries - set(own) - also - kept_files) | {d for d in _folders_under(out_dir)
-                                                        if d not in ours and d not in kept_folders}
+    ours = {parent.as_posix() for name in own for parent in PurePosixPath(name).parents} | set(RUN_FOLDERS)
+    kept_files, kept_folders = _kept_history(out_dir, hashes) if own else (set(), set())
+    extra = {n for n in entries - set(own) - also - kept_files if not is_leftover(out_dir / n)}   # a killed writer's: ours
+    extra |= {d for d in _folders_under(out_dir) if d not in ours and d not in kept_folders}
     if extra:
         raise OutDirError(f"{out_dir} holds files dualarm did not write ({_listing(extra)}); nothing was written "
                           "(move them out of the folder or choose another --out)")
-    changed = changed_files(out_dir)
+    changed = changed_files(out_dir, hashes=hashes)
     if changed:
         raise OutDirError(f"{out_dir}: {_listing(changed)} changed since dualarm wrote it; nothing was written "
                           "(your edits are kept: move the folder or the file away, or choose another --out)")
 
 
-def _kept_history(out_dir: Path) -> tuple[set[str], set[str]]:
+def _kept_history(out_dir: Path, hashes: bool = True) -> tuple[set[str], set[str]]:
     """The files and folders (relative to ``out_dir``) of the run folders of ours in its ``history/`` (a real
     folder), each replaceable on its own; anything else there is not counted, so it shows as not ours.
 
@@ -217,7 +221,7 @@ def _kept_history(out_dir: Path) -> tuple[set[str], set[str]]:
     for entry in history.iterdir():
         if entry.is_symlink() or not entry.is_dir() or manifest_entries(entry) is None:
             continue
-        check_replaceable(entry)
+        check_replaceable(entry, hashes=hashes)
         prefix = f"{HISTORY}/{entry.name}"
         files |= {f"{prefix}/{name}" for name in files_under(entry) | {MANIFEST}}
         folders |= {prefix} | {f"{prefix}/{name}" for name in _folders_under(entry)}
@@ -246,18 +250,29 @@ def run_dir_lock(out_dir: Path) -> Iterator[None]:
 
 
 def _remove_leftovers(out_dir: Path) -> None:
-    """Temporary siblings of ``out_dir`` left by writers that were killed outright (call under the lock)."""
+    """Temporary siblings of ``out_dir`` left by writers that were killed outright (call under the lock).
+
+    A folder moved aside (``.old-``) is removed only if it is a run folder of ours
+    (:func:`check_replaceable`): a writer killed between moving a swapped-in folder aside and putting it
+    back leaves the user's folder there, and it stays.
+    """
     for kind in ("tmp", "old"):
         for stale in out_dir.parent.glob(f".{out_dir.name}.{kind}-*"):
-            if stale.is_dir() and not stale.is_symlink():
-                shutil.rmtree(stale, ignore_errors=True)
+            if not stale.is_dir() or stale.is_symlink():
+                continue
+            if kind == "old":
+                try:
+                    check_replaceable(stale)
+                except OutDirError:
+                    continue
+            shutil.rmtree(stale, ignore_errors=True)
 
 
 def _move_aside(out_dir: Path, also: Iterable[str]) -> Path | None:
     """Rename ``out_dir`` (checked ours) to ``.<name>.old-<hex>`` and check it again there; returns that
     path (None if ``out_dir`` is absent). If what was moved is not ours (another folder was swapped in
     after the check), it is renamed back and :class:`OutDirError` raised."""
-    check_replaceable(out_dir, also)
+    check_replaceable(out_dir, also, hashes=False)
     if not os.path.lexists(out_dir):
         return None
     old = temporary_name(out_dir, "old")
@@ -314,8 +329,9 @@ def _swap_in(tmp: Path, out_dir: Path, retire: Retire | None = None) -> None:
 def atomic_run_dir(out_dir: Path, *, retire: Retire | None = None) -> Iterator[Path]:
     """Yield a new temporary folder that becomes ``out_dir`` (with its manifest) when the block succeeds.
 
-    ``out_dir`` is checked (:func:`check_replaceable`) on entry, again under :func:`run_dir_lock`,
-    and again before and after it is moved aside for the swap. On an exception the temporary folder
+    ``out_dir`` is checked (:func:`check_replaceable`, with the files' hashes) on entry, again under
+    :func:`run_dir_lock` and before it is moved aside for the swap (sizes), and again, with the hashes,
+    once moved aside. On an exception the temporary folder
     is removed and ``out_dir`` is left as it was. ``retire`` (:data:`Retire`, e.g.
     :func:`dualarm.run_history.retire`) decides what of an earlier run folder at ``out_dir`` is kept.
 
@@ -331,7 +347,7 @@ def atomic_run_dir(out_dir: Path, *, retire: Retire | None = None) -> Iterator[P
     check_name(out_dir)
     check_replaceable(out_dir)               # before the lock too: a refusal creates nothing, not even a lock file
     with run_dir_lock(out_dir):
-        check_replaceable(out_dir)
+        check_replaceable(out_dir, hashes=False)
         _remove_leftovers(out_dir)
         tmp = temporary_name(out_dir, "tmp")
         os.mkdir(tmp)                        # mode 0777 minus the umask
