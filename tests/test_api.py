@@ -20,6 +20,7 @@ from dualarm.batch.sweep import expand_raw
 from dualarm.cli import main
 from dualarm.config import ConfigError
 from dualarm.results import RunDirError
+from dualarm.run_history import find_runs
 from dualarm.timeseries_keep import BATCH_DEFAULT, kept_rows
 from dualarm_fmu.build import built_source_sha256, default_path
 
@@ -167,6 +168,9 @@ def test_open_batch_gives_one_row_per_run_and_controller(fmu_path, tmp_path):
         pd.testing.assert_frame_equal(rows.set_index("controller")[run.metrics.columns], run.metrics,
                                       check_names=False)
         assert len(run.timeseries("ftsmc")) == len(kept_rows(51, 10)), "the batch's runs keep every 10th step"
+    listed = find_runs(tmp_path)
+    assert sorted(Path(e.path).name for e in listed) == sorted(frame.run_id.unique()), "the batch's runs, not itself"
+    assert {tuple(e.overrides) for e in listed} == {("uncertainty.mass_factor=1.0",), ("uncertainty.mass_factor=1.3",)}
     # the analysis a user writes: the mean RMSE per controller and mass factor
     table = frame.pivot_table(index="uncertainty.mass_factor", columns="controller", values="rmse_x")
     assert table.shape == (2, 2) and table.notna().all().all()

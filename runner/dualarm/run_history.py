@@ -181,13 +181,13 @@ def _name(folder: Path) -> str:
 
 
 def _run_folders(root: Path) -> Iterator[Path]:
-    """Folders under ``root`` (itself included) carrying our manifest, at most :data:`MAX_DEPTH` below it,
+    """Folders under ``root`` (itself included) whose manifest of ours lists a metrics.json, at most :data:`MAX_DEPTH` below it,
     visiting at most :data:`MAX_FOLDERS` folders; links are not followed."""
     todo, visited = [(root, 0)], 0
     while todo and visited < MAX_FOLDERS:
         folder, depth = todo.pop()
         visited += 1
-        if manifest_entries(folder) is not None:
+        if "metrics.json" in (manifest_entries(folder) or {}):   # a run's manifest (a batch folder has one too)
             yield folder
         if depth == MAX_DEPTH:
             continue
