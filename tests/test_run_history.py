@@ -132,6 +132,7 @@ def test_a_failed_swap_puts_everything_back(tmp_path):
 
 
 def test_versions_record_time_host_git_and_every_dependency(use_fmu, tmp_path):
+    dualarm.provenance.git_state.cache_clear()   # read once per process: read it for this run
     before = datetime.now(timezone.utc).replace(microsecond=0)
     run = dualarm.run(dualarm.load_experiment(FAST))
     v = run.versions
