@@ -63,7 +63,9 @@ def test_short_paper_run_writes_every_output_file(short_run):
     assert line["metrics"]["controllers"]["nn_ftsmc"]["status"] == "ok"
     versions = json.loads((out / "versions.json").read_text())
     assert set(versions) == {"dualarm", "fmu_backend", "fmu_source_sha256", "fmu_sha256", "native_model_sha256",
-                             "numpy", "fmpy", "pythonfmu", "python"}
+                             "numpy", "fmpy", "pythonfmu", "python", "time", "host", "platform", "git_commit",
+                             "git_dirty", "settings_sha256", "code_sha256", "run_key", "file", "overrides",
+                             "dependencies"}
     assert versions["fmu_backend"] == "native", "the session FMU is the native one"
     assert len(versions["fmu_sha256"]) == 64
     assert versions["native_model_sha256"] == native_build.model_library()[1], "the controllers' nominal model"

@@ -1,8 +1,10 @@
 """The ``dualarm`` command line: one subcommand per job, each handled by the module that owns it.
 
-Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage), 130 after
-Ctrl-C, 143 after SIGTERM (which stops a command the way Ctrl-C does: temporary files removed, a
-batch's summary of what finished written).
+Exit codes: 0 ok, 1 a run failed (diverged, FMU error), 2 bad input (config or usage) or an environment
+that refuses (a read-only or full disk, no inodes, no permission, a name too long, a cache path that
+is a file: one line naming the path, :func:`environment_error`; every writer has removed its
+temporaries and locks by then), 130 after Ctrl-C, 143 after SIGTERM (which stops a command the way
+Ctrl-C does: temporary files removed, a batch's summary of what finished written).
 """
 
 from __future__ import annotations
@@ -17,6 +19,8 @@ from pathlib import Path
 from typing import NoReturn, Sequence
 
 from dualarm.suggest import did_you_mean
+
+from dualarm.files import NotOursError
 
 EXIT_OK, EXIT_RUN_FAILED, EXIT_BAD_INPUT = 0, 1, 2
 EXIT_INTERRUPTED, EXIT_TERMINATED = 130, 143   # 128 + SIGINT, 128 + SIGTERM
@@ -56,6 +60,7 @@ _COMMANDS = {
     "report": ("dualarm.report", "redraw a report from saved results (no simulation)"),
     "batch": ("dualarm.batch", "run many experiments: sweeps, Monte Carlo seeds, in parallel"),
     "stability": ("dualarm.stability", "predict each controller's stability: spectral radius, largest period and gain"),
+    "runs": ("dualarm.run_history", "list the runs kept under a folder (default reports), newest first"),
 }
 
 
@@ -73,6 +78,34 @@ EPILOG = """examples:
 'dualarm COMMAND --help' describes a command. Exit codes: 0 ok, 1 a run failed, 2 bad input (nothing
 written), 130 after Ctrl-C, 143 after SIGTERM."""
 FILE_HELP = "an experiment file (YAML; see experiments/)"
+
+
+def environment_error(command: str, exc: OSError) -> str:
+    """The one line printed for an error of the file system, naming ``$DUALARM_CACHE_DIR`` when the path is
+    in the cache (a cache folder that is a file, unwritable or full)."""
+    from dualarm.files import describe_os_error
+    from dualarm_fmu.native_build import cache_dir
+
+    line = f"dualarm {command}: {describe_os_error(exc)}"
+    cache = cache_dir()
+    if any(p is not None and (Path(p) == cache or cache in Path(p).parents) for p in (exc.filename, exc.filename2)):
+        line += (f"; {cache} is dualarm's cache folder: set DUALARM_CACHE_DIR to a writable folder of yours "
+                 "(or free space there)")
+    return line
+
+
+def build_environment_error(command: str, exc: RuntimeError) -> str | None:
+    """The one line for a build (the FMU's, the model library's) that failed because the file system
+    refused (the compiler's output says so: a full or read-only cache), or None for any other error."""
+    from dualarm.files import environment_line
+    from dualarm_fmu.build import FMUBuildError
+    from dualarm_fmu.native_build import NativeBuildError, cache_dir
+
+    found = environment_line(str(exc)) if isinstance(exc, (FMUBuildError, NativeBuildError)) else None
+    if found is None:
+        return None
+    return (f"dualarm {command}: the build in {cache_dir()} failed: {found}; set DUALARM_CACHE_DIR to a writable "
+            "folder of yours with free space (or free space there)")
 
 
 def _add_set_option(p: argparse.ArgumentParser) -> None:
@@ -171,6 +204,12 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("file", type=Path, help=FILE_HELP)
     _add_set_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON line {controllers: {NAME: {...}}}")
+
+    p = add("runs")
+    p.add_argument("dir", type=Path, nargs="?", default=Path("reports"), metavar="DIR",
+                   help="folder to search: run folders, their history/, batch folders (default: reports)")
+    p.add_argument("--json", action="store_true", help='print one JSON line {"runs": [{path, name, time, settings, '
+                                                       'run_key, overrides, status, latest, rmse}]}')
     return parser
 
 
@@ -183,6 +222,18 @@ def main(argv: Sequence[str] | None = None) -> int:
     previous = {sig: signal.signal(sig, _stop) for sig in (signal.SIGINT, signal.SIGTERM)}
     try:
         return handler(args)
+    except OSError as exc:          # the environment refused (disk, permissions, names): no traceback
+        print(environment_error(args.command, exc), file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except NotOursError as exc:     # a write would go through a link or over a file of the user's
+        print(f"dualarm {args.command}: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except RuntimeError as exc:     # the FMU or the model library could not be built where it had to
+        line = build_environment_error(args.command, exc)
+        if line is None:
+            raise
+        print(line, file=sys.stderr)
+        return EXIT_BAD_INPUT
     except Terminated:
         print("terminated", file=sys.stderr)
         return EXIT_TERMINATED

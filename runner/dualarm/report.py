@@ -22,6 +22,7 @@ import numpy as np
 import pandas as pd
 from pydantic import ValidationError
 
+from dualarm import timeseries_keep
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
 from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
@@ -31,8 +32,9 @@ from dualarm.plots import PlotData, columns, planned_plots, write_plots
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
-from dualarm.results import (OutDirError, RunDirError, damage, files_under, read_manifest, run_dir_lock,
-                             write_manifest, write_text_atomic)
+from dualarm.files import NotOursError, PathNameError, check_name, write_text
+from dualarm.results import (RunDirError, changed_files, damage, files_under, manifest_entries,
+                             read_manifest, run_dir_lock, write_manifest)
 from dualarm_plant import PlantParams
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -124,14 +126,17 @@ def load_run(run_dir: Path) -> RunRecord:
     if not names:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
     period = (config.get("timing") or {}).get("control_period")
+    step = _kept_stride(run_dir, config)
     runs = {}
     for name in names:
-        path = run_dir / "timeseries" / f"{name}.csv"
-        if not path.is_file():
-            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        runs[name] = _read_timeseries(path, metrics["controllers"][name], period)
+        path = run_dir / "timeseries" / f"{name}.csv"
+        if step is None:
+            continue
+        if not path.is_file():
+            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
+        runs[name] = _read_timeseries(path, metrics["controllers"][name], period, step)
     return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
 
 
@@ -153,10 +158,21 @@ def _paper_roles(run_dir: Path, config: Mapping) -> dict[str, str]:
     return roles
 
 
-def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
+def _kept_stride(run_dir: Path, config: Mapping) -> int | None:
+    """Control steps between the rows of the run's timeseries (``outputs.timeseries`` of config.yaml; a folder
+    written before the setting existed kept every step), None if it kept none."""
+    setting = (config.get("outputs") or {}).get("timeseries", timeseries_keep.FULL)
+    try:
+        return timeseries_keep.stride(timeseries_keep.parse(setting))
+    except ValueError:
+        raise RunDirError(f"{run_dir / 'config.yaml'}: outputs.timeseries: expected {timeseries_keep.EXPECTED}, "
+                          f"got {setting!r:.60}") from None
+
+
+def _read_timeseries(path: Path, metrics: Mapping, period: Any, step: int = 1) -> pd.DataFrame:
     """One controller's timeseries, refused if truncated: it must end with a whole line and its rows
-    must run from t = 0 to metrics.json's ``t_end`` every ``control_period`` (no rows only for a
-    controller whose status is "error" and that failed before its first sample)."""
+    must run from t = 0 to metrics.json's ``t_end`` every ``step`` control periods, and hold its last
+    row (no rows only for a controller whose status is "error" and that failed before its first sample)."""
     t_end = metrics["t_end"]
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
@@ -173,8 +189,9 @@ def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
             raise RunDirError(f"{path}: missing column {col!r}")
     t = pd.to_numeric(frame["t"], errors="coerce").to_numpy(dtype=float)
     never_started = metrics["status"] == "error" and len(frame) == 0
-    rows = (round(t_end / period) + 1 if isinstance(period, (int, float)) and period > 0 and t_end is not None
-            and not never_started else len(frame))
+    rows = (len(timeseries_keep.kept_rows(round(t_end / period) + 1, step))
+            if isinstance(period, (int, float)) and period > 0 and t_end is not None and not never_started
+            else len(frame))
     # t is written with 12 significant digits: 1e-9 relative is far above its rounding, far below a period
     if not whole or len(frame) != rows or not np.all(np.isfinite(t)) or \
             (len(frame) and t_end is not None and not math.isclose(t[-1], t_end, rel_tol=1e-9, abs_tol=1e-12)):
@@ -323,7 +340,7 @@ def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
 
 def _results(record: RunRecord) -> list[str]:
     ctrl = record.metrics["controllers"]
-    names = list(record.runs)
+    names = list(ctrl)
     imp = record.metrics.get("improvement_pct", {}) or {}
     baseline = record.metrics.get("baseline")
     heading = "### RMSE beside the paper's Table 1" if record.paper else "### RMSE"
@@ -351,7 +368,8 @@ def _results(record: RunRecord) -> list[str]:
         rows.append(row)
     lines += _table(header, rows)
     lines += ["", "Improvement = 100 (RMSE of the baseline - RMSE) / RMSE of the baseline; "
-              "'-' where either run diverged.", ""]
+              "'-' where either run diverged.", ""] if baseline is not None else \
+        ["", "No baseline (config `baseline: null`): no improvement is computed.", ""]
     lines += _paper_ratios(record)
 
     lines += ["### Per controller", ""]
@@ -468,6 +486,8 @@ def _ablations(record: RunRecord) -> list[str]:
 
 def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | None) -> list[str]:
     lines = ["## Plots", ""]
+    if not record.runs:
+        return lines + ["No timeseries kept (config `outputs.timeseries: none`), so no plots.", ""]
     if not plots and animation is None:
         return lines + ["No plots requested (config `outputs`).", ""]
     for stem, path in plots.items():
@@ -479,8 +499,9 @@ def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | Non
 
 
 def _versions(record: RunRecord) -> list[str]:
-    return ["## Versions", ""] + _table(("package", "version"), [(k, _show(v)) for k, v in record.versions.items()]) \
-        + [""]
+    rows = [(k, f"{len(v)} packages (listed in versions.json)" if isinstance(v, dict) else _show(v))
+            for k, v in record.versions.items()]
+    return ["## Versions", ""] + _table(("package", "version"), rows) + [""]
 
 
 def _origin(simulated: bool) -> str:
@@ -526,9 +547,11 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
 
     Only files of ours are replaced or removed: a file at one of the paths to draw that the run
-    folder's manifest does not list is refused (nothing drawn), and of the earlier plots and
-    animation only those the manifest lists are removed when the config no longer asks for them.
-    The manifest is rewritten last with what the folder now holds of ours.
+    folder's manifest does not list, or that it lists but that changed since it was written (an
+    edited report.md), is refused (nothing drawn), and of the earlier plots and animation only those
+    the manifest lists, unchanged, are removed when the config no longer asks for them. ``plots/``
+    must be a folder, not a link. The manifest is rewritten last with what the folder now holds of
+    ours (the files not redrawn keep the size and hash recorded when they were written).
 
     Parameters
     ----------
@@ -556,26 +579,38 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
     gif = record.run_dir / "animation.gif"
-    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, outputs.plots)]
-    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
-    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
-               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
+    which = outputs.plots if record.runs else ()          # outputs.timeseries: none leaves nothing to draw
+    animate = outputs.animation and bool(record.runs)
+    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, which)]
+    targets += [record.run_dir / "report.md"] + ([gif] if animate else [])
+    if os.path.lexists(plot_dir) and (plot_dir.is_symlink() or not plot_dir.is_dir()):
+        raise RunDirError(f"{record.run_dir}: plots is a symbolic link or not a folder; dualarm draws only into "
+                          "a plots folder of its own (nothing drawn; remove or rename it)")
+    names = {p.relative_to(record.run_dir).as_posix() for p in targets}
+    stale = {name for name in own if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif")
+             and name not in names}   # our earlier plots and animation that this config no longer asks for
+    foreign = sorted(name for name in names if os.path.lexists(record.run_dir / name) and name not in own)
     if foreign:
         raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
                           "(move them away first)")
-    plots = write_plots(data, plot_dir, outputs.plots)
+    changed = changed_files(record.run_dir, names | stale)
+    if changed:
+        raise RunDirError(f"{record.run_dir}: {', '.join(changed)} changed since dualarm wrote it; nothing was "
+                          "redrawn (your edits are kept: move the file away first)")
+    plots = write_plots(data, plot_dir, which, inside=record.run_dir) if which else {}
     drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
-    for name in sorted(own):   # our earlier plots and animation that this config no longer asks for
-        if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
-            (record.run_dir / name).unlink(missing_ok=True)
-    if outputs.animation:
+    for name in sorted(stale - drawn):
+        (record.run_dir / name).unlink(missing_ok=True)
+    if animate:
         from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
-        write_animation(record.runs, params, gif, title=data.experiment)
-    text = render_markdown(record, params, plots, gif if outputs.animation else None, simulated=simulated)
-    path = write_text_atomic(record.run_dir / "report.md", text)
+        write_animation(record.runs, params, gif, title=data.experiment, inside=record.run_dir)
+    text = render_markdown(record, params, plots, gif if animate else None, simulated=simulated)
+    path = write_text(record.run_dir / "report.md", text, inside=record.run_dir)
     present = files_under(record.run_dir)
-    write_manifest(record.run_dir, ({n for n in own if n in present} | drawn) & present)
+    kept = {name: entry for name, entry in (manifest_entries(record.run_dir) or {}).items()
+            if name in present and name not in drawn}
+    write_manifest(record.run_dir, drawn & present, keep=kept)
     return path
 
 
@@ -585,10 +620,14 @@ def cli_report(args: Any) -> int:
     Exit 0 with the report's path printed, or 2 if DIR is not a readable run directory (the missing,
     damaged or foreign file named) or another dualarm process is writing it.
     """
+    run_dir = Path(args.dir)
+    if run_dir.name in ("", ".", ".."):
+        run_dir = run_dir.resolve()      # "report ." : the folder by its own name (its lock sits beside it)
     try:
-        with run_dir_lock(Path(args.dir)):
-            path = write_report(Path(args.dir))
-    except (RunDirError, OutDirError) as exc:
+        check_name(run_dir, "report")
+        with run_dir_lock(run_dir):
+            path = write_report(run_dir)
+    except (RunDirError, NotOursError, PathNameError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(path)

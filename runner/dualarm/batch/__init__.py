@@ -32,6 +32,7 @@ def cli_batch(args: argparse.Namespace) -> int:
     ``--out``'s parent folder does not exist yet, no other batch can hold its lock and nothing is
     created before the files are read: the lock is then taken after them, creating the parent.
     """
+    from dualarm.files import PathNameError, check_name
     from dualarm.results import OutDirError, run_dir_lock
 
     if args.jobs is not None and args.jobs < 1:
@@ -39,6 +40,10 @@ def cli_batch(args: argparse.Namespace) -> int:
     if (args.executor == "dask") != (args.scheduler is not None):
         return _usage_error("--scheduler ADDRESS goes with --executor dask, and --executor dask needs it")
     out = Path(args.out or DEFAULT_OUT)
+    try:
+        check_name(out)
+    except PathNameError as exc:
+        return _usage_error(str(exc))
     if out.exists() and not out.is_dir() or any(p.exists() and not p.is_dir() for p in out.parents):
         return _usage_error(f"--out {out}: exists and is not a folder (or is inside a file)")
     with contextlib.ExitStack() as held:
@@ -58,6 +63,7 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
     from dualarm.batch.store import RunStore, foreign_entries, plan_ids
     from dualarm.batch.sweep import expand_files
     from dualarm.cli import EXIT_INTERRUPTED, EXIT_TERMINATED, Terminated
+    from dualarm.batch.summary import check_summary
     from dualarm.config import ConfigError
     from dualarm_fmu.build import build_fmu, built_source_sha256
     from dualarm.results import run_dir_lock
@@ -69,6 +75,12 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
         shown = ", ".join(foreign[:5]) + (f" and {len(foreign) - 5} more" if len(foreign) > 5 else "")
         return _usage_error(f"--out {out}: not a batch folder written by dualarm (it holds {shown}); "
                             "nothing touched. Give a new or empty folder, or an earlier batch's")
+    try:
+        if out.is_dir():
+            RunStore(out).check()    # runs/ and plots/ ours, not links: before anything is run or written
+            check_summary(out)
+    except OutDirError as exc:
+        return _usage_error(f"--out {out}: {exc}")
     try:
         planned = expand_files(args.files, args.overrides, confirmed=args.yes)
     except ConfigError as exc:

@@ -37,6 +37,7 @@ from typing import Any, Mapping, Sequence
 
 import numpy as np
 
+from dualarm import timeseries_keep
 from dualarm.config import ConfigError, ExperimentConfig, apply_overrides, set_key, validate
 from dualarm.config.checks import apply_set
 from dualarm.config.extends import load_composed
@@ -125,7 +126,8 @@ def sweep_points(sweep: Mapping[str, Any]) -> list[dict[str, Any]]:
 
 def expand_raw(raw: Mapping[str, Any], source: Path, folders: Sequence[Path] = ()) -> list[PlannedRun]:
     """The runs of one raw (already overridden) experiment mapping (``folders``: searched first for
-    ``module:Class`` controllers, as in :func:`dualarm.config.validate`).
+    ``module:Class`` controllers, as in :func:`dualarm.config.validate`; the batch's ``outputs.timeseries``
+    default applied as in :func:`expand_files`).
 
     Raises
     ------
@@ -133,6 +135,7 @@ def expand_raw(raw: Mapping[str, Any], source: Path, folders: Sequence[Path] = (
         Listing every error of the file and of every expanded run (a swept key that addresses
         nothing, a swept value the schema rejects), each run named by its swept values.
     """
+    raw = timeseries_keep.with_default(raw, timeseries_keep.BATCH_DEFAULT)
     return _expand(raw, source, validate(raw, str(source), folders=folders), str(source), folders)
 
 
@@ -192,6 +195,9 @@ def _once(errors: Sequence[tuple[int, str, str]], shown: int = 10) -> list[str]:
 def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confirmed: bool = False) -> list[PlannedRun]:
     """The runs of every file, after ``--set`` overrides; raises one ConfigError with every file's errors.
 
+    A file that does not set ``outputs.timeseries`` keeps its runs' timeseries every 10 steps
+    (:data:`dualarm.timeseries_keep.BATCH_DEFAULT`), and its resolved configs say so.
+
     The runs are counted from each file's validated sweep block before any is built: more than
     ``MAX_BATCH_RUNS`` in all is an error, and so is more than ``CONFIRM_BATCH_RUNS`` unless
     ``confirmed`` (``dualarm batch --yes``); either message gives the count and the control steps
@@ -203,6 +209,7 @@ def expand_files(paths: Sequence[Path], overrides: Sequence[str] = (), *, confir
         try:
             composed = load_composed(path)
             raw = apply_overrides(composed.raw, list(overrides), composed.source)
+            raw = timeseries_keep.with_default(raw, timeseries_keep.BATCH_DEFAULT)
             base = validate(raw, composed.source, folders=composed.folders)
             bases.append((path, raw, base, composed.source, composed.folders))
         except ConfigError as exc:

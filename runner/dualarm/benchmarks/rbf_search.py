@@ -48,7 +48,7 @@ from dualarm.config.loading import load_record
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import AXES
-from dualarm.results import write_text_atomic
+from dualarm.files import write_text
 
 ROOT = Path(__file__).resolve().parents[3]
 HELDOUT = ROOT / "experiments" / "heldout.yaml"
@@ -291,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"python -m dualarm.benchmarks.rbf_search: {args.out} exists and is not a file this command wrote; "
                   "not overwritten", file=sys.stderr)
             return 2
-        write_text_atomic(args.out, plan())
+        write_text(args.out, plan())
         print(args.out)
         return 0
     if not (args.out / "summary.csv").is_file():
