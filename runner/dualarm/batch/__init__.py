@@ -66,7 +66,7 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
     from dualarm.batch.summary import check_summary
     from dualarm.config import ConfigError
     from dualarm_fmu.build import build_fmu, built_source_sha256
-    from dualarm.results import run_dir_lock
+    from dualarm.results import OutDirError, run_dir_lock
 
     if args.executor == "process" and not args.dry_run:
         start_fork_server()   # the workers' imports, in the background while this process expands the files
