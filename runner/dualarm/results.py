@@ -44,6 +44,7 @@ from pathlib import Path, PurePosixPath
 import numpy as np
 import yaml
 
+from dualarm.config.loading import SafeDumper
 from dualarm.files import (BusyError, NotOursError, check_name, held_lock, is_leftover, sha256_file, temporary_name,
                            write_text)
 from dualarm.metrics import AXES
@@ -338,7 +339,8 @@ def write_timeseries(path: Path, header: Sequence[str], data: np.ndarray, *, ins
 
 def write_config(path: Path, resolved: Mapping, *, inside: Path | None = None) -> Path:
     """``config.yaml``: the resolved config, loadable again with ``dualarm.config.load_raw``."""
-    return write_text(path, yaml.safe_dump(dict(resolved), sort_keys=False, allow_unicode=True), inside=inside)
+    return write_text(path, yaml.dump(dict(resolved), Dumper=SafeDumper, sort_keys=False, allow_unicode=True),
+                      inside=inside)
 
 
 def write_json(path: Path, obj: object, *, inside: Path | None = None) -> Path:
