@@ -17,8 +17,9 @@ from dualarm.results import (MANIFEST, OutDirError, atomic_run_dir, check_replac
                              run_dir_lock)
 
 PAPER = Path(__file__).resolve().parents[1] / "experiments" / "paper_table1.yaml"
+# --quiet: no progress lines on stderr, which the tests read for the one error line
 SHORT = ["--set", "timing.duration=0.01", "--set", "ablations=[]", "--set", "outputs.animation=false",
-         "--set", "outputs.plots=[]"]
+         "--set", "outputs.plots=[]", "--quiet"]
 
 
 def snapshot(root: Path) -> dict[str, tuple]:

@@ -25,3 +25,9 @@ def test_workers_and_one_process_write_the_same_results(tmp_path, fmu_path):
     one, two = (sorted(p.relative_to(d).as_posix() for p in d.rglob("*")) for d in (tmp_path / "one", tmp_path / "two"))
     assert one == two and "plots/fig6_object_wrench.png" in one and "animation.gif" in one
     assert alone.metrics["networks"].keys() == {"nn_ftsmc"}, "the network analysis comes back from the worker"
+    # versions.json: the FMU the workers loaded, the model library, provenance and run key as one process records
+    made = [json.loads((tmp_path / d / "versions.json").read_text()) for d in ("one", "two")]
+    for versions in made:
+        assert versions.pop("time") and versions["run_key"] and versions["fmu_sha256"] != "unknown"
+    assert made[0] == made[1]
+    assert alone.versions["fmu_sha256"] == pooled.versions["fmu_sha256"] == made[1]["fmu_sha256"]

@@ -30,11 +30,11 @@ from pathlib import Path
 from typing import Any, Sequence
 
 import numpy as np
-import yaml
 
 from ..config import load_raw, validate, variant_raw
 from ..config.schema import Ablation
 from ..experiment import simulate
+from ..files import atomic_file
 from ..fmi import PlantFMU
 from ..oscillation import window_excess
 from .stability import EXPERIMENTS
@@ -72,7 +72,7 @@ class Case:
 
 def load_cases(path: Path = CASES_FILE) -> list[Case]:
     """The cases of ``path``, each checked (label, split, keys)."""
-    entries = yaml.safe_load(path.read_text())["cases"]
+    entries = load_raw(path)["cases"]
     cases = []
     for entry in entries:
         case = Case(**{k: entry[k] for k in Case.__dataclass_fields__})
@@ -268,8 +268,8 @@ def plot(r: CaseResult, path: Path) -> None:
         c.semilogy(np.fft.rfftfreq(len(x), t[1] - t[0]), spectrum + 1e-30, linewidth=0.7)
         c.set_xlabel("Hz")
         c.set_title("torque spectrum after the start transient (joints summed)", fontsize=9)
-    path.parent.mkdir(parents=True, exist_ok=True)
-    fig.savefig(path)
+    with atomic_file(path) as handle:
+        fig.savefig(handle, format="png")
 
 
 def main(argv: list[str] | None = None) -> int:

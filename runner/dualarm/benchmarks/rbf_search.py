@@ -44,10 +44,11 @@ import pandas as pd
 import yaml
 
 from dualarm.config import load_raw, validate
+from dualarm.config.loading import load_record
 from dualarm.experiment import simulate
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.metrics import AXES
-from dualarm.results import write_text_atomic
+from dualarm.files import write_text
 
 ROOT = Path(__file__).resolve().parents[3]
 HELDOUT = ROOT / "experiments" / "heldout.yaml"
@@ -164,7 +165,7 @@ def _runs(out: Path) -> list[dict]:
         path = out / "runs" / str(r["run_id"]) / "metrics.json"
         if not path.is_file():
             continue
-        metrics = json.loads(path.read_text(encoding="utf-8"))
+        metrics = load_record(path)     # bounded, as every file read back from a batch
         window = bool(r.get("start_off_path"))
         result = {"case": r.get("sweep:case"), "setting": r.get("sweep:description"),
                   "networks": (metrics.get("networks") or {}).get(NETWORK)}
@@ -290,7 +291,7 @@ def main(argv: list[str] | None = None) -> int:
             print(f"python -m dualarm.benchmarks.rbf_search: {args.out} exists and is not a file this command wrote; "
                   "not overwritten", file=sys.stderr)
             return 2
-        write_text_atomic(args.out, plan())
+        write_text(args.out, plan())
         print(args.out)
         return 0
     if not (args.out / "summary.csv").is_file():

@@ -21,7 +21,7 @@ import yaml
 from dualarm.suggest import did_you_mean
 
 from .loading import parse_yaml
-from .messages import ConfigError, _show, format_path
+from .messages import ConfigError, _show, format_path, prefix
 from .schema import ExperimentConfig
 
 #: Where the keys of a mapping are dotted keys (``int``: any list index).
@@ -181,7 +181,7 @@ def _apply_overrides(raw: Mapping, overrides: Sequence[str], source: str) -> tup
     out = copy.deepcopy(dict(raw))
     errors = []
     for item in overrides:
-        head = f"{source} (--set {item})"
+        head = f"{source} (--set {prefix(item)})"
         key, sep, text = item.partition("=")
         if not sep:
             errors.append(f"{head}: (override): expected KEY=VALUE, got {_show(item)}")

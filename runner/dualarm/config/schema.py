@@ -16,6 +16,7 @@ from dualarm.controllers.user_code import module_folder
 from dualarm.disturbance import DisturbanceSettings
 from dualarm.paper import TABLES, match_controllers
 from dualarm.plot_names import PLOT_NAMES
+from dualarm import timeseries_keep
 from dualarm.trajectory import TrajectorySettings
 from dualarm_plant import InitialState, IntegratorSettings, PlantConfig, PlantParams
 
@@ -74,10 +75,13 @@ class PlantSection(_Model):
     max_condition: Positive = Field(_S.max_condition,
                                     description="largest arm Jacobian condition number the plant (and the path "
                                                 "check) accepts")
+    fmi: Literal[2, 3] = Field(2, description="FMI version of the plant FMU the run steps: 2 (2.0) or 3 (3.0, "
+                                              "the native FMU built by build-fmu --fmi 3); the same C, the same "
+                                              "results")
 
     def params(self) -> PlantParams:
         """The nominal :class:`PlantParams`."""
-        fields = self.model_dump(exclude={"initial", "max_condition"})
+        fields = self.model_dump(exclude={"initial", "max_condition", "fmi"})
         return PlantParams(**{k: _as_tuple(v) for k, v in fields.items()})
 
 
@@ -160,14 +164,29 @@ PlotNames = Annotated[tuple[str, ...], BeforeValidator(_plot_names),
                                                 {"type": "array", "items": {"enum": list(PLOT_NAMES)}}]})]
 
 
+def _timeseries_setting(x: Any) -> str:
+    try:
+        return timeseries_keep.parse(x)
+    except ValueError:
+        raise _expected(timeseries_keep.EXPECTED) from None
+
+
+TimeseriesSetting = Annotated[str, BeforeValidator(_timeseries_setting), WithJsonSchema(timeseries_keep.JSON_SCHEMA)]
+
+
 class OutputsSection(_Model):
-    """What the report draws."""
+    """What a run keeps and what the report draws."""
 
     plots: PlotNames = Field(PLOT_NAMES, description='plots to draw: "all" or a list of names')
     animation: bool = Field(True, description="write animation.gif")
     stability: bool = Field(True, description="predict each controller's stability (dualarm stability, 0.3-2 s "
                                               "per controller) into metrics.json and the report; false for "
                                               "large sweeps that do not need it")
+    timeseries: TimeseriesSetting = Field(
+        timeseries_keep.FULL, description='timeseries/<controller>.csv rows kept: "full" (every control step), '
+                                          '"every N steps" (and the last row) or "none" (no timeseries, plots or '
+                                          f'animation; metrics unchanged). Default: full; a batch\'s runs: '
+                                          f'"{timeseries_keep.BATCH_DEFAULT}" unless the file sets it')
 
 
 class DivergenceSection(_Model):
