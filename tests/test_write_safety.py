@@ -347,12 +347,14 @@ def test_plots_a_link_is_refused_and_the_users_png_kept(fake_batch, capsys):
     (lambda out: (out / "plots" / "mine.png").write_bytes(b"my figure"), "holds files a batch did not write"),
     (lambda out: (out / "summary.md").write_text((out / "summary.md").read_text().replace("|", "!")),
      "summary.md changed since dualarm wrote it"),
+    (lambda out: (out / "cells.csv").write_text((out / "cells.csv").read_text().replace(",", ";")),
+     "cells.csv changed since dualarm wrote it"),
 ])
 def test_the_summary_is_not_written_over_a_users_file_or_edit(fake_batch, capsys, change, message):
     sweep, out = fake_batch
     assert main(_batch(sweep, out)) == 0
     listed = manifest_entries(out)
-    assert {"summary.csv", "summary.md"} <= set(listed) and any(n.startswith("plots/") for n in listed)
+    assert {"summary.csv", "cells.csv", "summary.md"} <= set(listed) and any(n.startswith("plots/") for n in listed)
     change(out)
     before = snapshot(out)
     capsys.readouterr()
@@ -526,7 +528,7 @@ def test_paths_naming_no_folder_of_their_own_exit_2_creating_nothing(tmp_path, u
 def test_report_dot_redraws_the_folder_it_is_run_in(tmp_path, monkeypatch, capsys):
     run = make_run_dir(tmp_path / "run", outputs={"plots": [], "animation": False})
     monkeypatch.chdir(run)
-    assert main(["report", "."]) == 0, capsys.readouterr().err
+    assert main(["report", ".", "--quiet"]) == 0, capsys.readouterr().err
     assert (run / "report.md").is_file() and manifest_entries(run) is not None
     assert main(["report", "/"]) == 2
     assert "names no file or folder" in one_line_error(capsys)

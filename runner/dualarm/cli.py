@@ -131,6 +131,11 @@ def _version() -> str:
         return "unknown (not installed)"
 
 
+def _add_quiet_option(p: argparse.ArgumentParser) -> None:
+    p.add_argument("--quiet", action="store_true",
+                   help="no progress on stderr (by default: a bar on a terminal, one line per stage elsewhere)")
+
+
 def build_parser() -> argparse.ArgumentParser:
     """The argument parser of every subcommand."""
     parser = _Parser(prog="dualarm", description=DESCRIPTION, epilog=EPILOG,
@@ -169,6 +174,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--out", type=Path, help="output directory (default: reports/<name>)")
     _add_set_option(p)
     p.add_argument("--json", action="store_true", help="print one JSON line with paths and metrics")
+    _add_quiet_option(p)
 
     p = add("validate")
     p.add_argument("files", type=Path, nargs="+", metavar="FILE", help="experiment files (YAML)")
@@ -182,6 +188,7 @@ def build_parser() -> argparse.ArgumentParser:
 
     p = add("report")
     p.add_argument("dir", type=Path, help="a run directory written by 'dualarm run'")
+    _add_quiet_option(p)
 
     p = add("batch")
     p.add_argument("files", type=Path, nargs="+", metavar="FILE",
@@ -199,6 +206,7 @@ def build_parser() -> argparse.ArgumentParser:
     p.add_argument("--scheduler", metavar="ADDRESS", help="Dask scheduler address (tcp://HOST:8786), with "
                                                           "--executor dask")
     p.add_argument("--json", action="store_true", help="print one JSON line with the counts")
+    _add_quiet_option(p)
 
     p = add("stability")
     p.add_argument("file", type=Path, help=FILE_HELP)

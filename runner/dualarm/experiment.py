@@ -40,6 +40,7 @@ from __future__ import annotations
 
 import json
 import math
+from concurrent.futures import Executor, Future
 import platform
 import sys
 import time
@@ -61,11 +62,13 @@ from dualarm.fmi import FMUError, PlantFMU
 from dualarm_fmu.build import FMUDamaged, build_fmu
 from dualarm.inprocess_plant import InProcessPlant
 from dualarm.native_model import loaded_library_sha256
-from dualarm.report import write_report
+from dualarm.progress import Progress, progress_mode
+from dualarm.report import draw_figures, write_report
+from dualarm.run_pool import available_cores, executor, worker_fmu
 from dualarm.metrics import AXES, controller_metrics, improvements, internal_wrenches, window_metrics
-from dualarm.network_analysis import analyse_runs
+from dualarm.network_analysis import analyse
 from dualarm.oscillation import check
-from dualarm.stability import predictions, stability_warnings
+from dualarm.stability import prediction, stability_warnings
 from dualarm.files import NotOursError, PathNameError
 from dualarm.results import (atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
@@ -123,7 +126,8 @@ def run_status(statuses: Iterable[str]) -> str:
 @dataclass
 class ControllerRun:
     """One controller's simulated run: the timeseries table, its metrics, and the controller as the run left it
-    (its final weights and integrals; None if it could not be set up)."""
+    (its final weights and integrals; None if it could not be set up, and in the runs of :func:`run_experiment`,
+    whose tasks do not send it back: :func:`simulate_task`)."""
 
     name: str
     header: list[str]
@@ -161,7 +165,7 @@ class _Grid:
 # spin-waiting for each other made an 8000-node NN-FTSMC step 25x slower (9 ms instead of 0.4 ms).
 @threadpool_limits.wrap(limits=1, user_api="blas")
 def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: ExperimentConfig,
-             grid: _Grid | None = None, progress: Any = None) -> ControllerRun:
+             grid: _Grid | None = None) -> ControllerRun:
     """Run one controller through the plant FMU over the config's grid and score it.
 
     Parameters
@@ -172,7 +176,6 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     config : ExperimentConfig
     grid : _Grid, optional
         ``_Grid.of(config)`` (made here if not given; callers running several controllers share one).
-    progress : tqdm bar or None, advanced by one per control period
 
     Returns
     -------
@@ -191,7 +194,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     times = t.tolist()                            # Python floats for the controller and the FMU
     Y = np.full((K + 1, max(part.stop for part in outputs.values())), np.nan)
     tau = np.full((K + 1, 6), np.nan)
-    status, error, k_end, reported = "ok", None, K, 0
+    status, error, k_end = "ok", None, K
     signals: dict[str, int] = {}
     controller = None
     try:
@@ -255,11 +258,6 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             raise_if_stopped()
             status, error, k_end = "error", f"FMU failed in the step from t = {t[k]:.6g} s: {_cause(exc)}", k
             break
-        if progress is not None and k % 100 == 99:
-            progress.update(100)
-            reported += 100
-    if progress is not None:
-        progress.update(K + 1 - reported)   # the rest of this run's steps (all of them if it stopped early)
 
     n = k_end + 1
     Y, tau, diag = Y[:n], tau[:n], diag[:n]
@@ -342,18 +340,30 @@ def _shared_key(config: ExperimentConfig) -> str:
                       sort_keys=True)
 
 
-def _run_all(fmu: PlantFMU, config: ExperimentConfig, cache: dict, progress: Any) -> dict[str, ControllerRun]:
-    """Every controller of ``config``; a run whose inputs equal a cached one is taken from ``cache``."""
-    grid = None
-    runs = {}
-    shared = _shared_key(config)
-    for spec in config.controllers:
-        key = (shared, json.dumps({**spec.model_dump(mode="json"), "name": None}, sort_keys=True))
-        if key not in cache:
-            grid = grid or _Grid.of(config)
-            cache[key] = simulate(fmu, spec, config, grid, progress)
-        runs[spec.name] = cache[key]
-    return runs
+#: The grids of the configs simulated last in this process, by :func:`_shared_key` (a run's ablations share some).
+_GRIDS: dict[str, _Grid] = {}
+_GRIDS_KEPT = 4
+
+
+def _grid(config: ExperimentConfig, key: str) -> _Grid:
+    if key not in _GRIDS:
+        while len(_GRIDS) >= _GRIDS_KEPT:
+            _GRIDS.pop(next(iter(_GRIDS)))
+        _GRIDS[key] = _Grid.of(config)
+    return _GRIDS[key]
+
+
+def simulate_task(fmu_path: Path, config: ExperimentConfig, spec: ControllerSpec,
+                  analysed: bool) -> tuple[ControllerRun, dict | None, dict[str, str]]:
+    """One controller run through this process's FMU of ``fmu_path`` (:func:`dualarm.run_pool.worker_fmu`), a task
+    of :func:`run_experiment`; with its network analysis (``dualarm.network_analysis``) when ``analysed``: the
+    analysis needs the controller the run left, which is not sent back (``ControllerRun.controller`` is None);
+    and the :func:`versions` of what ran it (this process's FMU and model library)."""
+    fmu = worker_fmu(fmu_path)
+    run = simulate(fmu, spec, config, _grid(config, _shared_key(config)))
+    found = analyse(config, spec, run.header, run.data, run.controller) if analysed else None
+    run.controller = None
+    return run, found, versions(fmu)
 
 
 def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
@@ -363,9 +373,14 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
 
 
 def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: PlantFMU | None = None,
-                   fmu_path: Path | None = None, progress: bool = False, file: str | Path | None = None,
-                   overrides: Sequence[str] = ()) -> RunResult:
+                   fmu_path: Path | None = None, progress: bool | Progress = False, jobs: int = 1,
+                   file: str | Path | None = None, overrides: Sequence[str] = ()) -> RunResult:
     """Simulate every controller (and every ablation); write the run directory atomically and draw the report.
+
+    The job is split into tasks (:mod:`dualarm.run_pool`): each distinct controller run (an ablation's
+    controller whose inputs equal the main run's, or another variant's, is run once), each controller's
+    stability prediction, each plot and the animation. The plots and the animation are drawn from the
+    timeseries files as soon as the main run's controllers are written, while the ablations still simulate.
 
     Parameters
     ----------
@@ -377,12 +392,15 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
         code differ (``dualarm.run_history``); checked and locked before anything is simulated.
         None: nothing is written (the results are in the returned :class:`RunResult` only).
     fmu : PlantFMU, optional
-        An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path``.
+        An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path`` (in each worker).
     fmu_path : Path, optional
         The FMU file; default: built on demand by ``build_fmu(fmi=config.plant.fmi)`` (rebuilt if missing or
         stale).
-    progress : bool
-        Show a tqdm progress bar on stderr.
+    progress : bool or Progress
+        The job's progress by stage (:class:`dualarm.progress.Progress`, closed by the caller); True: a bar on
+        stderr, closed here.
+    jobs : int
+        Worker processes for the tasks (``dualarm run``: the cores); 1 runs everything in this process.
     file, overrides : the experiment file and the ``--set`` overrides the config was loaded with, recorded in
         versions.json (``dualarm.provenance``)
 
@@ -397,36 +415,83 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
     """
     fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu(fmi=config.plant.fmi)
     origin = {"file": None if file is None else str(file), "overrides": list(overrides)}
-    if out_dir is None:
-        return _simulate(config, fmu, fmu_path, progress, None, origin)
-    with atomic_run_dir(out_dir, retire=run_history.retire) as tmp:   # checked and locked before simulating
-        result = _simulate(config, fmu, fmu_path, progress, Path(out_dir), origin)
-        write_run_files(tmp, config, result)
-        write_report(tmp, simulated=True)
+    shown = progress if isinstance(progress, Progress) else Progress(config.name, "bar" if progress else "quiet")
+    try:
+        if out_dir is None:
+            with executor(jobs, fmu, fmu_path) as pool:
+                return _Simulation(config, pool, fmu_path, shown, origin).result(None)
+        # out_dir checked and locked before anything is simulated
+        with atomic_run_dir(out_dir, retire=run_history.retire) as tmp, executor(jobs, fmu, fmu_path) as pool:
+            simulation = _Simulation(config, pool, fmu_path, shown, origin)
+            runs = simulation.main_runs()
+            write_run_inputs(tmp, config, runs)
+            figures = draw_figures(tmp, {name: r.metrics for name, r in runs.items()}, pool, shown)  # as ablations run
+            result = simulation.result(Path(out_dir))
+            write_run_results(tmp, result)
+            write_report(tmp, simulated=True, figures=figures, progress=shown)
+    finally:
+        if shown is not progress:
+            shown.close()
     return result
 
 
-def _simulate(config: ExperimentConfig, fmu: PlantFMU | None, fmu_path: Path, progress: bool,
-              out_dir: Path | None, origin: dict) -> RunResult:
-    """Every controller and ablation of ``config`` simulated and scored (nothing written)."""
-    started = utc_now()
-    variants = ablation_configs(config)
-    total = sum((c.timing.steps + 1) * len(c.controllers) for c in [config, *variants])
-    runs, ablations, made_by = _simulate_all(config, variants, fmu, fmu_path, total if progress else 0)
-    controllers = {name: r.metrics for name, r in runs.items()}
-    metrics = {"baseline": config.baseline_name, "controllers": controllers,
-               "improvement_pct": improvements(controllers, config.baseline_name),
-               "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
-               "ablations": ablations,
-               "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-               # the predictor's verdict per controller (0.3-2 s each)
-               "stability": predictions(config) if config.outputs.stability else {},
-               "networks": analyse_runs(config, runs)}   # what the RBF networks did along the run
-    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
-    made_by.update(controller_code_versions(config))
-    made_by.update(provenance(config, made_by["fmu_source_sha256"], started=started, **origin))
-    return RunResult(out_dir=out_dir, metrics=_finite(metrics), failed=bool(errors), errors=errors, runs=runs,
-                     versions=made_by)
+class _Simulation:
+    """Every controller run and stability prediction of ``config`` and its ablations, submitted to ``pool`` when
+    made (:func:`_submit_simulations`); :meth:`main_runs` waits for the main run's controllers, :meth:`result`
+    for everything and scores it (nothing written)."""
+
+    def __init__(self, config: ExperimentConfig, pool: Executor, fmu_path: Path, progress: Progress,
+                 origin: dict) -> None:
+        self.config, self.origin, self.started = config, origin, utc_now()
+        self.variants = ablation_configs(config)
+        self.main, self.ablations = _submit_simulations(pool, config, self.variants, fmu_path, progress)
+        self.stability: dict[str, Future] = {}
+        if config.outputs.stability:   # the predictor's verdict per controller (0.3-2 s each)
+            progress.stage("stability", len(config.controllers))
+            self.stability = {spec.name: _counted(pool.submit(prediction, config, spec), progress, "stability")
+                              for spec in config.controllers}
+
+    def main_runs(self) -> dict[str, ControllerRun]:
+        """The main run's controllers, name -> run (waits for them)."""
+        return {name: future.result()[0] for name, future in self.main.items()}
+
+    def result(self, out_dir: Path | None) -> RunResult:
+        """The whole run scored (waits for every task), ``out_dir`` recorded in it."""
+        config = self.config
+        done = {name: future.result() for name, future in self.main.items()}
+        runs = {name: run for name, (run, _, _) in done.items()}
+        controllers = {name: r.metrics for name, r in runs.items()}
+        ablations = []
+        for ab, variant, futures in zip(config.ablations, self.variants, self.ablations):
+            vmetrics = {name: future.result()[0].metrics for name, future in futures.items()}
+            ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
+                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
+                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
+        metrics = {"baseline": config.baseline_name, "controllers": controllers,
+                   "improvement_pct": improvements(controllers, config.baseline_name),
+                   "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
+                   "ablations": ablations,
+                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+                   "stability": {name: future.result() for name, future in self.stability.items()},
+                   # what the RBF networks did along the run
+                   "networks": {name: found for name, (_, found, _) in done.items() if found is not None}}
+        errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+        made_by = _tasks_versions([future.result()[2] for future in
+                                   [*self.main.values(), *(f for futures in self.ablations for f in futures.values())]])
+        made_by.update(controller_code_versions(config))
+        made_by.update(provenance(config, made_by["fmu_source_sha256"], started=self.started, **self.origin))
+        return RunResult(out_dir=out_dir, metrics=_finite(metrics), failed=bool(errors), errors=errors, runs=runs,
+                         versions=made_by)
+
+
+def _tasks_versions(found: list[dict[str, str]]) -> dict[str, str]:
+    """One :func:`versions` for a run from its tasks' (each process opened the same FMU file): the first task's,
+    with the sha256 of the model library that any of them loaded."""
+    made_by = dict(found[0])
+    loaded = [v["native_model_sha256"] for v in found if v["native_model_sha256"] != "not loaded"]
+    if loaded:
+        made_by["native_model_sha256"] = loaded[0]
+    return made_by
 
 
 def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray | None:
@@ -435,47 +500,52 @@ def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray 
     return None if step is None else run.data[timeseries_keep.kept_rows(len(run.data), step)]
 
 
-def write_run_files(folder: Path, config: ExperimentConfig, result: RunResult) -> None:
-    """The run's config.yaml, versions.json, timeseries (as ``outputs.timeseries`` keeps them), metrics.json and
-    metrics.csv, into ``folder``."""
+def write_run_inputs(folder: Path, config: ExperimentConfig, runs: dict[str, ControllerRun]) -> None:
+    """The run's config.yaml and timeseries (as ``outputs.timeseries`` keeps them), into ``folder``: what its
+    figures are drawn from (:func:`dualarm.report.draw_figures`)."""
     write_config(folder / "config.yaml", config.model_dump(mode="json"), inside=folder)
-    write_json(folder / "versions.json", result.versions, inside=folder)
-    for name, r in result.runs.items():
+    for name, r in runs.items():
         rows = kept_timeseries(config, r)
         if rows is not None:
             write_timeseries(folder / "timeseries" / f"{name}.csv", r.header, rows, inside=folder)
+
+
+def write_run_results(folder: Path, result: RunResult) -> None:
+    """The run's versions.json, metrics.json and metrics.csv, into ``folder``."""
+    write_json(folder / "versions.json", result.versions, inside=folder)
     write_json(folder / "metrics.json", result.metrics, inside=folder)
     write_metrics_csv(folder / "metrics.csv", result.metrics, inside=folder)
 
 
-def _simulate_all(config: ExperimentConfig, variants: list[ExperimentConfig], fmu: PlantFMU | None,
-                  fmu_path: Path, bar_steps: int) -> tuple[dict[str, ControllerRun], list[dict], dict[str, str]]:
-    """The main run's controllers, each ablation's metrics and the :func:`versions` of what ran them (an FMU
-    opened here if ``fmu`` is None)."""
-    bar = None
-    if bar_steps:
-        from tqdm import tqdm
-        bar = tqdm(total=bar_steps, unit="step", desc=config.name, file=sys.stderr, leave=False)
-    own = fmu is None
-    if own:
-        fmu = PlantFMU(fmu_path)
-    cache: dict = {}
-    try:
-        runs = _run_all(fmu, config, cache, bar)
-        ablations = []
-        for ab, variant in zip(config.ablations, variants):
-            vruns = _run_all(fmu, variant, cache, bar)
-            vmetrics = {name: r.metrics for name, r in vruns.items()}
-            ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
-                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
-                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
-        made_by = versions(fmu)
-    finally:
-        if bar is not None:
-            bar.close()
-        if own:
-            fmu.close()
-    return runs, ablations, made_by
+def _counted(future: Future, progress: Progress, stage: str) -> Future:
+    """``future``, counted as one unit of ``stage`` when it is done."""
+    future.add_done_callback(lambda _: progress.advance(stage))
+    return future
+
+
+def _submit_simulations(pool: Executor, config: ExperimentConfig, variants: list[ExperimentConfig], fmu_path: Path,
+                        progress: Progress) -> tuple[dict[str, Future], list[dict[str, Future]]]:
+    """Submit every distinct controller run: the main run's (name -> future) first, then each ablation's; a run
+    whose inputs equal one submitted before shares its future."""
+    submitted: dict[tuple[str, str], Future] = {}
+    todo: list[tuple[tuple[str, str], ExperimentConfig, ControllerSpec, bool]] = []
+
+    def plan(cfg: ExperimentConfig, analysed: bool) -> dict[str, tuple[str, str]]:
+        shared, keys = _shared_key(cfg), {}
+        for spec in cfg.controllers:
+            key = (shared, json.dumps({**spec.model_dump(mode="json"), "name": None}, sort_keys=True))
+            if key not in {k for k, *_ in todo}:
+                todo.append((key, cfg, spec, analysed))
+            keys[spec.name] = key
+        return keys
+
+    main_keys = plan(config, True)
+    variant_keys = [plan(variant, False) for variant in variants]
+    progress.stage("simulations", len(todo))
+    for key, cfg, spec, analysed in todo:
+        submitted[key] = _counted(pool.submit(simulate_task, fmu_path, cfg, spec, analysed), progress, "simulations")
+    return ({name: submitted[key] for name, key in main_keys.items()},
+            [{name: submitted[key] for name, key in keys.items()} for keys in variant_keys])
 
 
 def _summary(result: RunResult) -> str:
@@ -511,8 +581,9 @@ def cli_run(args: Any) -> int:
         return EXIT_BAD_INPUT
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     try:
-        result = run_experiment(config, out_dir, progress=sys.stderr.isatty() and not args.json, file=args.file,
-                                overrides=args.overrides or [])
+        with Progress(config.name, progress_mode(getattr(args, "quiet", False))) as progress:
+            result = run_experiment(config, out_dir, progress=progress, jobs=available_cores(), file=args.file,
+                                    overrides=args.overrides or [])
     except (NotOursError, PathNameError) as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

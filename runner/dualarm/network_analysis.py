@@ -40,7 +40,7 @@ import argparse
 import json
 import math
 import sys
-from typing import Any, Mapping, Sequence
+from typing import Any, Sequence
 
 import numpy as np
 from scipy.sparse.linalg import svds
@@ -139,20 +139,6 @@ def learned_variation(y: np.ndarray) -> float:
     """``RMS (y - mean over samples) / RMS y`` of outputs ``y`` (samples, m); 0 for a zero output."""
     size = math.sqrt(float(np.mean(y**2)))
     return math.sqrt(float(np.mean((y - y.mean(axis=0)) ** 2))) / size if size > 0 else 0.0
-
-
-def analyse_runs(config: ExperimentConfig, runs: Mapping[str, Any]) -> dict[str, dict]:
-    """:func:`analyse` of every network controller of a run: name -> figures (``runs``: name -> ControllerRun, with
-    the controller the run left)."""
-    out = {}
-    for spec in config.controllers:
-        run = runs.get(spec.name)
-        if run is None or not has_networks(spec):
-            continue
-        result = analyse(config, spec, run.header, run.data, getattr(run, "controller", None))
-        if result is not None:
-            out[spec.name] = result
-    return out
 
 
 def first_step(config: ExperimentConfig) -> tuple[Measurement, Reference]:

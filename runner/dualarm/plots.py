@@ -9,6 +9,7 @@ chattering signal and so does not change the picture.
 
 from __future__ import annotations
 
+import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import TYPE_CHECKING, Callable, Sequence
@@ -27,7 +28,8 @@ if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a r
 #: Largest number of points drawn per line (a min/max envelope above it).
 MAX_POINTS = 1500
 
-DPI = 90
+#: Resolution of every PNG, dots per inch (a paper's figures want 150 or more).
+DPI = 150
 #: Figure margins, inches (fixed margins draw about a third faster than a constrained layout).
 _MARGINS = {"left": 1.0, "right": 0.15, "top": 0.55, "bottom": 0.5}
 AXES = ("x", "y", "theta")
@@ -109,6 +111,21 @@ def _colour(data: PlotData, name: str) -> str:
     return f"C{list(data.runs).index(name) % 10}"
 
 
+#: Line styles of the controllers in config order (with :data:`WIDTHS`): curves that coincide stay visible.
+LINE_STYLES = ("-", (0, (5, 2)), (0, (1, 1.5)), (0, (6, 2, 1, 2)))
+#: Line width of each controller in config order, the first the widest, each drawn above the one before.
+WIDTHS = (2.4, 1.5, 1.0, 0.8)
+
+
+def controller_style(data: PlotData, name: str) -> dict:
+    """Colour, line style, width and z-order of controller ``name``'s lines: the first solid and widest, each next
+    one thinner, dashed or dotted and drawn above, so that a curve lying on another (Fig. 6's FTSMC under
+    NN-FTSMC) shows as a wide band with a thin broken line on it."""
+    k = list(data.runs).index(name)
+    return {"color": _colour(data, name), "linestyle": LINE_STYLES[k % len(LINE_STYLES)],
+            "linewidth": WIDTHS[min(k, len(WIDTHS) - 1)], "zorder": 2 + k}
+
+
 def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
     for name, t_end in data.diverged.items():
         ax.axvline(t_end, color=_colour(data, name), linestyle=":", linewidth=1.0,
@@ -139,6 +156,13 @@ def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
     return path
 
 
+def wrapped_title(fig: Figure, text: str, fontsize: float = 11.0) -> None:
+    """``fig.suptitle(text)`` broken into lines that fit the figure's width (taking a glyph as 0.55 em wide on
+    average, a little more than DejaVu Sans's), so that no title runs past the image's edges."""
+    chars = max(20, int(fig.get_figwidth() * 72 / (0.55 * fontsize)))
+    fig.suptitle("\n".join(textwrap.wrap(text, chars)), fontsize=fontsize)
+
+
 def _finish(fig: Figure, axes: np.ndarray, title: str) -> Figure:
     fig.suptitle(title)
     for ax in axes[-1]:
@@ -156,7 +180,7 @@ def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequenc
     for name, frame in data.runs.items():
         t, y = frame["t"].to_numpy(), columns(frame, signal, size)
         for k, ax in enumerate(axes.flat):
-            _line(ax, t, y[:, k], color=_colour(data, name), linewidth=1.0, label=name)
+            _line(ax, t, y[:, k], **controller_style(data, name), label=name)
     for k, ax in enumerate(axes.flat):
         ax.set_ylabel(f"{labels[k][0]} ({labels[k][1]})", fontsize="small")
         _mark_divergence(ax, data, label=k == 0)
@@ -197,8 +221,8 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     _line(top, first["t"].to_numpy(), first[f"z_d[{i + 1}]"].to_numpy(), label="reference", **_REFERENCE_STYLE)
     for name, frame in data.runs.items():
         t = frame["t"].to_numpy()
-        _line(top, t, frame[f"z[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
-        _line(bottom, t, frame[f"e[{i + 1}]"].to_numpy(), color=_colour(data, name), linewidth=1.0, label=name)
+        _line(top, t, frame[f"z[{i + 1}]"].to_numpy(), **controller_style(data, name), label=name)
+        _line(bottom, t, frame[f"e[{i + 1}]"].to_numpy(), **controller_style(data, name), label=name)
     for ax in (top, bottom):
         _mark_divergence(ax, data, label=ax is top)
     top.set_ylabel(f"${sym}$ ({unit})")
@@ -262,13 +286,13 @@ def plot_sliding(data: PlotData) -> Figure:
     fig, axes = _new_figure(3, 3, (10.0, 7.5))
     s0_units = ("m/s", "m/s", "rad/s")
     for name, frame in data.runs.items():
-        t, colour = frame["t"].to_numpy(), _colour(data, name)
+        t, style = frame["t"].to_numpy(), controller_style(data, name)
         if has_signal(frame, "s_0"):
             for k, ax in enumerate(axes[0]):
-                _line(ax, t, columns(frame, "s_0", 3)[:, k], color=colour, linewidth=1.0, label=name)
+                _line(ax, t, columns(frame, "s_0", 3)[:, k], **style, label=name)
         if has_signal(frame, "s"):
             for k, ax in enumerate(axes[1:].flat):
-                _line(ax, t, columns(frame, "s", 6)[:, k], color=colour, linewidth=1.0, label=name)
+                _line(ax, t, columns(frame, "s", 6)[:, k], **style, label=name)
     for k, ax in enumerate(axes[0]):
         ax.set_ylabel(f"$s_{{0,{k + 1}}}$ ({s0_units[k]})")
     for k, ax in enumerate(axes[1:].flat):
@@ -311,30 +335,20 @@ def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[
 
 
 def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str]:
-    """The file stems :func:`write_plots` would write for ``which``, in drawing order (nothing drawn)."""
+    """The file stems of the plots ``which`` asks for that the data supports, in drawing order (nothing drawn;
+    ``estimates`` gives one per controller with a network, ``paper_figures`` one only for a run compared with the
+    paper); :func:`write_plot` draws each."""
     return [stem for stem, _ in _figures(data, which)]
 
 
-def write_plots(data: PlotData, out_dir: Path, which: Sequence[str] = PLOT_NAMES, *,
-                inside: Path | None = None) -> dict[str, Path]:
-    """Draw the requested plots into ``out_dir`` (created) as PNG files (``inside``: the run folder holding
-    ``out_dir``; no link followed below it, :func:`dualarm.files.atomic_file`).
+def write_plot(data: PlotData, stem: str, out_dir: Path, *, inside: Path | None = None) -> Path:
+    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png``; returns the path
+    (``inside``: the run folder holding ``out_dir``; no link followed below it, :func:`dualarm.files.atomic_file`).
 
-    Parameters
-    ----------
-    data : PlotData
-    out_dir : directory for the PNG files.
-    which : names from :data:`PLOT_NAMES`; ``estimates`` gives one file per controller with a network,
-        ``paper_figures`` a file only for a run compared with the paper (``data.paper``).
-
-    Returns
-    -------
-    file stem -> path, in drawing order.
+    Raises
+    ------
+    KeyError
+        ``stem`` is not a plot the data supports.
     """
-    unknown = sorted(set(which) - set(PLOT_NAMES))
-    if unknown:
-        raise ValueError(f"unknown plot names {unknown}; known: {list(PLOT_NAMES)}")
-    written = {}
-    for stem, draw in _figures(data, which):
-        written[stem] = save_png(draw(), out_dir / f"{stem}.png", inside=inside)
-    return written
+    draw = dict(_figures(data, PLOT_NAMES))[stem]
+    return save_png(draw(), out_dir / f"{stem}.png", inside=inside)

@@ -13,6 +13,7 @@ import json
 import math
 import os
 import sys
+from concurrent.futures import Executor, Future
 from dataclasses import dataclass
 from importlib import metadata
 from pathlib import Path
@@ -28,7 +29,9 @@ from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
 from dualarm.printable import printable
-from dualarm.plots import PlotData, columns, planned_plots, write_plots
+from dualarm.plots import PlotData, columns, planned_plots, write_plot
+from dualarm.progress import Progress, progress_mode
+from dualarm.run_pool import InlineExecutor, available_cores, executor
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
@@ -104,8 +107,8 @@ def _read_structured(path: Path) -> dict:
     return data
 
 
-def load_run(run_dir: Path) -> RunRecord:
-    """Read a run directory.
+def load_run(run_dir: Path, runs: Mapping[str, pd.DataFrame] | None = None) -> RunRecord:
+    """Read a run directory (``runs``: its timeseries, already read and checked, e.g. by :func:`draw_figures`).
 
     Raises
     ------
@@ -127,7 +130,7 @@ def load_run(run_dir: Path) -> RunRecord:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
     period = (config.get("timing") or {}).get("control_period")
     step = _kept_stride(run_dir, config)
-    runs = {}
+    known, runs = dict(runs or {}), {}
     for name in names:
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
@@ -136,7 +139,8 @@ def load_run(run_dir: Path) -> RunRecord:
             continue
         if not path.is_file():
             raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
-        runs[name] = _read_timeseries(path, metrics["controllers"][name], period, step)
+        runs[name] = known[name] if name in known else _read_timeseries(path, metrics["controllers"][name], period,
+                                                                        step)
     return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
 
 
@@ -543,33 +547,50 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
 
 
 # ------------------------------------------------------------------------------ entry points
-def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
-    """Draw the plots and animation the config's ``outputs`` asks for, then write report.md.
+@dataclass
+class Figures:
+    """The plots and animation of a run folder, being drawn (:func:`draw_figures`).
 
-    Only files of ours are replaced or removed: a file at one of the paths to draw that the run
-    folder's manifest does not list, or that it lists but that changed since it was written (an
-    edited report.md), is refused (nothing drawn), and of the earlier plots and animation only those
-    the manifest lists, unchanged, are removed when the config no longer asks for them. ``plots/``
-    must be a folder, not a link. The manifest is rewritten last with what the folder now holds of
-    ours (the files not redrawn keep the size and hash recorded when they were written).
-
-    Parameters
+    Attributes
     ----------
-    run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
-    simulated : True when called by the simulation that wrote ``run_dir`` (``dualarm run``, a batch), False
-        when redrawn from saved files (``dualarm report``); report.md's first line says which.
+    record : the run folder's config, timeseries and paper roles (no metrics beyond the controllers')
+    params : the simulated plant's parameters
+    plots : file stem -> future of the PNG's path, in drawing order
+    animation : future of the GIF's path, or None if the config asks for none (or no timeseries was kept)
+    targets : the folder's files being written, relative (the plots, the animation and report.md)
+    stale : our earlier plots and animation, unchanged, that this config no longer asks for (removed by
+        :func:`write_report`)
+    """
 
-    Returns
-    -------
-    Path of report.md.
+    record: RunRecord
+    params: PlantParams
+    plots: dict[str, Future]
+    animation: Future | None
+    targets: set[str]
+    stale: set[str]
+
+
+def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None, pool: Executor | None = None,
+                 progress: Progress | None = None) -> Figures:
+    """Start drawing the plots and animation that ``outputs`` asks for, from the run folder's config.yaml and
+    timeseries (each figure one task of ``pool``; in this process without one).
+
+    ``controllers`` are the main controllers' metrics (status, t_end), read from metrics.json when not given
+    (a run writes its figures before its ablations end, and so before metrics.json). A file at one of the paths
+    to draw that the folder's manifest does not list, or lists but that changed since it was written (an edited
+    report.md), is refused before anything is drawn; ``plots/`` must be a folder, not a link. Every figure is
+    written ``inside`` the run folder (:mod:`dualarm.files`).
 
     Raises
     ------
     RunDirError
-        If ``run_dir`` is not a run directory, is damaged (a file missing or truncated, metrics.json
-        of the wrong shape: names the file and what is wrong) or holds a file of the user's at a path to draw.
+        As :func:`load_run` (a file missing or damaged), or a file of the user's at a path to draw.
     """
-    record = load_run(Path(run_dir))
+    run_dir = Path(run_dir)
+    if controllers is None:
+        record = load_run(run_dir)
+    else:
+        record = _partial_record(run_dir, controllers)
     outputs = _section(OutputsSection, record.config.get("outputs"), record)
     params = plant_params(record)
     ctrl = record.metrics["controllers"]
@@ -579,9 +600,9 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
     gif = record.run_dir / "animation.gif"
-    which = outputs.plots if record.runs else ()          # outputs.timeseries: none leaves nothing to draw
+    stems = planned_plots(data, outputs.plots) if record.runs else []   # outputs.timeseries: none: nothing to draw
     animate = outputs.animation and bool(record.runs)
-    targets = [plot_dir / f"{stem}.png" for stem in planned_plots(data, which)]
+    targets = [plot_dir / f"{stem}.png" for stem in stems]
     targets += [record.run_dir / "report.md"] + ([gif] if animate else [])
     if os.path.lexists(plot_dir) and (plot_dir.is_symlink() or not plot_dir.is_dir()):
         raise RunDirError(f"{record.run_dir}: plots is a symbolic link or not a folder; dualarm draws only into "
@@ -597,20 +618,86 @@ def write_report(run_dir: Path, *, simulated: bool = False) -> Path:
     if changed:
         raise RunDirError(f"{record.run_dir}: {', '.join(changed)} changed since dualarm wrote it; nothing was "
                           "redrawn (your edits are kept: move the file away first)")
-    plots = write_plots(data, plot_dir, which, inside=record.run_dir) if which else {}
-    drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *targets]}
-    for name in sorted(stale - drawn):
-        (record.run_dir / name).unlink(missing_ok=True)
-    if animate:
-        from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
+    pool = pool if pool is not None else InlineExecutor()
+    progress = progress if progress is not None else Progress(data.experiment)
+    animation = None
+    if animate:   # the longest task first
+        progress.stage("animation", 1)
+        animation = pool.submit(_write_animation, record.runs, params, gif, data.experiment, record.run_dir)
+        animation.add_done_callback(lambda _: progress.advance("animation"))
+    progress.stage("plots", len(stems))
+    plots = {}
+    for stem in stems:
+        plots[stem] = pool.submit(write_plot, data, stem, plot_dir, inside=record.run_dir)
+        plots[stem].add_done_callback(lambda _: progress.advance("plots"))
+    return Figures(record, params, plots, animation, names, stale)
 
-        write_animation(record.runs, params, gif, title=data.experiment, inside=record.run_dir)
-    text = render_markdown(record, params, plots, gif if animate else None, simulated=simulated)
+
+def _write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Path, title: str,
+                     inside: Path) -> Path:
+    from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
+
+    return write_animation(runs, params, path, title=title, inside=inside)
+
+
+def _partial_record(run_dir: Path, controllers: Mapping[str, Mapping]) -> RunRecord:
+    """The run folder's config and timeseries, with ``controllers`` standing in for metrics.json."""
+    config = _read_structured(run_dir / "config.yaml")
+    period = (config.get("timing") or {}).get("control_period")
+    step = _kept_stride(run_dir, config)
+    names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
+    runs = {} if step is None else {
+        name: _read_timeseries(run_dir / "timeseries" / f"{name}.csv", controllers[name], period, step)
+        for name in names}
+    return RunRecord(run_dir, config, {}, {"controllers": dict(controllers)}, runs, _paper_roles(run_dir, config))
+
+
+def write_report(run_dir: Path, *, simulated: bool = False, figures: Figures | None = None,
+                 pool: Executor | None = None, progress: Progress | None = None) -> Path:
+    """Draw the plots and animation the config's ``outputs`` asks for (or wait for ``figures``, started by
+    :func:`draw_figures`), then write report.md.
+
+    Only files of ours are replaced or removed: a file at one of the paths to draw that the run
+    folder's manifest does not list, or that it lists but that changed since it was written (an
+    edited report.md), is refused (nothing drawn), and of the earlier plots and animation only those
+    the manifest lists, unchanged, are removed when the config no longer asks for them. ``plots/``
+    must be a folder, not a link. The manifest is rewritten last with what the folder now holds of
+    ours (the files not redrawn keep the size and hash recorded when they were written).
+
+    Parameters
+    ----------
+    run_dir : a run directory (config.yaml, versions.json, metrics.json, timeseries/<controller>.csv).
+    simulated : True when called by the simulation that wrote ``run_dir`` (``dualarm run``, a batch), False
+        when redrawn from saved files (``dualarm report``); report.md's first line says which.
+    figures : the figures already being drawn (``dualarm run`` starts them before the ablations end)
+    pool : where to draw them otherwise (default: this process)
+    progress : the job's progress (stages "plots", "animation", "report")
+
+    Returns
+    -------
+    Path of report.md.
+
+    Raises
+    ------
+    RunDirError
+        If ``run_dir`` is not a run directory, is damaged (a file missing or truncated, metrics.json
+        of the wrong shape: names the file and what is wrong) or holds a file of the user's at a path to draw.
+    """
+    figures = figures if figures is not None else draw_figures(Path(run_dir), None, pool, progress)
+    record = load_run(Path(run_dir), runs=figures.record.runs)
+    progress = progress if progress is not None else Progress(str(record.config.get("name", record.run_dir.name)))
+    plots = {stem: future.result() for stem, future in figures.plots.items()}
+    gif = figures.animation.result() if figures.animation is not None else None
+    progress.stage("report", 1)
+    for name in sorted(figures.stale):
+        (record.run_dir / name).unlink(missing_ok=True)
+    text = render_markdown(record, figures.params, plots, gif, simulated=simulated)
     path = write_text(record.run_dir / "report.md", text, inside=record.run_dir)
     present = files_under(record.run_dir)
     kept = {name: entry for name, entry in (manifest_entries(record.run_dir) or {}).items()
-            if name in present and name not in drawn}
-    write_manifest(record.run_dir, drawn & present, keep=kept)
+            if name in present and name not in figures.targets}
+    write_manifest(record.run_dir, figures.targets & present, keep=kept)
+    progress.advance("report")
     return path
 
 
@@ -625,8 +712,9 @@ def cli_report(args: Any) -> int:
         run_dir = run_dir.resolve()      # "report ." : the folder by its own name (its lock sits beside it)
     try:
         check_name(run_dir, "report")
-        with run_dir_lock(run_dir):
-            path = write_report(run_dir)
+        with run_dir_lock(run_dir), executor(available_cores()) as pool, \
+                Progress(run_dir.name, progress_mode(getattr(args, "quiet", False))) as progress:
+            path = write_report(run_dir, pool=pool, progress=progress)
     except (RunDirError, NotOursError, PathNameError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT

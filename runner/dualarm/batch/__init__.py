@@ -137,9 +137,11 @@ def _batch(args: argparse.Namespace, out: Path, lock_later: contextlib.ExitStack
         if todo:
             executor.start(min(executor.size, len(todo)))   # workers load the FMU while this process goes on
 
+    from dualarm.progress import Progress, progress_mode
+
     try:
-        result = run_batch(planned, out, executor, sha, force=args.force,
-                           progress=not args.json and sys.stderr.isatty())
+        with Progress("batch", progress_mode(getattr(args, "quiet", False))) as progress:
+            result = run_batch(planned, out, executor, sha, force=args.force, progress=progress)
     except KeyboardInterrupt as stop:
         counts = batch_counts(planned, out, sha, todo)
         print(f"{'terminated' if isinstance(stop, Terminated) else 'interrupted'}: " + counts.line(), file=sys.stderr)

@@ -3,7 +3,7 @@
 Layout of a batch directory ``DIR``::
 
     DIR/runs/<run id>/          one run, the files of a single ``dualarm run`` plus batch.json
-    DIR/summary.csv, summary.md, plots/
+    DIR/summary.csv, cells.csv, summary.md, plots/
 
 The run id is the first 16 hex digits of ``sha256(canonical JSON of the resolved config + "\\n" +
 FMU source sha256)``, followed by ``"\\n" + the controllers' code sha256`` when the config names a
@@ -87,17 +87,19 @@ def pack_dir(path: Path) -> bytes:
 
 
 #: What a batch writes at the top of its folder (summary.write_summary, RunStore).
-BATCH_ENTRIES = frozenset({"runs", "summary.csv", "summary.md", "plots", MANIFEST})
+BATCH_ENTRIES = frozenset({"runs", "summary.csv", "cells.csv", "summary.md", "plots", MANIFEST})
 _RUN_FOLDER = re.compile(f"[0-9a-f]{{{RUN_ID_DIGITS}}}")
 _RUN_TEMPORARY = re.compile(f"\\.[0-9a-f]{{{RUN_ID_DIGITS}}}\\.((tmp|old)-[0-9a-f]+|lock)")
-_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|summary\.md|manifest\.json)\.(tmp|lock)-[0-9a-f]+|\.(runs|plots)\.lock")
+_OUR_TEMPORARY = re.compile(r"\.(runs|summary\.csv|cells\.csv|summary\.md|manifest\.json)\.(tmp|lock)-[0-9a-f]+"
+                            r"|\.(runs|plots)\.lock")
 
 
 def foreign_entries(root: Path) -> list[str]:
     """Names at the top of ``root`` that a batch did not write (empty if ``root`` is absent or ours).
 
-    A batch folder holds ``runs/``, ``summary.csv``, ``summary.md`` and ``plots/`` only (and, after a
-    killed batch, its temporary files): anything else is the user's, and a batch refuses to write there.
+    A batch folder holds ``runs/``, ``summary.csv``, ``cells.csv``, ``summary.md``, ``plots/`` and its
+    ``manifest.json`` only (and, after a killed batch, its temporary files): anything else is the user's, and a
+    batch refuses to write there.
     """
     try:
         names = sorted(p.name for p in Path(root).iterdir())
