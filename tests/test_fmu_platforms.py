@@ -36,6 +36,9 @@ from dualarm.cli import main
 from dualarm_fmu import cross_build, native_build
 from dualarm_fmu.build import NATIVE_SOURCES, build_fmu, build_info, fmu_problem, fmu_sha256
 
+#: Minutes of cold zig builds, wine and qemu: run with `pytest -m slow` (pyproject.toml).
+pytestmark = pytest.mark.slow
+
 pytest.importorskip("ziglang", reason="cross-building needs zig: pip install 'dualarm[cross]'")
 
 ALL = cross_build.parse_platforms("all")
