@@ -67,3 +67,19 @@ def test_step_and_read_after_close_raise_instead_of_calling_the_library(any_fmu)
     with pytest.raises(FMUError, match="(?s)fmi2GetReal failed with status 3.*instance is closed"):
         fmu.read()
     fmu.close()                                            # closing twice is harmless
+
+
+@pytest.mark.parametrize("fixture", ["fmu_path", "fmu3_path"])
+def test_steps_log_nothing_and_refusals_still_log(request, holding_torque, fixture):
+    """The per-call debug log (logCalls, which loggingOn switches on) stays off: it would call back into Python
+    on every call and grow ``messages`` by three lines a step for the whole of a run (or a batch's FMU)."""
+    with PlantFMU(request.getfixturevalue(fixture)) as fmu:
+        fmu.initialize()
+        first = len(fmu.messages)
+        for k in range(STEPS):
+            fmu.step(k * H, H, *_inputs(k, holding_torque))
+            fmu.read()
+        assert fmu.messages[first:] == []
+        with pytest.raises(FMUError) as info:
+            fmu.step(STEPS * H, H, np.full(6, np.nan), np.zeros(6))
+        assert any("NonFiniteError" in m for m in info.value.messages), info.value.messages

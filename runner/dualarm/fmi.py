@@ -197,6 +197,10 @@ class PlantFMU:
                 self._callbacks.allocateMemory = fmi2CallbackAllocateMemoryTYPE(calloc)
                 self._callbacks.freeMemory = fmi2CallbackFreeMemoryTYPE(free)
                 fmu.instantiate(callbacks=self._callbacks, loggingOn=True)
+            # every category but the per-call debug log: logCalls, on with loggingOn, would call back into
+            # Python three times a step (doubling the step's cost) and grow ``messages`` by three lines a step
+            if "logCalls" in {getattr(c, "name", c) for c in md.logCategories}:
+                fmu.setDebugLogging(False, ["logCalls"])
         except Exception:
             fmu.freeLibrary()
             raise
