@@ -163,10 +163,10 @@ def build_parser() -> argparse.ArgumentParser:
                         "and model exchange")
 
     p = add("bench")
-    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation"],
+    p.add_argument("target", choices=["plant", "controllers", "batch", "loop", "stability", "oscillation", "figures"],
                    help="what to measure: plant (the FMU's step), controllers, batch (parallel speed-up), loop "
                         "(closed-loop speed), stability (the predictor against simulation), oscillation (the "
-                        "torque check on its labelled set)")
+                        "torque check on its labelled set), figures (CPU per report figure of paper_table1)")
     p.add_argument("--json", action="store_true", help="print one JSON line")
 
     p = add("run")

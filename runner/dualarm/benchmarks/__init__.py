@@ -1,4 +1,4 @@
-"""``dualarm bench plant|controllers|batch|loop|stability|oscillation [--json]``: each target is ``dualarm.benchmarks.<target>.measure() -> dict``.
+"""``dualarm bench plant|controllers|batch|loop|stability|oscillation|figures [--json]``: each target is ``dualarm.benchmarks.<target>.measure() -> dict``.
 
 Hot paths are measured here and printed, never asserted in tests.
 """
