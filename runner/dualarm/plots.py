@@ -132,27 +132,98 @@ def _mark_divergence(ax: Axes, data: PlotData, *, label: bool = False) -> None:
                    label=f"{name} diverged (t = {t_end:.4g} s)" if label else None)
 
 
-def _new_figure(rows: int, cols: int, size: tuple[float, float],
-                height_ratios: Sequence[float] | None = None) -> tuple[Figure, np.ndarray]:
-    """A figure of size ``size`` (inches) with a (rows, cols) grid of axes sharing x, on an Agg canvas."""
+@dataclass(frozen=True)
+class Layout:
+    """A figure's grid: (rows, cols) axes sharing x, ``size`` (width, height) inches, ``height_ratios`` of the rows."""
+
+    rows: int
+    cols: int
+    size: tuple[float, float]
+    height_ratios: tuple[float, ...] | None = None
+
+
+def _new_figure(layout: Layout) -> tuple[Figure, np.ndarray]:
+    """A figure of ``layout`` on an Agg canvas; the axes as a (rows, cols) array."""
     from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
 
-    w, h = size
-    fig = Figure(figsize=size, dpi=DPI)
+    w, h = layout.size
+    fig = Figure(figsize=layout.size, dpi=DPI)
     FigureCanvasAgg(fig)
     fig.subplots_adjust(left=_MARGINS["left"] / w, right=1 - _MARGINS["right"] / w,
                         bottom=_MARGINS["bottom"] / h, top=1 - _MARGINS["top"] / h,
-                        wspace=0.55 if cols > 1 else 0.2, hspace=0.25)
-    axes = fig.subplots(rows, cols, sharex=True, squeeze=False, height_ratios=height_ratios)
+                        wspace=0.55 if layout.cols > 1 else 0.2, hspace=0.25)
+    axes = fig.subplots(layout.rows, layout.cols, sharex=True, squeeze=False, height_ratios=layout.height_ratios)
     return fig, axes
+
+
+def _wipe(fig: Figure, axes: np.ndarray) -> None:
+    """Take off everything a plot function drew on a figure of :func:`_new_figure`, leaving it as new: lines,
+    texts, patches, collections, legends, axis labels (and their font size), the title; limits autoscaled."""
+    from matplotlib import rcParams
+
+    for ax in axes.flat:
+        for artist in (*ax.lines, *ax.texts, *ax.patches, *ax.collections):
+            artist.remove()
+        if ax.get_legend() is not None:
+            ax.get_legend().remove()
+        for label in (ax.xaxis.label, ax.yaxis.label):
+            label.set_text("")
+            label.set_fontsize(rcParams["axes.labelsize"])
+        ax.relim()
+        ax.set_autoscale_on(True)
+        ax.autoscale_view()
+    if fig._suptitle is not None:
+        fig._suptitle.set_text("")
+
+
+class Sheets:
+    """Figures by :class:`Layout`, each handed out again, wiped (:func:`_wipe`), for the next plot of its layout:
+    the axes and their ticks, the costliest part of a figure to make, are made once (the PNGs are the same as
+    from a new figure; tests/test_report.py holds them to it). A plot must be saved before the next is drawn."""
+
+    def __init__(self) -> None:
+        self._made: dict[Layout, tuple[Figure, np.ndarray]] = {}
+
+    def figure(self, layout: Layout) -> tuple[Figure, np.ndarray]:
+        """A blank figure of ``layout`` and its (rows, cols) axes."""
+        if layout in self._made:
+            _wipe(*self._made[layout])
+        else:
+            self._made[layout] = _new_figure(layout)
+        return self._made[layout]
+
+
+#: zlib level of the PNGs: 3 encodes in about half the CPU time of Pillow's default 6; with the alpha channel
+#: left out (every figure is opaque) the files stay about the size that level 6 gave with it.
+PNG_COMPRESS_LEVEL = 3
 
 
 def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
     """Write a figure to ``path`` atomically (:func:`dualarm.files.atomic_file`: an exclusive temporary,
-    then rename; ``inside`` the folder of ours holding it, no link followed below it)."""
+    then rename; ``inside`` the folder of ours holding it, no link followed below it), at :data:`DPI`.
+
+    The figure is drawn once on its Agg canvas and its pixels written as an 8-bit RGB PNG (an opaque figure's
+    alpha is 255 everywhere, so nothing is lost) at :data:`PNG_COMPRESS_LEVEL`.
+
+    Raises
+    ------
+    ValueError
+        If the figure is not opaque (a transparent face colour) or not at :data:`DPI`.
+    """
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
+    from PIL import Image
+
+    if fig.get_dpi() != DPI:
+        raise ValueError(f"save_png draws at {DPI} dpi, the figure is at {fig.get_dpi()}")
+    canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
+    canvas.draw()
+    rgba = np.asarray(canvas.buffer_rgba())
+    if not np.all(rgba[:, :, 3] == 255):
+        raise ValueError("save_png writes opaque figures only (alpha below 255 found)")
+    image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1).convert("RGB")
     with atomic_file(path, inside=inside) as handle:
-        fig.savefig(handle, format="png", dpi=DPI, metadata={"Software": None})
+        image.save(handle, format="PNG", compress_level=PNG_COMPRESS_LEVEL, dpi=(DPI, DPI))
     return path
 
 
@@ -172,11 +243,24 @@ def _finish(fig: Figure, axes: np.ndarray, title: str) -> Figure:
     return fig
 
 
-def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequence[tuple[str, str]],
-                         title: str, rows: int) -> Figure:
-    """A (rows x size/rows) grid of one vector signal, one line per controller."""
+def grid_layout(size: int, rows: int) -> Layout:
+    """The layout of a (rows x size/rows) grid of one vector signal of ``size`` components."""
     cols = size // rows
-    fig, axes = _new_figure(rows, cols, (max(8.0, 3.3 * cols), 2.3 * rows + 0.6))
+    return Layout(rows, cols, (max(8.0, 3.3 * cols), 2.3 * rows + 0.6))
+
+
+#: Layouts of the figures: Fig. 2, Figs. 3-5, Fig. 6, the per-joint and per-wrench grids, the 3 x 3 grids.
+DISTURBANCE_LAYOUT = Layout(2, 1, (8.0, 5.0))
+TRACKING_LAYOUT = Layout(2, 1, (8.0, 5.5), (3.0, 2.0))
+WRENCH_LAYOUT = grid_layout(3, 3)
+JOINT_LAYOUT = grid_layout(6, 2)
+NINE_LAYOUT = Layout(3, 3, (10.0, 7.5))
+
+
+def _per_controller_grid(data: PlotData, signal: str, size: int, labels: Sequence[tuple[str, str]],
+                         title: str, rows: int, sheets: Sheets) -> Figure:
+    """A (rows x size/rows) grid of one vector signal, one line per controller."""
+    fig, axes = sheets.figure(grid_layout(size, rows))
     for name, frame in data.runs.items():
         t, y = frame["t"].to_numpy(), columns(frame, signal, size)
         for k, ax in enumerate(axes.flat):
@@ -196,11 +280,11 @@ def _wrench_labels(symbol: str, sub: str = "") -> list[tuple[str, str]]:
     return [(f"${symbol}_{{{sub}{arm}}}$ {comp}", unit) for arm in (1, 2) for comp, unit in _WRENCH]
 
 
-def plot_disturbance(data: PlotData) -> Figure:
+def plot_disturbance(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Fig. 2: the disturbance torques tau_d applied to each arm's joints (the first controller's record)."""
     name, frame = next(iter(data.runs.items()))
     t, tau_d = frame["t"].to_numpy(), columns(frame, "tau_d", 6)
-    fig, axes = _new_figure(2, 1, (8.0, 5.0))
+    fig, axes = (sheets or Sheets()).figure(DISTURBANCE_LAYOUT)
     for arm, ax in enumerate(axes[:, 0]):
         for joint in range(3):
             _line(ax, t, tau_d[:, 3 * arm + joint], color=f"C{joint}", linewidth=1.0,
@@ -210,12 +294,12 @@ def plot_disturbance(data: PlotData) -> Figure:
     return _finish(fig, axes, f"{data.experiment}: {data.figure(2)}external disturbances (as applied to {name})")
 
 
-def plot_tracking(data: PlotData, axis: str) -> Figure:
+def plot_tracking(data: PlotData, axis: str, sheets: Sheets | None = None) -> Figure:
     """Figs. 3-5: object coordinate ``axis`` (x, y or theta) of every controller against the reference,
     with the tracking error e = z_d - z below."""
     i = AXES.index(axis)
     unit, sym = _AXIS_UNITS[axis], _AXIS_SYMBOL[axis]
-    fig, axes = _new_figure(2, 1, (8.0, 5.5), height_ratios=(3, 2))
+    fig, axes = (sheets or Sheets()).figure(TRACKING_LAYOUT)
     top, bottom = axes[:, 0]
     first = next(iter(data.runs.values()))
     _line(top, first["t"].to_numpy(), first[f"z_d[{i + 1}]"].to_numpy(), label="reference", **_REFERENCE_STYLE)
@@ -231,38 +315,38 @@ def plot_tracking(data: PlotData, axis: str) -> Figure:
     return _finish(fig, axes, f"{data.experiment}: {data.figure(_FIG_NUMBER[axis])}object {axis} and tracking error")
 
 
-def plot_object_wrench(data: PlotData) -> Figure:
+def plot_object_wrench(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Fig. 6: the total wrench F_z = E F at the object centre."""
     labels = [(f"$F_{{z}}$ {comp}", unit) for comp, unit in _WRENCH]
     return _per_controller_grid(data, "Fz", 3, labels, f"{data.experiment}: {data.figure(6)}total forces and moment "
-                                "at the object centre", rows=3)
+                                "at the object centre", 3, sheets or Sheets())
 
 
-def plot_torques(data: PlotData) -> Figure:
+def plot_torques(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Joint torques tau per arm and joint."""
     return _per_controller_grid(data, "tau", 6, _joint_labels(r"\tau", "N m"),
-                                f"{data.experiment}: joint torques", rows=2)
+                                f"{data.experiment}: joint torques", 2, sheets or Sheets())
 
 
-def plot_contact_forces(data: PlotData) -> Figure:
+def plot_contact_forces(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Contact wrenches F_i that each hand exerts on the object."""
     return _per_controller_grid(data, "F", 6, _wrench_labels("F"),
-                                f"{data.experiment}: contact wrenches on the object", rows=2)
+                                f"{data.experiment}: contact wrenches on the object", 2, sheets or Sheets())
 
 
-def plot_internal_forces(data: PlotData) -> Figure:
+def plot_internal_forces(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Internal (squeeze) wrenches F_int = (I - E^+ E) F."""
     return _per_controller_grid(data, "F_int", 6, _wrench_labels("F", "int,"),
-                                f"{data.experiment}: internal wrenches $(I - E^+E)F$", rows=2)
+                                f"{data.experiment}: internal wrenches $(I - E^+E)F$", 2, sheets or Sheets())
 
 
-def plot_estimates(data: PlotData, name: str) -> Figure:
+def plot_estimates(data: PlotData, name: str, sheets: Sheets | None = None) -> Figure:
     """One network controller's (one with a ``Dhat`` signal) estimates: Dhat against the true disturbance tau_d per joint
     (rows 1-2; Dhat also carries the model error, so it need not equal tau_d), and the network's
     object wrench Fz_d against the measured F_z (row 3)."""
     frame = data.runs[name]
     t = frame["t"].to_numpy()
-    fig, axes = _new_figure(3, 3, (10.0, 7.5))
+    fig, axes = (sheets or Sheets()).figure(NINE_LAYOUT)
     colour = _colour(data, name)
     if has_signal(frame, "Dhat"):
         dhat, tau_d = columns(frame, "Dhat", 6), columns(frame, "tau_d", 6)
@@ -281,9 +365,9 @@ def plot_estimates(data: PlotData, name: str) -> Figure:
     return _finish(fig, axes, f"{data.experiment}: {name} network estimates")
 
 
-def plot_sliding(data: PlotData) -> Figure:
+def plot_sliding(data: PlotData, sheets: Sheets | None = None) -> Figure:
     """Sliding variables: s_0 = dz - dz_r (row 1) and s = A s_0 per joint (rows 2-3)."""
-    fig, axes = _new_figure(3, 3, (10.0, 7.5))
+    fig, axes = (sheets or Sheets()).figure(NINE_LAYOUT)
     s0_units = ("m/s", "m/s", "rad/s")
     for name, frame in data.runs.items():
         t, style = frame["t"].to_numpy(), controller_style(data, name)
@@ -303,52 +387,82 @@ def plot_sliding(data: PlotData) -> Figure:
     return _finish(fig, axes, f"{data.experiment}: sliding variables")
 
 
-def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Callable[[], Figure]]]:
-    """(file stem, drawing function) for every requested plot that the data can support."""
-    out: list[tuple[str, Callable[[], Figure]]] = []
+_Draw = Callable[[Sheets], "Figure"]
+
+
+def _figures(data: PlotData, which: Sequence[str]) -> list[tuple[str, Layout | None, _Draw]]:
+    """(file stem, layout, drawing function) for every requested plot that the data can support; the layout
+    None for a figure of its own (the paper's page)."""
+    out: list[tuple[str, Layout | None, _Draw]] = []
     for plot in PLOT_NAMES:
         if plot not in which:
             continue
         if plot == "disturbance":
-            out.append(("fig2_disturbance", lambda: plot_disturbance(data)))
+            out.append(("fig2_disturbance", DISTURBANCE_LAYOUT, lambda s: plot_disturbance(data, s)))
         elif plot in AXES:
-            out.append((f"fig{_FIG_NUMBER[plot]}_{plot}", lambda a=plot: plot_tracking(data, a)))
+            out.append((f"fig{_FIG_NUMBER[plot]}_{plot}", TRACKING_LAYOUT,
+                        lambda s, a=plot: plot_tracking(data, a, s)))
         elif plot == "object_wrench":
-            out.append(("fig6_object_wrench", lambda: plot_object_wrench(data)))
+            out.append(("fig6_object_wrench", WRENCH_LAYOUT, lambda s: plot_object_wrench(data, s)))
         elif plot == "torques":
-            out.append(("joint_torques", lambda: plot_torques(data)))
+            out.append(("joint_torques", JOINT_LAYOUT, lambda s: plot_torques(data, s)))
         elif plot == "contact_forces":
-            out.append(("contact_forces", lambda: plot_contact_forces(data)))
+            out.append(("contact_forces", JOINT_LAYOUT, lambda s: plot_contact_forces(data, s)))
         elif plot == "internal_forces":
-            out.append(("internal_forces", lambda: plot_internal_forces(data)))
+            out.append(("internal_forces", JOINT_LAYOUT, lambda s: plot_internal_forces(data, s)))
         elif plot == "estimates":
             for name, frame in data.runs.items():
                 if has_signal(frame, "Dhat"):
-                    out.append((f"estimates_{name}", lambda n=name: plot_estimates(data, n)))
+                    out.append((f"estimates_{name}", NINE_LAYOUT, lambda s, n=name: plot_estimates(data, n, s)))
         elif plot == "sliding":
             if any(has_signal(f, "s_0") or has_signal(f, "s") for f in data.runs.values()):
-                out.append(("sliding_variables", lambda: plot_sliding(data)))
+                out.append(("sliding_variables", NINE_LAYOUT, lambda s: plot_sliding(data, s)))
         elif plot == "paper_figures" and data.paper:
             from dualarm.paper_figures import plot_paper_figures
-            out.append(("paper_figs2-5", lambda: plot_paper_figures(data)))
+            out.append(("paper_figs2-5", None, lambda s: plot_paper_figures(data)))
     return out
 
 
 def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str]:
     """The file stems of the plots ``which`` asks for that the data supports, in drawing order (nothing drawn;
     ``estimates`` gives one per controller with a network, ``paper_figures`` one only for a run compared with the
-    paper); :func:`write_plot` draws each."""
-    return [stem for stem, _ in _figures(data, which)]
+    paper); :func:`write_plots` draws them."""
+    return [stem for stem, _, _ in _figures(data, which)]
+
+
+def plot_groups(data: PlotData, stems: Sequence[str]) -> list[list[str]]:
+    """``stems`` (of :func:`planned_plots`) in groups of one layout, each group in drawing order, the groups in
+    the order of their first plot: the plots to draw on one figure, one after the other (:func:`write_plots`)."""
+    layout = {stem: lay for stem, lay, _ in _figures(data, PLOT_NAMES)}
+    groups: dict[object, list[str]] = {}
+    for stem in stems:
+        groups.setdefault(layout[stem] if layout[stem] is not None else stem, []).append(stem)
+    return list(groups.values())
+
+
+def write_plots(data: PlotData, stems: Sequence[str], out_dir: Path, *, inside: Path | None = None) -> list[Path]:
+    """Draw the plots ``stems`` (of :func:`planned_plots`) into ``out_dir/<stem>.png``, in this order, those of one
+    layout on one figure (:class:`Sheets`); returns their paths (``inside``: the run folder holding ``out_dir``; no
+    link followed below it, :func:`dualarm.files.atomic_file`).
+
+    Raises
+    ------
+    KeyError
+        A stem is not a plot the data supports (nothing drawn).
+    """
+    known = {stem: draw for stem, _, draw in _figures(data, PLOT_NAMES)}
+    draws = [known[stem] for stem in stems]
+    sheets = Sheets()
+    return [save_png(draw(sheets), out_dir / f"{stem}.png", inside=inside) for stem, draw in zip(stems, draws)]
 
 
 def write_plot(data: PlotData, stem: str, out_dir: Path, *, inside: Path | None = None) -> Path:
-    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png``; returns the path
-    (``inside``: the run folder holding ``out_dir``; no link followed below it, :func:`dualarm.files.atomic_file`).
+    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png`` on a figure of its own;
+    returns the path (as :func:`write_plots`).
 
     Raises
     ------
     KeyError
         ``stem`` is not a plot the data supports.
     """
-    draw = dict(_figures(data, PLOT_NAMES))[stem]
-    return save_png(draw(), out_dir / f"{stem}.png", inside=inside)
+    return write_plots(data, [stem], out_dir, inside=inside)[0]

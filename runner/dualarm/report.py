@@ -29,7 +29,7 @@ from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
 from dualarm.printable import printable
-from dualarm.plots import PlotData, columns, planned_plots, write_plot
+from dualarm.plots import PlotData, columns, planned_plots, plot_groups, write_plots
 from dualarm.progress import Progress, progress_mode
 from dualarm.run_pool import InlineExecutor, available_cores, executor
 from dualarm.metrics_file import read_metrics
@@ -555,7 +555,8 @@ class Figures:
     ----------
     record : the run folder's config, timeseries and paper roles (no metrics beyond the controllers')
     params : the simulated plant's parameters
-    plots : file stem -> future of the PNG's path, in drawing order
+    plots : the file stems of one drawing task (plots of one layout, :func:`dualarm.plots.plot_groups`) -> future of
+        their PNGs' paths, in drawing order
     animation : future of the GIF's path, or None if the config asks for none (or no timeseries was kept)
     targets : the folder's files being written, relative (the plots, the animation and report.md)
     stale : our earlier plots and animation, unchanged, that this config no longer asks for (removed by
@@ -564,7 +565,7 @@ class Figures:
 
     record: RunRecord
     params: PlantParams
-    plots: dict[str, Future]
+    plots: dict[tuple[str, ...], Future]
     animation: Future | None
     targets: set[str]
     stale: set[str]
@@ -573,7 +574,7 @@ class Figures:
 def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None, pool: Executor | None = None,
                  progress: Progress | None = None) -> Figures:
     """Start drawing the plots and animation that ``outputs`` asks for, from the run folder's config.yaml and
-    timeseries (each figure one task of ``pool``; in this process without one).
+    timeseries (the plots of one layout one task of ``pool``, the GIF another; in this process without one).
 
     ``controllers`` are the main controllers' metrics (status, t_end), read from metrics.json when not given
     (a run writes its figures before its ablations end, and so before metrics.json). A file at one of the paths
@@ -627,9 +628,9 @@ def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None
         animation.add_done_callback(lambda _: progress.advance("animation"))
     progress.stage("plots", len(stems))
     plots = {}
-    for stem in stems:
-        plots[stem] = pool.submit(write_plot, data, stem, plot_dir, inside=record.run_dir)
-        plots[stem].add_done_callback(lambda _: progress.advance("plots"))
+    for group in plot_groups(data, stems):   # one task per layout: its plots drawn on one figure
+        plots[tuple(group)] = pool.submit(write_plots, data, group, plot_dir, inside=record.run_dir)
+        plots[tuple(group)].add_done_callback(lambda _, n=len(group): progress.advance("plots", n))
     return Figures(record, params, plots, animation, names, stale)
 
 
@@ -686,7 +687,7 @@ def write_report(run_dir: Path, *, simulated: bool = False, figures: Figures | N
     figures = figures if figures is not None else draw_figures(Path(run_dir), None, pool, progress)
     record = load_run(Path(run_dir), runs=figures.record.runs)
     progress = progress if progress is not None else Progress(str(record.config.get("name", record.run_dir.name)))
-    plots = {stem: future.result() for stem, future in figures.plots.items()}
+    plots = {stem: path for group, future in figures.plots.items() for stem, path in zip(group, future.result())}
     gif = figures.animation.result() if figures.animation is not None else None
     progress.stage("report", 1)
     for name in sorted(figures.stale):
