@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from dualarm_plant import Grasp, PlanarArms, PlantParams
 
 from .files import atomic_file
-from .plots import columns
+from .plots import TITLE_AT_TOP, columns
 
 #: Frames per simulated second, and the most frames in one GIF (longer runs are sampled sparser).
 FPS = 15
@@ -116,7 +116,7 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
         ax.set_aspect("equal")
         ax.set_xlim(lo[0] - pad, hi[0] + pad)
         ax.set_ylim(lo[1] - pad, hi[1] + pad)
-        ax.set_title(name, fontsize=FONT["panel"])
+        ax.set_title(name, fontsize=FONT["panel"], **TITLE_AT_TOP)
         ax.set_xlabel("x (m)", fontsize=FONT["label"])
         ax.set_ylabel("y (m)", fontsize=FONT["label"])
         ax.tick_params(labelsize=FONT["ticks"])
@@ -147,7 +147,8 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
             clock.set_text(f"t = {t_rows[f]:.2f} s")
             for artist in (trace, *arm_lines, box, grips, clock):
                 ax.draw_artist(artist)
-        images.append(Image.fromarray(np.asarray(fig.canvas.buffer_rgba())[:, :, :3].copy()))
+        rgba = fig.canvas.buffer_rgba()
+        images.append(Image.frombuffer("RGBA", rgba.shape[1::-1], rgba, "raw", "RGBA", 0, 1).convert("RGB"))
     images = _shared_palette(images)
     with atomic_file(path, inside=inside) as handle:
         images[0].save(handle, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps),

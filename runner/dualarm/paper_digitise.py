@@ -143,7 +143,11 @@ def write_csv(samples: list[tuple[str, str, float, float, int]], out: Path) -> N
     write_text(out, buffer.getvalue())
 
 
-def read_digitised() -> dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]]:
+#: (figure, curve) -> (t, value, visible) arrays of the digitised samples.
+Digitised = dict[tuple[str, str], tuple[np.ndarray, np.ndarray, np.ndarray]]
+
+
+def read_digitised() -> Digitised:
     """The committed samples: (figure, curve) -> (t, value, visible) arrays, t increasing."""
     text = resources.files("dualarm").joinpath("data", DIGITISED).read_text(encoding="utf-8")
     rows: dict[tuple[str, str], list[tuple[float, float, int]]] = {}

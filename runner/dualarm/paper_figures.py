@@ -21,8 +21,8 @@ from typing import TYPE_CHECKING
 
 import numpy as np
 
-from dualarm.paper_digitise import read_digitised
-from dualarm.plots import DPI, PlotData, columns, envelope
+from dualarm.paper_digitise import Digitised, read_digitised
+from dualarm.plots import DPI, TITLE_AT_TOP, PlotData, columns, envelope
 from dualarm.trajectory import QuinticPath
 
 if TYPE_CHECKING:
@@ -81,7 +81,7 @@ def _trajectory(ax: Axes, data: PlotData, i: int, axis: str) -> None:
     ax.set_xlim(float(t_ref[0]), float(t_ref[-1]))
     ax.set_xlabel("Time (s)")
     ax.set_ylabel(UNITS[axis])
-    ax.set_title(CAPTIONS[axis], fontsize="medium", fontweight="bold")
+    ax.set_title(CAPTIONS[axis], fontsize="medium", fontweight="bold", **TITLE_AT_TOP)
     ax.legend(fontsize="small", loc="lower right")
     ax.grid(True, linestyle=":", alpha=0.6)
 
@@ -93,10 +93,9 @@ def _seen(t: np.ndarray, value: np.ndarray, visible: np.ndarray) -> tuple[np.nda
     return np.insert(t, jump, np.nan), np.insert(value, jump, np.nan)
 
 
-def _error(ax: Axes, data: PlotData, i: int, axis: str) -> None:
-    """Under Fig. 3, 4 or 5: e = SP - z of every run and of the paper's FTSMC and NN-FTSMC (digitised)."""
+def _error(ax: Axes, data: PlotData, i: int, axis: str, digitised: Digitised) -> None:
+    """Under Fig. 3, 4 or 5: e = SP - z of every run and of the paper's FTSMC and NN-FTSMC (``digitised``)."""
     colour = colours(data)
-    digitised = read_digitised()
     shown = []
     for role, name in (("ftsmc", "FTSMC"), ("nn_ftsmc", "NN-FTSMC")):
         t, value, visible = digitised[(FIGURES[axis], name)]
@@ -120,12 +119,12 @@ def _error(ax: Axes, data: PlotData, i: int, axis: str) -> None:
     ax.set_xlabel("Time (s)")
     ax.set_ylabel(f"SP - {axis} ({ERROR_UNITS[axis]})")
     ax.set_title(f"{CAPTIONS[axis].split('. The')[0]}, error; dotted: the paper's, digitised (+-{RESOLUTION[axis]}, "
-                 "gaps where hidden)", fontsize="small")
+                 "gaps where hidden)", fontsize="small", **TITLE_AT_TOP)
     ax.legend(fontsize="x-small", loc="best", ncol=1 if axis != "theta" else 2)
     ax.grid(True, linestyle=":", alpha=0.6)
 
 
-def _disturbance(ax: Axes, data: PlotData) -> None:
+def _disturbance(ax: Axes, data: PlotData, digitised: Digitised) -> None:
     """Fig. 2: the disturbance torques on joints 1-3 of arm 1 (and of arm 2 where they differ), and the paper's
     Fig. 2 (digitised) in thin black."""
     name, frame = next(iter(data.runs.items()))
@@ -136,7 +135,6 @@ def _disturbance(ax: Axes, data: PlotData) -> None:
             ax.plot(*envelope(t, tau_d[:, 3 * arm + joint]), color=JOINT_COLOURS[joint], linewidth=2.2,
                     linestyle="-" if arm == 0 else "--",
                     label=f"joint {joint + 1}" + (" (both arms)" if same else f", arm {arm + 1}"))
-    digitised = read_digitised()
     for joint in range(3):
         tp, value, _ = digitised[("fig2", f"joint {joint + 1}")]
         ax.plot(tp, value, color="black", label="the paper's Fig. 2 (digitised)" if joint == 0 else None,
@@ -144,7 +142,7 @@ def _disturbance(ax: Axes, data: PlotData) -> None:
     ax.set_xlim(float(t[0]), float(t[-1]))
     ax.set_xlabel("Time (s)")
     ax.set_ylabel("Noises (N m)")
-    ax.set_title(f"Fig. 2. External disturbances (as applied to {name})", fontsize="medium", fontweight="bold")
+    ax.set_title(f"Fig. 2. External disturbances (as applied to {name})", fontsize="medium", fontweight="bold", **TITLE_AT_TOP)
     ax.legend(fontsize="small", ncol=4, loc="upper left")
     ax.grid(True, linestyle=":", alpha=0.6)
 
@@ -159,10 +157,11 @@ def plot_paper_figures(data: PlotData) -> Figure:
     FigureCanvasAgg(fig)
     grid = fig.add_gridspec(5, 2, left=0.08, right=0.98, bottom=0.04, top=0.95, hspace=0.5, wspace=0.22,
                             height_ratios=(1.0, 1.0, 0.75, 1.0, 0.75))
-    _disturbance(fig.add_subplot(grid[0, :]), data)
+    digitised = read_digitised()
+    _disturbance(fig.add_subplot(grid[0, :]), data, digitised)
     cells = {"x": (grid[1, 0], grid[2, 0]), "y": (grid[1, 1], grid[2, 1]), "theta": (grid[3, :], grid[4, :])}
     for i, (axis, (top, bottom)) in enumerate(cells.items()):
         _trajectory(fig.add_subplot(top), data, i, axis)
-        _error(fig.add_subplot(bottom), data, i, axis)
+        _error(fig.add_subplot(bottom), data, i, axis, digitised)
     fig.suptitle(f"{data.experiment}: the paper's Figs. 2-5 in its layout (ours, rigid-grasp plant)")
     return fig

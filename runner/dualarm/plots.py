@@ -12,7 +12,7 @@ from __future__ import annotations
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import TYPE_CHECKING, Callable, Sequence
+from typing import TYPE_CHECKING, Callable, Iterator, Sequence
 
 import numpy as np
 
@@ -32,6 +32,9 @@ MAX_POINTS = 1500
 DPI = 150
 #: Figure margins, inches (fixed margins draw about a third faster than a constrained layout).
 _MARGINS = {"left": 1.0, "right": 0.15, "top": 0.55, "bottom": 0.5}
+#: ``Axes.set_title`` keyword: the title at the axes' top, where matplotlib puts it when no tick labels are on top
+#: (none are here), without measuring every tick label each draw to find out (a third of a title's cost).
+TITLE_AT_TOP = {"y": 1.0}
 AXES = ("x", "y", "theta")
 _AXIS_UNITS = {"x": "m", "y": "m", "theta": "rad"}
 _AXIS_SYMBOL = {"x": "x", "y": "y", "theta": r"\theta"}
@@ -450,10 +453,23 @@ def write_plots(data: PlotData, stems: Sequence[str], out_dir: Path, *, inside: 
     KeyError
         A stem is not a plot the data supports (nothing drawn).
     """
+    return [save_png(fig, out_dir / f"{stem}.png", inside=inside) for stem, fig in drawn_plots(data, stems)]
+
+
+def drawn_plots(data: PlotData, stems: Sequence[str]) -> Iterator[tuple[str, Figure]]:
+    """(stem, figure) of each plot ``stems`` in turn, those of one layout on one figure (:class:`Sheets`): a
+    figure is the plot's until the next one is drawn (save it first, :func:`save_png`).
+
+    Raises
+    ------
+    KeyError
+        A stem is not a plot the data supports (raised before anything is drawn).
+    """
     known = {stem: draw for stem, _, draw in _figures(data, PLOT_NAMES)}
     draws = [known[stem] for stem in stems]
     sheets = Sheets()
-    return [save_png(draw(sheets), out_dir / f"{stem}.png", inside=inside) for stem, draw in zip(stems, draws)]
+    for stem, draw in zip(stems, draws):
+        yield stem, draw(sheets)
 
 
 def write_plot(data: PlotData, stem: str, out_dir: Path, *, inside: Path | None = None) -> Path:

@@ -2,9 +2,11 @@
 
 Each pass is one fresh Python process (as a worker of ``dualarm run`` starts cold) that reads a run folder
 (:func:`dualarm.report.load_run`), imports matplotlib (``import_s``), then draws and saves every plot the
-folder supports in drawing order (:func:`dualarm.plots.write_plot`: the figure built and its PNG encoded) and
+folder supports in drawing order, grouped as ``dualarm run`` draws them (:func:`dualarm.plots.plot_groups`,
+:func:`dualarm.plots.drawn_plots`: each figure built and its PNG encoded, :func:`dualarm.plots.save_png`) and
 the GIF (:func:`dualarm.animation.write_animation`) into a temporary folder, timing each with the process's
-CPU time (``time.process_time``, which other processes' load does not stretch). The figures are the median
+CPU time (``time.process_time``: less stretched by other processes than wall time, not immune to a busy machine;
+compare versions measured at the same time, alternating). The figures are the median
 over ``repeats`` passes; ``bytes`` are the files' sizes, the 1-minute load average is given before and after.
 
 Without a run folder, ``experiments/paper_table1.yaml`` (the main job) is run into a temporary folder first
@@ -37,18 +39,20 @@ def one_pass(run_dir: Path, out_dir: Path) -> dict[str, Any]:
     start = time.process_time()
     import matplotlib.figure  # noqa: F401  (the import is timed on its own)
     from dualarm.animation import write_animation
-    from dualarm.plots import PlotData, planned_plots, write_plot
+    from dualarm.plots import PlotData, drawn_plots, planned_plots, plot_groups, save_png
 
     cpu = {"import_s": time.process_time() - start}
     data = PlotData(experiment=str(record.config.get("name", run_dir.name)), runs=record.runs,
                     diverged={n: float(ctrl[n]["t_end"]) for n in record.runs if ctrl[n]["status"] != "ok"},
                     paper=record.paper)
     sizes = {}
-    for stem in planned_plots(data):
-        start = time.process_time()
-        path = write_plot(data, stem, out_dir)
-        cpu[stem] = time.process_time() - start
-        sizes[stem] = path.stat().st_size
+    for group in plot_groups(data, planned_plots(data)):   # as dualarm run's tasks draw them
+        plots = drawn_plots(data, group)
+        for stem in group:
+            start = time.process_time()
+            path = save_png(next(plots)[1], out_dir / f"{stem}.png")
+            cpu[stem] = time.process_time() - start
+            sizes[stem] = path.stat().st_size
     start = time.process_time()
     gif = write_animation(record.runs, plant_params(record), out_dir / "animation.gif", title=data.experiment)
     cpu["animation"] = time.process_time() - start
