@@ -5,6 +5,12 @@ Every figure is drawn on a pyplot-free :class:`matplotlib.figure.Figure` (Agg ca
 so drawing never touches global state or a display. Lines are decimated to a
 min/max envelope of at most :data:`MAX_POINTS` points, which keeps every peak of a
 chattering signal and so does not change the picture.
+
+Drawing cost (``dualarm bench figures``): the plots of one :class:`Layout` (Figs. 3-5; the three
+per-joint grids; the 3 x 3 grids) are drawn one after the other on one figure (:class:`Sheets`),
+whose axes and ticks, most of a figure's cost, are then made once; each PNG is the same, pixel
+for pixel, as from a new figure. PNGs are encoded from the canvas as RGB at zlib level 3
+(:func:`save_png`).
 """
 
 from __future__ import annotations
