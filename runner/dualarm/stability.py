@@ -316,11 +316,11 @@ class _Loop:
             Bw = np.zeros((Phi.shape[0], 6))
             Bw[:6] = B
             drive = (tau_d + model_error) @ Bw.T     # (steps, 6 + n): the push per period
+            X = np.empty((steps, Phi.shape[0]))     # the states after each period
             x = np.zeros(Phi.shape[0])
-            peak = 0.0
             for k in range(steps):
-                x = Phi @ x + drive[k]
-                peak = max(peak, float(np.max(np.abs(S @ x))))
+                x = X[k] = Phi @ x + drive[k]
+            peak = float(np.max(np.abs(X @ S.T)))
             worst = peak if worst is None else max(worst, peak)
         return worst
 
