@@ -110,8 +110,8 @@ def test_per_coordinate_rbf_settings_are_checked():
         NNFTSMC.Settings(rbf={"widths": [1.0] * 12})
     settings = NNFTSMC.Settings(rbf={"widths": [1.0] * 12}, rbf_0={"widths": [0.1] * 3}, object_inputs="s")
     ctrl = NNFTSMC(settings, PlantParams(), 1e-3)
-    assert [len(layer.n_inputs) for layer in ctrl.layers] == [1, 1], "two layers for two hidden-layer settings"
-    assert len(NNFTSMC(NNFTSMC.Settings(), PlantParams(), 1e-3).layers) == 1, "one shared evaluation otherwise"
+    assert (ctrl.arm_net.settings, ctrl.object_net.settings) == (settings.rbf, settings.rbf_0), "each its own layer"
+    assert ctrl.object_net.features(np.zeros(3)).shape == (settings.rbf_0.nodes,)
 
 
 @pytest.mark.parametrize("arm, obj", [("q_dq", "z_dz"), ("e_de", "zd_dzd"), ("s", "s"), ("zd_dzd", "e_de")])

@@ -29,7 +29,7 @@ from dualarm_plant import PlantParams
 from .base import Measurement, Reference, register
 from .ftsmc import FTSMC, FTSMCSettings
 from .integral_action import SlidingIntegrand
-from .rbf import RBFLayer, RBFNetwork, RBFSettings
+from .rbf import RBFNetwork, RBFSettings
 
 NonNegative = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
 Inputs = Literal["q_dq", "z_dz", "e_de", "zd_dzd", "s"]
@@ -96,24 +96,24 @@ class NNFTSMC(FTSMC):
     signals = {"s": 6, "s_0": 3, "Dhat": 6, "Fz_d": 3, "W_norm": 1, "W0_norm": 1}
     #: Settings scaled together by the stability predictor's gain search (``dualarm.stability``).
     adaptation_gains: tuple[str, ...] = ("Gamma", "Gamma_0")
+    #: The update's gain is divided by ``||phi||^2`` (the robust variant's normalised law).
+    normalised_gain: bool = False
 
     def __init__(self, settings: NetworksSettings, nominal: PlantParams, period: float) -> None:
         super().__init__(settings, nominal, period)
         n, n_0 = input_size(settings.arm_inputs, "arm"), input_size(settings.object_inputs, "object")
-        rbf_0 = settings.rbf_0 or settings.rbf
         self.arm_net = RBFNetwork(settings.rbf, n, 6)
-        self.object_net = RBFNetwork(rbf_0, n_0, 3)
+        self.object_net = RBFNetwork(settings.rbf_0 or settings.rbf, n_0, 3)
         self.networks = (self.arm_net, self.object_net)
-        # both networks' features in one evaluation when they share a hidden layer's settings
-        self.layers = ((RBFLayer(settings.rbf, (n, n_0)),) if rbf_0 == settings.rbf else
-                       (RBFLayer(settings.rbf, (n,)), RBFLayer(rbf_0, (n_0,))))
         self.integrand = self._integrand(settings)
         self._update_first = self.integrand.update_first
-        self._held: tuple[np.ndarray, np.ndarray] | None = None     # features held by constant_features
-        if isinstance(settings, NNFTSMCSettings):
-            sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
-            self._arm_rate = sign * settings.Gamma * self.period       # What += rate * phi s^T
-            self._object_rate = sign * settings.Gamma_0 * self.period
+        self._held = False                  # constant_features: the networks keep the first step's features
+        self._gains = self._adaptation_gains(settings)
+
+    def _adaptation_gains(self, settings: NetworksSettings) -> tuple[float, float]:
+        """The gains g of the paper's laws ``W += g phi u^T``: ``-Gamma h`` (derived sign) for each network."""
+        sign = -1.0 if settings.adaptation_sign == "derived" else 1.0
+        return sign * settings.Gamma * self.period, sign * settings.Gamma_0 * self.period
 
     def _integrand(self, settings: NetworksSettings) -> SlidingIntegrand:
         """The paper's: forward Euler, never gated."""
@@ -125,34 +125,23 @@ class NNFTSMC(FTSMC):
         self.arm_net.reset()
         self.object_net.reset()
         self.integrand.reset()
-        self._held = None
+        self._held = False
 
     def _estimates(self, meas: Measurement, ref: Reference, e: list[float], de: list[float], dz_r: list[float],
                    ddz_r: list[float], s: np.ndarray, s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
         """``Dhat = What^T phi(xbar)`` (2, 3) and ``F_z^d`` (3,), and one adaptation step of both networks
-        (after the outputs, or before them if the integrand is trapezoidal)."""
-        phi, phi_0 = self._features(meas, ref, e, de, s, s_0)
-        first = self._update_first
-        if first:
-            self._adapt(phi, phi_0, s, s_0)
-        Dhat = self.arm_net.output(phi).reshape(2, 3)
-        Fz_d = self.object_net.output(phi_0)
-        if not first:
-            self._adapt(phi, phi_0, s, s_0)
-        if self.settings.object_wrench == "nominal+network":
+        (after the outputs, or before them if the integrand is trapezoidal; none while it is gated)."""
+        st = self.settings
+        x = None if self._held else self._inputs(st.arm_inputs, meas, ref, e, de, s)
+        x0 = None if self._held else self._inputs(st.object_inputs, meas, ref, e, de, s_0)
+        self._held = st.constant_features
+        u, u_0 = self.integrand(s.reshape(6), s_0) or (None, None)
+        (g, g_0), first, normalised = self._gains, self._update_first, self.normalised_gain
+        Dhat = self.arm_net.step(x, u, g, first, normalised).reshape(2, 3)
+        Fz_d = self.object_net.step(x0, u_0, g_0, first, normalised)
+        if st.object_wrench == "nominal+network":
             Fz_d = Fz_d + super()._estimates(meas, ref, e, de, dz_r, ddz_r, s, s_0)[1]
         return Dhat, Fz_d
-
-    def _adapt(self, phi: np.ndarray, phi_0: np.ndarray, s: np.ndarray, s_0: np.ndarray) -> None:
-        """One step of both laws on this step's integrands (none while the integrand is gated)."""
-        u = self.integrand(s.reshape(6), s_0)
-        if u is not None:
-            self._update(phi, phi_0, *u)
-
-    def _update(self, phi: np.ndarray, phi_0: np.ndarray, u: np.ndarray, u_0: np.ndarray) -> None:
-        """The paper's laws, forward Euler: ``W += -Gamma h phi u^T`` (derived sign)."""
-        self.arm_net.adapt(phi, u, self._arm_rate)
-        self.object_net.adapt(phi_0, u_0, self._object_rate)
 
     def _inputs(self, which: str, meas: Measurement, ref: Reference, e: list[float], de: list[float],
                 s: np.ndarray) -> list[float]:
@@ -167,34 +156,15 @@ class NNFTSMC(FTSMC):
             return ref.z_d.tolist() + ref.dz_d.tolist()
         return s.reshape(-1).tolist()
 
-    def _features(self, meas: Measurement, ref: Reference, e: list[float], de: list[float], s: np.ndarray,
-                  s_0: np.ndarray) -> tuple[np.ndarray, np.ndarray]:
-        """Features ``phi(xbar)`` (N,) and ``phi_0(x)`` (N_0,) of the arm and object networks (arrays reused by
-        the next call; with ``constant_features`` those of the first step after a reset); ``e``, ``de``: 3 floats
-        each, ``s`` (2, 3) and ``s_0`` (3,) arrays."""
-        if self._held is not None:
-            return self._held
-        st = self.settings
-        x = self._inputs(st.arm_inputs, meas, ref, e, de, s)
-        x0 = self._inputs(st.object_inputs, meas, ref, e, de, s_0)
-        if len(self.layers) == 1:
-            phi, phi_0 = self.layers[0].features(x, x0)
-        else:
-            phi, phi_0 = self.layers[0].features(x)[0], self.layers[1].features(x0)[0]
-        if st.constant_features:
-            self._held = (phi.copy(), phi_0.copy())
-            return self._held
-        return phi, phi_0
-
     def network_features(self, meas: Measurement, ref: Reference) -> tuple[np.ndarray, np.ndarray]:
         """Copies of the features of :attr:`networks`, in order, at one measurement and reference (the held ones
-        if ``constant_features`` and the controller has stepped since its reset)."""
-        if self._held is not None:
-            return tuple(p.copy() for p in self._held)
-        _, e, de, _, _, s_0, s = self._sliding(meas, ref)
-        features = tuple(p.copy() for p in self._features(meas, ref, e, de, s, s_0))
-        self._held = None                               # computing them is not a step
-        return features
+        if ``constant_features`` and the controller has stepped since its reset); computing them is not a step."""
+        if not self._held:
+            _, e, de, _, _, s_0, s = self._sliding(meas, ref)
+            st = self.settings
+            self.arm_net.features(self._inputs(st.arm_inputs, meas, ref, e, de, s))
+            self.object_net.features(self._inputs(st.object_inputs, meas, ref, e, de, s_0))
+        return self.arm_net.phi.copy(), self.object_net.phi.copy()
 
     def integral_gains(self, features: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
         """The gains with which each network's output at ``features`` integrates its sliding variable: the
@@ -217,7 +187,7 @@ class NNFTSMC(FTSMC):
         offset = 0
         for net, phi in zip(self.networks, features):
             m = net.weights.shape[1]
-            net.weights = np.asfortranarray(np.outer(phi, state[offset:offset + m]) / float(phi @ phi))
+            net.weights[:] = np.outer(phi, state[offset:offset + m]) / float(phi @ phi)
             offset += m
         self.integrand.set_linear_state(state[offset:])
 
@@ -227,5 +197,5 @@ class NNFTSMC(FTSMC):
         d[6:9] = s_0
         d[9:15] = Dhat.reshape(6)
         d[15:18] = Fz_d
-        d[18] = self.arm_net.weight_norm()
-        d[19] = self.object_net.weight_norm()
+        d[18] = self.arm_net.stepped_norm
+        d[19] = self.object_net.stepped_norm

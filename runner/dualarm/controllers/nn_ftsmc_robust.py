@@ -74,16 +74,15 @@ class NNFTSMCRobust(NNFTSMC):
 
     Settings = NNFTSMCRobustSettings
     adaptation_gains = ("integral_gain", "integral_gain_0")
+    normalised_gain = True
 
     def _integrand(self, settings: NNFTSMCRobustSettings) -> SlidingIntegrand:
         """Trapezoidal (update first), gated at ``gate * boundary_layer_0``."""
         return SlidingIntegrand("trapezoidal", settings.gate * settings.boundary_layer_0)
 
-    def _update(self, phi: np.ndarray, phi_0: np.ndarray, u: np.ndarray, u_0: np.ndarray) -> None:
-        """``W += -k_I h phi u^T / ||phi||^2`` for each network."""
-        st, h = self.settings, self.period
-        self.arm_net.adapt(phi, u, -st.integral_gain * h / float(np.dot(phi, phi)))
-        self.object_net.adapt(phi_0, u_0, -st.integral_gain_0 * h / float(np.dot(phi_0, phi_0)))
+    def _adaptation_gains(self, settings: NNFTSMCRobustSettings) -> tuple[float, float]:
+        """``W += -k_I h phi u^T / ||phi||^2`` for each network: the gains before the division by ``||phi||^2``."""
+        return -settings.integral_gain * self.period, -settings.integral_gain_0 * self.period
 
     def integral_gains(self, features: tuple[np.ndarray, np.ndarray]) -> tuple[float, float]:
         """``(k_I, k_I0)``: the normalised law moves the output at the current features by ``-k_I h u``."""

@@ -45,6 +45,8 @@ import numpy as np
 from pydantic import BaseModel, ConfigDict, Field, model_validator
 from scipy.linalg.blas import dger
 
+from .rbf_native import ADAPT_FIRST, NORMALISED_GAIN, NativeStep, rbf_library
+
 
 #: Range of the width b. ``1 / (2 b^2)`` and its products with the squared centres must stay finite
 #: (b = 1e308 overflowed b^2, b = 1e-308 divided by zero; at 1e-9 with |c| <= 1e6 they stay below 1e30);
@@ -263,7 +265,7 @@ class _FactoredGaussians:
 
 
 class RBFNetwork:
-    """Output and weights of one network (its features come from an :class:`RBFLayer`).
+    """Output and weights of one network, stepped in C (:mod:`.rbf_native`) or, without a C compiler, in numpy.
 
     Parameters
     ----------
@@ -272,6 +274,10 @@ class RBFNetwork:
         Dimension n of the input x.
     n_outputs : int
         Dimension m of the output y.
+
+    Attributes
+    ----------
+    weights : (N, m) array, Fortran order, updated in place (assign into it, never rebind it)
     """
 
     def __init__(self, settings: RBFSettings, n_inputs: int, n_outputs: int) -> None:
@@ -279,14 +285,56 @@ class RBFNetwork:
         self.n_inputs = n_inputs
         self.layer = RBFLayer(settings, (n_inputs,))
         self.weights = np.zeros((settings.nodes, n_outputs), order="F")   # Fortran order: BLAS rank-1 update in place
+        lib = rbf_library()
+        self._native = None if lib is None else NativeStep(lib, self.layer, self.weights, FACTORED_EXPONENT_BOUND,
+                                                           MIN_EXPONENT)
+        self._norm = 0.0
 
     def reset(self) -> None:
         """Zero the weights."""
         self.weights[:] = 0.0
+        self._norm = 0.0
+
+    @property
+    def phi(self) -> np.ndarray:
+        """The features (N,) of the last :meth:`features` or :meth:`step` (reused by the next one)."""
+        return self.layer.phi[0] if self._native is None else self._native.phi
 
     def features(self, x: np.ndarray) -> np.ndarray:
         """``phi(x)`` (N,) for one input x (n,); the returned array is reused by the next call."""
-        return self.layer.features(np.asarray(x, dtype=float).tolist())[0]
+        x = np.asarray(x, dtype=float).tolist()
+        if self._native is None:
+            return self.layer.features(x)[0]
+        self._native(x, None, 0.0, 0)
+        return self._native.phi
+
+    def step(self, x: list[float] | None, u: np.ndarray | None, gain: float, update_first: bool = False,
+             normalised_gain: bool = False) -> np.ndarray:
+        """One control step: the features of x (n Python floats; None: keep :attr:`phi`), the output ``W^T phi``
+        (m,) returned, and, unless ``u`` (m,) is None, the update ``W += g phi u^T`` with ``g = gain`` (or
+        ``gain / (phi . phi)`` if ``normalised_gain``), after the output or, if ``update_first``, before it."""
+        if self._native is not None:
+            y = self._native(x, u, gain, (ADAPT_FIRST if update_first else 0)
+                             | (NORMALISED_GAIN if normalised_gain else 0))
+            self._norm = self._native.norm
+            return y
+        phi = self.layer.features(x)[0] if x is not None else self.layer.phi[0]
+        if u is not None:
+            g = gain / float(np.dot(phi, phi)) if normalised_gain else gain
+            if update_first:
+                self.adapt(phi, u, g)
+            y = self.output(phi)
+            if not update_first:
+                self.adapt(phi, u, g)
+        else:
+            y = self.output(phi)
+        self._norm = self.weight_norm()
+        return y
+
+    @property
+    def stepped_norm(self) -> float:
+        """``||W||_F`` after the last :meth:`step` (0 after a reset)."""
+        return self._norm
 
     def output(self, phi: np.ndarray) -> np.ndarray:
         """``W^T phi`` (m,)."""
@@ -300,5 +348,4 @@ class RBFNetwork:
     def adapt(self, phi: np.ndarray, rate: np.ndarray, gain: float = 1.0) -> None:
         """``W += gain phi rate^T``, in place: one forward-Euler step of the weight law (rate (m,) per unit
         feature; BLAS forms ``gain * rate_j`` once per column, as the caller would)."""
-        self.weights = dger(gain, phi, rate, a=self.weights, overwrite_a=1)
-
+        dger(gain, phi, rate, a=self.weights, overwrite_a=1)
