@@ -128,44 +128,73 @@ static void features(const da_rbf *r, const double *x, double *phi)
     }
 }
 
-static void output(const da_rbf *r, const double *phi, const double *W, double *y)
+/* One column of W (N,) in a single pass: y = phi . w before (or, if first, after) the update w += a phi, and the
+ * return value w . w after it. Four partial sums per reduction (the loads and the sums overlap). */
+static double column(int N, const double *phi, double *w, double a, int update, int first, double *y)
 {
-    int c;
-    for (c = 0; c < r->m; c++)
-        y[c] = dot(phi, W + (long)c * r->N, r->N);
-}
-
-static void adapt(const da_rbf *r, double gain, const double *u, const double *phi, double *W)
-{
-    int c, j;
-    for (c = 0; c < r->m; c++) {
-        const double a = gain * u[c];          /* as BLAS dger: alpha y_c once per column */
-        double *w = W + (long)c * r->N;
-        for (j = 0; j < r->N; j++)
-            w[j] += phi[j] * a;
+    double y0 = 0.0, y1 = 0.0, y2 = 0.0, y3 = 0.0, n0 = 0.0, n1 = 0.0, n2 = 0.0, n3 = 0.0;
+    int j = 0;
+    if (!update) {
+        for (; j + 4 <= N; j += 4) {
+            const double w0 = w[j], w1 = w[j + 1], w2 = w[j + 2], w3 = w[j + 3];
+            y0 += phi[j] * w0; y1 += phi[j + 1] * w1; y2 += phi[j + 2] * w2; y3 += phi[j + 3] * w3;
+            n0 += w0 * w0; n1 += w1 * w1; n2 += w2 * w2; n3 += w3 * w3;
+        }
+        for (; j < N; j++) {
+            y0 += phi[j] * w[j];
+            n0 += w[j] * w[j];
+        }
     }
+    else if (!first) {
+        for (; j + 4 <= N; j += 4) {
+            const double w0 = w[j], w1 = w[j + 1], w2 = w[j + 2], w3 = w[j + 3];
+            y0 += phi[j] * w0; y1 += phi[j + 1] * w1; y2 += phi[j + 2] * w2; y3 += phi[j + 3] * w3;
+            const double v0 = w0 + phi[j] * a, v1 = w1 + phi[j + 1] * a;
+            const double v2 = w2 + phi[j + 2] * a, v3 = w3 + phi[j + 3] * a;
+            w[j] = v0; w[j + 1] = v1; w[j + 2] = v2; w[j + 3] = v3;
+            n0 += v0 * v0; n1 += v1 * v1; n2 += v2 * v2; n3 += v3 * v3;
+        }
+        for (; j < N; j++) {
+            y0 += phi[j] * w[j];
+            w[j] += phi[j] * a;
+            n0 += w[j] * w[j];
+        }
+    }
+    else {
+        for (; j + 4 <= N; j += 4) {
+            const double v0 = w[j] + phi[j] * a, v1 = w[j + 1] + phi[j + 1] * a;
+            const double v2 = w[j + 2] + phi[j + 2] * a, v3 = w[j + 3] + phi[j + 3] * a;
+            w[j] = v0; w[j + 1] = v1; w[j + 2] = v2; w[j + 3] = v3;
+            y0 += phi[j] * v0; y1 += phi[j + 1] * v1; y2 += phi[j + 2] * v2; y3 += phi[j + 3] * v3;
+            n0 += v0 * v0; n1 += v1 * v1; n2 += v2 * v2; n3 += v3 * v3;
+        }
+        for (; j < N; j++) {
+            w[j] += phi[j] * a;
+            y0 += phi[j] * w[j];
+            n0 += w[j] * w[j];
+        }
+    }
+    *y = (y0 + y1) + (y2 + y3);
+    return (n0 + n1) + (n2 + n3);
 }
 
 /* One step: features (mode & DA_RBF_FEATURES) from x (n), the update W += g phi u^T (mode & DA_RBF_ADAPT;
- * g = gain, or gain / (phi . phi) with DA_RBF_NORMALISED_GAIN) before or after the output y[0..m) = W^T phi,
- * then y[m] = ||W||_F. W is (N, m) column-major (Fortran order), phi (N,). */
+ * g = gain, or gain / (phi . phi) with DA_RBF_NORMALISED_GAIN; as BLAS dger, g u_c is formed once per column)
+ * before or after the output y[0..m) = W^T phi, then y[m] = ||W||_F. W is (N, m) column-major (Fortran order),
+ * phi (N,). */
 DA_RBF_API void da_rbf_step(const da_rbf *r, int mode, const double *x, const double *u, double gain,
                             double *phi, double *W, double *y)
 {
-    const int first = mode & DA_RBF_ADAPT_FIRST;
+    const int update = mode & DA_RBF_ADAPT, first = mode & DA_RBF_ADAPT_FIRST;
+    double g = gain, squares = 0.0;
+    int c;
     if (mode & DA_RBF_FEATURES)
         features(r, x, phi);
-    if (!(mode & DA_RBF_ADAPT))
-        output(r, phi, W, y);
-    else {
-        const double g = (mode & DA_RBF_NORMALISED_GAIN) ? gain / dot(phi, phi, r->N) : gain;
-        if (!first)
-            output(r, phi, W, y);
-        adapt(r, g, u, phi, W);
-        if (first)
-            output(r, phi, W, y);
-    }
-    y[r->m] = sqrt(dot(W, W, r->N * r->m));
+    if (update && (mode & DA_RBF_NORMALISED_GAIN))
+        g = gain / dot(phi, phi, r->N);
+    for (c = 0; c < r->m; c++)
+        squares += column(r->N, phi, W + (long)c * r->N, update ? g * u[c] : 0.0, update, first, &y[c]);
+    y[r->m] = sqrt(squares);
 }
 
 /* sizeof(da_rbf), for the caller to check its mirror of the struct. */
