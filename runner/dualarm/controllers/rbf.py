@@ -34,6 +34,11 @@ scalar libm on CPUs without AVX-512: ~11 ns a value here, 2 x 1000 a step). Each
 roundings and no recurrence, so it equals the direct ``exp`` to a few ulps (``tests/test_controllers.py``).
 This is used while ``|k_0| + |k_1| (N - 1) + |k_2| (N - 1)^2 <= FACTORED_EXPONENT_BOUND`` (no factor can over-
 or underflow, and the exponent stays above :data:`MIN_EXPONENT`); otherwise the general product and ``exp``.
+
+:meth:`RBFNetwork.step` (a control step: features, output, weight update, weight norm) runs in C
+(:mod:`.rbf_native`, ``native/rbf_step.c``: the same arithmetic from this layer's arrays, one call per network;
+~10 µs against ~40 µs of numpy calls at 1000 nodes) when a C compiler is available, else in numpy with
+:class:`RBFLayer`; the two agree to round-off (``tests/test_rbf_native.py``).
 """
 
 from __future__ import annotations

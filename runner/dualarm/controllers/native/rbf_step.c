@@ -128,51 +128,27 @@ static void features(const da_rbf *r, const double *x, double *phi)
     }
 }
 
-/* One column of W (N,) in a single pass: y = phi . w before (or, if first, after) the update w += a phi, and the
- * return value w . w after it. Four partial sums per reduction (the loads and the sums overlap). */
-static double column(int N, const double *phi, double *w, double a, int update, int first, double *y)
+/* One column of W (N,) in a single pass: the update w += a phi (a = 0: none; w + 0 phi = w exactly, the features
+ * being finite), y = phi . w before the update (or, if first, after it), and the return value w . w after it.
+ * Four partial sums per reduction, so that the loads, products and sums overlap. */
+static double column(int N, const double *phi, double *w, double a, int first, double *y)
 {
     double y0 = 0.0, y1 = 0.0, y2 = 0.0, y3 = 0.0, n0 = 0.0, n1 = 0.0, n2 = 0.0, n3 = 0.0;
     int j = 0;
-    if (!update) {
-        for (; j + 4 <= N; j += 4) {
-            const double w0 = w[j], w1 = w[j + 1], w2 = w[j + 2], w3 = w[j + 3];
-            y0 += phi[j] * w0; y1 += phi[j + 1] * w1; y2 += phi[j + 2] * w2; y3 += phi[j + 3] * w3;
-            n0 += w0 * w0; n1 += w1 * w1; n2 += w2 * w2; n3 += w3 * w3;
-        }
-        for (; j < N; j++) {
-            y0 += phi[j] * w[j];
-            n0 += w[j] * w[j];
-        }
+    for (; j + 4 <= N; j += 4) {
+        const double w0 = w[j], w1 = w[j + 1], w2 = w[j + 2], w3 = w[j + 3];
+        const double v0 = w0 + phi[j] * a, v1 = w1 + phi[j + 1] * a;
+        const double v2 = w2 + phi[j + 2] * a, v3 = w3 + phi[j + 3] * a;
+        w[j] = v0; w[j + 1] = v1; w[j + 2] = v2; w[j + 3] = v3;
+        y0 += phi[j] * (first ? v0 : w0); y1 += phi[j + 1] * (first ? v1 : w1);
+        y2 += phi[j + 2] * (first ? v2 : w2); y3 += phi[j + 3] * (first ? v3 : w3);
+        n0 += v0 * v0; n1 += v1 * v1; n2 += v2 * v2; n3 += v3 * v3;
     }
-    else if (!first) {
-        for (; j + 4 <= N; j += 4) {
-            const double w0 = w[j], w1 = w[j + 1], w2 = w[j + 2], w3 = w[j + 3];
-            y0 += phi[j] * w0; y1 += phi[j + 1] * w1; y2 += phi[j + 2] * w2; y3 += phi[j + 3] * w3;
-            const double v0 = w0 + phi[j] * a, v1 = w1 + phi[j + 1] * a;
-            const double v2 = w2 + phi[j + 2] * a, v3 = w3 + phi[j + 3] * a;
-            w[j] = v0; w[j + 1] = v1; w[j + 2] = v2; w[j + 3] = v3;
-            n0 += v0 * v0; n1 += v1 * v1; n2 += v2 * v2; n3 += v3 * v3;
-        }
-        for (; j < N; j++) {
-            y0 += phi[j] * w[j];
-            w[j] += phi[j] * a;
-            n0 += w[j] * w[j];
-        }
-    }
-    else {
-        for (; j + 4 <= N; j += 4) {
-            const double v0 = w[j] + phi[j] * a, v1 = w[j + 1] + phi[j + 1] * a;
-            const double v2 = w[j + 2] + phi[j + 2] * a, v3 = w[j + 3] + phi[j + 3] * a;
-            w[j] = v0; w[j + 1] = v1; w[j + 2] = v2; w[j + 3] = v3;
-            y0 += phi[j] * v0; y1 += phi[j + 1] * v1; y2 += phi[j + 2] * v2; y3 += phi[j + 3] * v3;
-            n0 += v0 * v0; n1 += v1 * v1; n2 += v2 * v2; n3 += v3 * v3;
-        }
-        for (; j < N; j++) {
-            w[j] += phi[j] * a;
-            y0 += phi[j] * w[j];
-            n0 += w[j] * w[j];
-        }
+    for (; j < N; j++) {
+        const double w0 = w[j], v0 = w0 + phi[j] * a;
+        w[j] = v0;
+        y0 += phi[j] * (first ? v0 : w0);
+        n0 += v0 * v0;
     }
     *y = (y0 + y1) + (y2 + y3);
     return (n0 + n1) + (n2 + n3);
@@ -193,7 +169,7 @@ DA_RBF_API void da_rbf_step(const da_rbf *r, int mode, const double *x, const do
     if (update && (mode & DA_RBF_NORMALISED_GAIN))
         g = gain / dot(phi, phi, r->N);
     for (c = 0; c < r->m; c++)
-        squares += column(r->N, phi, W + (long)c * r->N, update ? g * u[c] : 0.0, update, first, &y[c]);
+        squares += column(r->N, phi, W + (long)c * r->N, update ? g * u[c] : 0.0, first, &y[c]);
     y[r->m] = sqrt(squares);
 }
 
