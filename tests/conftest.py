@@ -23,6 +23,12 @@ def fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 @pytest.fixture(scope="session")
+def fmu3_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The FMI 3.0 DualArmPlant FMU (native, this machine's binary) built once."""
+    return build_fmu(tmp_path_factory.mktemp("fmu3") / "DualArmPlant-fmi3.fmu", fmi=3)
+
+
+@pytest.fixture(scope="session")
 def python_fmu_path(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The pythonfmu backend's FMU, built once."""
     return build_fmu(tmp_path_factory.mktemp("fmu_python") / "DualArmPlant.fmu", backend="python")
@@ -38,7 +44,7 @@ def any_fmu(request: pytest.FixtureRequest) -> tuple[str, Path]:
 @pytest.fixture()
 def use_fmu(monkeypatch: pytest.MonkeyPatch, fmu_path: Path) -> Path:
     """``dualarm run`` uses the session's FMU instead of building its own."""
-    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda: fmu_path)
+    monkeypatch.setattr("dualarm.experiment.build_fmu", lambda fmi=2: fmu_path)
     return fmu_path
 
 

@@ -3,23 +3,26 @@ change or damage, reproducible bytes, the README table."""
 
 from __future__ import annotations
 
+import ctypes
 import json
 import re
 import shutil
 import subprocess
 import sys
 import zipfile
+from dataclasses import replace
 from pathlib import Path
 
 import numpy as np
 from dualarm_plant import Plant, PlantConfig, flat
-from fmpy import read_model_description
+from fmpy import extract, read_model_description
+from fmpy.fmi2 import FMU2Model
 from fmpy.validation import validate_fmu
 
 from dualarm_fmu import model_description
 from dualarm.cli import main
-from dualarm_fmu.build import (build_fmu, built_source_sha256, fmu_problem, fmu_sha256, source_sha256,
-                               variables_markdown)
+from dualarm_fmu.build import (NATIVE_SOURCES, build_fmu, built_source_sha256, fmu_problem, fmu_sha256,
+                               source_sha256, variables_markdown)
 
 README = Path(__file__).parents[1] / "fmu" / "README.md"
 
@@ -101,7 +104,7 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     md = read_model_description(str(fmu_path))
     assert not md.coSimulation.needsExecutionTool
     listed = [f for f in re.findall(r'<File name="([^"]+)"', (tmp_path / "modelDescription.xml").read_text())]
-    assert listed == ["dualarm_model.c", "point_contact.c", "fmi2_functions.c"]
+    assert listed == [*NATIVE_SOURCES] * 2, "each interface (model exchange, co-simulation) lists the sources"
     assert all(f"sources/{f}" in names for f in listed)
     library = tmp_path / "binaries" / "linux64" / "DualArmPlant.so"
     ldd = subprocess.run(["ldd", str(library)], capture_output=True, text=True, check=True).stdout
@@ -112,12 +115,44 @@ def test_native_fmu_contents(fmu_path, tmp_path):
     assert exported and all(name.startswith("fmi2") for name in exported), "only the FMI API is exported"
 
 
-def test_model_structure_is_truthful(fmu_path):
-    """Outputs have no direct feedthrough (empty dependencies); initial unknowns list their parameters."""
+def test_model_structure_is_truthful(fmu_path, tmp_path):
+    """Outputs and derivatives depend on the states and inputs the model description says (moving each state
+    and input of a model exchange instance changes only the outputs that declare it); initial unknowns list
+    their parameters and, for ddz, F and Fz, the inputs (held at the start time)."""
     md = read_model_description(str(fmu_path))
     variables = md.modelVariables
     assert [u.variable.name for u in md.outputs] == [v.name for v in variables if v.causality == "output"]
-    assert all(u.dependencies == [] for u in md.outputs)
+    declared = {u.variable.name: {d.name for d in u.dependencies} for u in [*md.outputs, *md.derivatives]}
+    assert declared["z[1]"] == {"z[1]"} and declared["q[4]"] == {"z[1]", "z[2]", "z[3]"}
+    model = FMU2Model(guid=md.guid, unzipDirectory=extract(str(fmu_path), str(tmp_path / "me")),
+                      modelIdentifier=md.modelExchange.modelIdentifier, instanceName="structure")
+    model.instantiate()
+    model.setupExperiment(startTime=0.0)
+    model.enterInitializationMode()
+    model.exitInitializationMode()
+    model.newDiscreteStates()
+    model.enterContinuousTimeMode()
+    refs = {v.name: v.valueReference for v in variables}
+    unknowns = list(declared)
+    states = [u.variable.derivative.name for u in md.derivatives]
+    x0 = np.array([model.getReal([refs[n]])[0] for n in states])
+    inputs = [v.name for v in variables if v.causality == "input"]
+    u0 = model.getReal([refs[n] for n in inputs])
+    base = np.array(model.getReal([refs[n] for n in unknowns]))
+    for known in [*states, *inputs]:
+        if known in states:
+            x = x0.copy()
+            x[states.index(known)] += 1e-4
+            model.setContinuousStates((ctypes.c_double * 6)(*x), 6)
+        else:
+            model.setReal([refs[known]], [u0[inputs.index(known)] + 0.1])
+        moved = np.array(model.getReal([refs[n] for n in unknowns]))
+        for name, a, b in zip(unknowns, base, moved):
+            assert a == b or known in declared[name], f"{name} moves with {known}, which it does not declare"
+        model.setContinuousStates((ctypes.c_double * 6)(*x0), 6)
+        model.setReal([refs[n] for n in inputs], u0)
+    model.terminate()
+    model.freeInstance()
     initial = {u.variable.name: {d.name for d in u.dependencies} for u in md.initialUnknowns}
     assert initial["z[1]"] == {"z0[1]"} and initial["dz[3]"] == {"dz0[3]"}
     assert {"link_masses[2,3]", "gravity", "dz0[3]"} <= initial["ddz[2]"]
@@ -127,9 +162,13 @@ def test_model_structure_is_truthful(fmu_path):
     assert "bases[2,1]" not in initial["q[1]"] and "q0[2]" not in initial["q[1]"]
     assert {"bases[1,1]", "bases[2,1]"} <= initial["condition"]
     ranges = {v.name: (v.min, v.max) for v in variables if v.causality == "parameter"}
-    assert ranges["link_masses[1,1]"] == ("0", None) and ranges["elbows[1]"] == ("-1", "1")
-    assert ranges["max_condition"] == ("1", None) and ranges["bases[1,1]"] == (None, None)
+    assert ranges["link_masses[1,1]"] == ("5e-324", None) and ranges["elbows[1]"] == ("-1.0", "1.0")
+    assert ranges["max_condition"] == ("1.0000000000000002", None) and ranges["bases[1,1]"] == (None, None)
     assert ranges["grasp"] == ("0.0", "1.0") and ranges["point_contact_E"] == ("-1.0", "1.0")
+    assert ranges["gravity"] == ("0.0", None)
+    inputs = {s.name for sig in flat.INPUTS for s in sig.scalars()}
+    assert initial["ddz[1]"] >= inputs and initial["F[4]"] >= inputs and initial["Fz[2]"] >= inputs
+    assert not initial["z[1]"] & inputs and not initial["condition"] & inputs, "only ddz, F, Fz follow the inputs"
 
 
 def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu):
@@ -145,7 +184,10 @@ def test_calculated_outputs_follow_the_parameters_in_initialization_mode(any_fmu
     fmu.setReal([refs["z0[1]"]], [0.56])
     assert fmu.getReal([refs["z[1]"]]) == [0.56], "z in initialization mode follows z0"
     fmu.exitInitializationMode()
-    expected = Plant(flat.unflatten({"z0[1]": 0.56})).output_floats()
+    plant = Plant(flat.unflatten({"z0[1]": 0.56}))   # with the inputs' start values held, as in the FMU
+    starts = np.array(flat.input_starts())
+    plant.set_state(replace(plant.get_state(), tau=starts[:6], tau_d=starts[6:]))
+    expected = plant.output_floats()
     outputs = [v.valueReference for v in md.modelVariables if v.causality == "output"]
     np.testing.assert_array_equal(fmu.getReal(outputs), expected, err_msg="outputs after initialization")
     fmu.terminate()
@@ -184,4 +226,4 @@ def test_concurrent_builds_take_turns_and_agree(tmp_path):
     with ThreadPoolExecutor(2) as pool:
         paths = list(pool.map(lambda _: build_fmu(out, backend="native"), range(2)))
     assert paths == [out, out] and fmu_problem(out) is None
-    assert sorted(p.name for p in tmp_path.iterdir()) == [".C.fmu.lock", "C.fmu"], "no partial files left"
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["C.fmu"], "no partial files left, the lock file removed"

@@ -48,7 +48,7 @@ import warnings
 from dataclasses import dataclass, field
 from importlib import metadata
 from pathlib import Path
-from typing import Any, Iterable
+from typing import Any, Iterable, Sequence
 
 import numpy as np
 from threadpoolctl import threadpool_limits
@@ -59,8 +59,9 @@ from dualarm.controllers import Measurement, Reference
 from dualarm.controllers.user_code import config_code
 from dualarm.disturbance import make_disturbance
 from dualarm.fmi import FMUError, PlantFMU
-from dualarm_fmu.build import build_fmu, build_info, fmu_sha256
+from dualarm_fmu.build import FMUDamaged, build_fmu
 from dualarm.inprocess_plant import InProcessPlant
+from dualarm.native_model import loaded_library_sha256
 from dualarm.progress import Progress, progress_mode
 from dualarm.report import draw_figures, write_report
 from dualarm.run_pool import available_cores, executor, worker_fmu
@@ -68,8 +69,11 @@ from dualarm.metrics import AXES, controller_metrics, improvements, internal_wre
 from dualarm.network_analysis import analyse
 from dualarm.oscillation import check
 from dualarm.stability import prediction, stability_warnings
-from dualarm.results import (OutDirError, atomic_run_dir, column_names, write_config, write_json,
+from dualarm.files import NotOursError, PathNameError
+from dualarm.results import (atomic_run_dir, column_names, write_config, write_json,
                              write_metrics_csv, write_timeseries)
+from dualarm import run_history, timeseries_keep
+from dualarm.provenance import provenance, utc_now
 from dualarm.terminal_table import terminal_table
 from dualarm.timeseries_columns import BASE_COLUMNS
 from dualarm.torque_need import TorqueNeed, torque_need
@@ -87,17 +91,21 @@ class RunResult:
 
     Attributes
     ----------
-    out_dir : the run directory
+    out_dir : the run directory, or None for a run kept in memory only
     metrics : the content of metrics.json
     failed : True if a controller of the main run did not finish "ok" (exit code 1). A diverging
         ablation variant is a finding, recorded in ``metrics["ablations"]``, not a failure.
     errors : one line per such controller of the main run
+    runs : controller name -> its simulated run (every control step, whatever ``outputs.timeseries`` keeps)
+    versions : the content of versions.json
     """
 
-    out_dir: Path
+    out_dir: Path | None
     metrics: dict
     failed: bool
     errors: list[str] = field(default_factory=list)
+    runs: dict[str, "ControllerRun"] = field(default_factory=dict, repr=False)
+    versions: dict = field(default_factory=dict)
 
     @property
     def status(self) -> str:
@@ -118,7 +126,8 @@ def run_status(statuses: Iterable[str]) -> str:
 @dataclass
 class ControllerRun:
     """One controller's simulated run: the timeseries table, its metrics, and the controller as the run left it
-    (its final weights and integrals; None if it could not be set up)."""
+    (its final weights and integrals; None if it could not be set up, and in the runs of :func:`run_experiment`,
+    whose tasks do not send it back: :func:`simulate_task`)."""
 
     name: str
     header: list[str]
@@ -156,7 +165,7 @@ class _Grid:
 # spin-waiting for each other made an 8000-node NN-FTSMC step 25x slower (9 ms instead of 0.4 ms).
 @threadpool_limits.wrap(limits=1, user_api="blas")
 def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: ExperimentConfig,
-             grid: _Grid | None = None, progress: Any = None) -> ControllerRun:
+             grid: _Grid | None = None) -> ControllerRun:
     """Run one controller through the plant FMU over the config's grid and score it.
 
     Parameters
@@ -167,7 +176,6 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     config : ExperimentConfig
     grid : _Grid, optional
         ``_Grid.of(config)`` (made here if not given; callers running several controllers share one).
-    progress : tqdm bar or None, advanced by one per control period
 
     Returns
     -------
@@ -186,7 +194,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     times = t.tolist()                            # Python floats for the controller and the FMU
     Y = np.full((K + 1, max(part.stop for part in outputs.values())), np.nan)
     tau = np.full((K + 1, 6), np.nan)
-    status, error, k_end, reported = "ok", None, K, 0
+    status, error, k_end = "ok", None, K
     signals: dict[str, int] = {}
     controller = None
     try:
@@ -250,11 +258,6 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             raise_if_stopped()
             status, error, k_end = "error", f"FMU failed in the step from t = {t[k]:.6g} s: {_cause(exc)}", k
             break
-        if progress is not None and k % 100 == 99:
-            progress.update(100)
-            reported += 100
-    if progress is not None:
-        progress.update(K + 1 - reported)   # the rest of this run's steps (all of them if it stopped early)
 
     n = k_end + 1
     Y, tau, diag = Y[:n], tau[:n], diag[:n]
@@ -311,12 +314,14 @@ def _finite(obj: Any) -> Any:
     return obj
 
 
-def versions(fmu_path: Path) -> dict[str, str]:
-    """Versions that made a run: project, the FMU (backend, source hash, file sha256), numpy, fmpy, pythonfmu,
-    python."""
-    info = build_info(fmu_path) or {}
+def versions(fmu: PlantFMU) -> dict[str, str]:
+    """Versions that made a run: project, the FMU the run loaded (backend, source hash, the sha256 of the bytes
+    ``fmu`` read when it was opened), the native model library the controllers loaded (its sha256, checked
+    before it was loaded, or "not loaded"), numpy, fmpy, pythonfmu, python."""
+    info = fmu.build_info
     return {"dualarm": metadata.version("dualarm"), "fmu_backend": info.get("backend", "unknown"),
-            "fmu_source_sha256": info.get("source_sha256", "unknown"), "fmu_sha256": fmu_sha256(fmu_path),
+            "fmu_source_sha256": info.get("source_sha256", "unknown"), "fmu_sha256": fmu.sha256,
+            "native_model_sha256": loaded_library_sha256() or "not loaded",
             "numpy": np.__version__, "fmpy": metadata.version("fmpy"), "pythonfmu": metadata.version("pythonfmu"),
             "python": platform.python_version()}
 
@@ -349,14 +354,16 @@ def _grid(config: ExperimentConfig, key: str) -> _Grid:
 
 
 def simulate_task(fmu_path: Path, config: ExperimentConfig, spec: ControllerSpec,
-                  analysed: bool) -> tuple[ControllerRun, dict | None]:
+                  analysed: bool) -> tuple[ControllerRun, dict | None, dict[str, str]]:
     """One controller run through this process's FMU of ``fmu_path`` (:func:`dualarm.run_pool.worker_fmu`), a task
     of :func:`run_experiment`; with its network analysis (``dualarm.network_analysis``) when ``analysed``: the
-    analysis needs the controller the run left, which is not sent back (``ControllerRun.controller`` is None)."""
-    run = simulate(worker_fmu(fmu_path), spec, config, _grid(config, _shared_key(config)))
+    analysis needs the controller the run left, which is not sent back (``ControllerRun.controller`` is None);
+    and the :func:`versions` of what ran it (this process's FMU and model library)."""
+    fmu = worker_fmu(fmu_path)
+    run = simulate(fmu, spec, config, _grid(config, _shared_key(config)))
     found = analyse(config, spec, run.header, run.data, run.controller) if analysed else None
     run.controller = None
-    return run, found
+    return run, found, versions(fmu)
 
 
 def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
@@ -365,9 +372,10 @@ def ablation_configs(config: ExperimentConfig) -> list[ExperimentConfig]:
     return [validate(variant_raw(resolved, ab), f"ablation {ab.name}") for ab in config.ablations]
 
 
-def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | None = None,
-                   fmu_path: Path | None = None, progress: bool | Progress = False, jobs: int = 1) -> RunResult:
-    """Simulate every controller (and every ablation), write the run directory atomically, draw the report.
+def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: PlantFMU | None = None,
+                   fmu_path: Path | None = None, progress: bool | Progress = False, jobs: int = 1,
+                   file: str | Path | None = None, overrides: Sequence[str] = ()) -> RunResult:
+    """Simulate every controller (and every ablation); write the run directory atomically and draw the report.
 
     The job is split into tasks (:mod:`dualarm.run_pool`): each distinct controller run (an ablation's
     controller whose inputs equal the main run's, or another variant's, is run once), each controller's
@@ -378,18 +386,23 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     ----------
     config : ExperimentConfig
         Validated (``dualarm.config.validate``); a sweep block is ignored here.
-    out_dir : Path
+    out_dir : Path or None
         The run directory: created, or replaced as a whole if it is an earlier run folder of ours
-        (``dualarm.results.atomic_run_dir``); checked and locked before anything is simulated.
+        (``dualarm.results.atomic_run_dir``), which is kept in the new one's ``history/`` when its settings or
+        code differ (``dualarm.run_history``); checked and locked before anything is simulated.
+        None: nothing is written (the results are in the returned :class:`RunResult` only).
     fmu : PlantFMU, optional
         An open FMU to reuse (the batch); otherwise one is opened from ``fmu_path`` (in each worker).
     fmu_path : Path, optional
-        The FMU file; default: built on demand by ``build_fmu()`` (rebuilt if missing or stale).
+        The FMU file; default: built on demand by ``build_fmu(fmi=config.plant.fmi)`` (rebuilt if missing or
+        stale).
     progress : bool or Progress
         The job's progress by stage (:class:`dualarm.progress.Progress`, closed by the caller); True: a bar on
         stderr, closed here.
     jobs : int
         Worker processes for the tasks (``dualarm run``: the cores); 1 runs everything in this process.
+    file, overrides : the experiment file and the ``--set`` overrides the config was loaded with, recorded in
+        versions.json (``dualarm.provenance``)
 
     Returns
     -------
@@ -400,47 +413,108 @@ def run_experiment(config: ExperimentConfig, out_dir: Path, *, fmu: PlantFMU | N
     dualarm.results.OutDirError
         ``out_dir`` is something else (a file, a folder with other files) or another process writes it.
     """
-    fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu()
-    variants = ablation_configs(config)
+    fmu_path = Path(fmu_path) if fmu_path is not None else build_fmu(fmi=config.plant.fmi)
+    origin = {"file": None if file is None else str(file), "overrides": list(overrides)}
     shown = progress if isinstance(progress, Progress) else Progress(config.name, "bar" if progress else "quiet")
     try:
-        with atomic_run_dir(out_dir) as tmp, executor(jobs, fmu, fmu_path) as pool:   # out_dir checked and locked first
-            main, ablation_runs = _submit_simulations(pool, config, variants, fmu_path, shown)
-            stability = {}
-            if config.outputs.stability:   # the predictor's verdict per controller (0.3-2 s each)
-                shown.stage("stability", len(config.controllers))
-                stability = {spec.name: _counted(pool.submit(prediction, config, spec), shown, "stability")
-                             for spec in config.controllers}
-            done = {name: future.result() for name, future in main.items()}
-            runs = {name: run for name, (run, _) in done.items()}
-            controllers = {name: r.metrics for name, r in runs.items()}
-            write_config(tmp / "config.yaml", config.model_dump(mode="json"))
-            write_json(tmp / "versions.json", {**versions(fmu_path), **controller_code_versions(config)})
-            for name, r in runs.items():
-                write_timeseries(tmp / "timeseries" / f"{name}.csv", r.header, r.data)
-            figures = draw_figures(tmp, controllers, pool, shown)   # while the ablations simulate
-            ablations = []
-            for ab, variant, futures in zip(config.ablations, variants, ablation_runs):
-                vmetrics = {name: future.result()[0].metrics for name, future in futures.items()}
-                ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
-                                  "improvement_pct": improvements(vmetrics, variant.baseline_name),
-                                  "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
-            metrics = {"baseline": config.baseline_name, "controllers": controllers,
-                       "improvement_pct": improvements(controllers, config.baseline_name),
-                       "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
-                       "ablations": ablations,
-                       "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
-                       "stability": {name: future.result() for name, future in stability.items()},
-                       # what the RBF networks did along the run
-                       "networks": {name: found for name, (_, found) in done.items() if found is not None}}
-            write_json(tmp / "metrics.json", _finite(metrics))
-            write_metrics_csv(tmp / "metrics.csv", metrics)
+        if out_dir is None:
+            with executor(jobs, fmu, fmu_path) as pool:
+                return _Simulation(config, pool, fmu_path, shown, origin).result(None)
+        # out_dir checked and locked before anything is simulated
+        with atomic_run_dir(out_dir, retire=run_history.retire) as tmp, executor(jobs, fmu, fmu_path) as pool:
+            simulation = _Simulation(config, pool, fmu_path, shown, origin)
+            runs = simulation.main_runs()
+            write_run_inputs(tmp, config, runs)
+            figures = draw_figures(tmp, {name: r.metrics for name, r in runs.items()}, pool, shown)  # as ablations run
+            result = simulation.result(Path(out_dir))
+            write_run_results(tmp, result)
             write_report(tmp, simulated=True, figures=figures, progress=shown)
     finally:
         if shown is not progress:
             shown.close()
-    errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
-    return RunResult(out_dir=Path(out_dir), metrics=metrics, failed=bool(errors), errors=errors)
+    return result
+
+
+class _Simulation:
+    """Every controller run and stability prediction of ``config`` and its ablations, submitted to ``pool`` when
+    made (:func:`_submit_simulations`); :meth:`main_runs` waits for the main run's controllers, :meth:`result`
+    for everything and scores it (nothing written)."""
+
+    def __init__(self, config: ExperimentConfig, pool: Executor, fmu_path: Path, progress: Progress,
+                 origin: dict) -> None:
+        self.config, self.origin, self.started = config, origin, utc_now()
+        self.variants = ablation_configs(config)
+        self.main, self.ablations = _submit_simulations(pool, config, self.variants, fmu_path, progress)
+        self.stability: dict[str, Future] = {}
+        if config.outputs.stability:   # the predictor's verdict per controller (0.3-2 s each)
+            progress.stage("stability", len(config.controllers))
+            self.stability = {spec.name: _counted(pool.submit(prediction, config, spec), progress, "stability")
+                              for spec in config.controllers}
+
+    def main_runs(self) -> dict[str, ControllerRun]:
+        """The main run's controllers, name -> run (waits for them)."""
+        return {name: future.result()[0] for name, future in self.main.items()}
+
+    def result(self, out_dir: Path | None) -> RunResult:
+        """The whole run scored (waits for every task), ``out_dir`` recorded in it."""
+        config = self.config
+        done = {name: future.result() for name, future in self.main.items()}
+        runs = {name: run for name, (run, _, _) in done.items()}
+        controllers = {name: r.metrics for name, r in runs.items()}
+        ablations = []
+        for ab, variant, futures in zip(config.ablations, self.variants, self.ablations):
+            vmetrics = {name: future.result()[0].metrics for name, future in futures.items()}
+            ablations.append({"name": ab.name, "set": ab.set, "controllers": vmetrics,
+                              "improvement_pct": improvements(vmetrics, variant.baseline_name),
+                              "improvement_pct_window": improvements(vmetrics, variant.baseline_name, window=True)})
+        metrics = {"baseline": config.baseline_name, "controllers": controllers,
+                   "improvement_pct": improvements(controllers, config.baseline_name),
+                   "improvement_pct_window": improvements(controllers, config.baseline_name, window=True),
+                   "ablations": ablations,
+                   "wall_time_s": {name: round(r.seconds, 3) for name, r in runs.items()},
+                   "stability": {name: future.result() for name, future in self.stability.items()},
+                   # what the RBF networks did along the run
+                   "networks": {name: found for name, (_, found, _) in done.items() if found is not None}}
+        errors = [f"{name}: {m['error']}" for name, m in controllers.items() if m["status"] != "ok"]
+        made_by = _tasks_versions([future.result()[2] for future in
+                                   [*self.main.values(), *(f for futures in self.ablations for f in futures.values())]])
+        made_by.update(controller_code_versions(config))
+        made_by.update(provenance(config, made_by["fmu_source_sha256"], started=self.started, **self.origin))
+        return RunResult(out_dir=out_dir, metrics=_finite(metrics), failed=bool(errors), errors=errors, runs=runs,
+                         versions=made_by)
+
+
+def _tasks_versions(found: list[dict[str, str]]) -> dict[str, str]:
+    """One :func:`versions` for a run from its tasks' (each process opened the same FMU file): the first task's,
+    with the sha256 of the model library that any of them loaded."""
+    made_by = dict(found[0])
+    loaded = [v["native_model_sha256"] for v in found if v["native_model_sha256"] != "not loaded"]
+    if loaded:
+        made_by["native_model_sha256"] = loaded[0]
+    return made_by
+
+
+def kept_timeseries(config: ExperimentConfig, run: ControllerRun) -> np.ndarray | None:
+    """The rows of ``run.data`` that ``outputs.timeseries`` keeps (shape (m, len(run.header))), None for none."""
+    step = timeseries_keep.stride(config.outputs.timeseries)
+    return None if step is None else run.data[timeseries_keep.kept_rows(len(run.data), step)]
+
+
+def write_run_inputs(folder: Path, config: ExperimentConfig, runs: dict[str, ControllerRun]) -> None:
+    """The run's config.yaml and timeseries (as ``outputs.timeseries`` keeps them), into ``folder``: what its
+    figures are drawn from (:func:`dualarm.report.draw_figures`)."""
+    write_config(folder / "config.yaml", config.model_dump(mode="json"), inside=folder)
+    for name, r in runs.items():
+        rows = kept_timeseries(config, r)
+        if rows is not None:
+            write_timeseries(folder / "timeseries" / f"{name}.csv", r.header, rows, inside=folder)
+
+
+def write_run_results(folder: Path, result: RunResult) -> None:
+    """The run's versions.json, metrics.json and metrics.csv, into ``folder``."""
+    write_json(folder / "versions.json", result.versions, inside=folder)
+    write_json(folder / "metrics.json", result.metrics, inside=folder)
+    write_metrics_csv(folder / "metrics.csv", result.metrics, inside=folder)
 
 
 def _counted(future: Future, progress: Progress, stage: str) -> Future:
@@ -508,9 +582,13 @@ def cli_run(args: Any) -> int:
     out_dir = args.out if args.out is not None else Path("reports") / config.name
     try:
         with Progress(config.name, progress_mode(getattr(args, "quiet", False))) as progress:
-            result = run_experiment(config, out_dir, progress=progress, jobs=available_cores())
-    except OutDirError as exc:
+            result = run_experiment(config, out_dir, progress=progress, jobs=available_cores(), file=args.file,
+                                    overrides=args.overrides or [])
+    except (NotOursError, PathNameError) as exc:
         print(f"dualarm run: {exc}", file=sys.stderr)
+        return EXIT_BAD_INPUT
+    except FMUDamaged as exc:   # changed between its check (or rebuild) and its load: nothing was written
+        print(f"dualarm run: the FMU changed after it was checked: {exc}; run again to rebuild it", file=sys.stderr)
         return EXIT_BAD_INPUT
     for line in stability_warnings(result.metrics["stability"]):
         print(f"warning: {line}", file=sys.stderr)

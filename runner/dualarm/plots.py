@@ -9,7 +9,6 @@ chattering signal and so does not change the picture.
 
 from __future__ import annotations
 
-import os
 import textwrap
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -17,6 +16,7 @@ from typing import TYPE_CHECKING, Callable, Sequence
 
 import numpy as np
 
+from dualarm.files import atomic_file
 from dualarm.plot_names import PLOT_NAMES
 
 if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a run may draw none)
@@ -148,11 +148,11 @@ def _new_figure(rows: int, cols: int, size: tuple[float, float],
     return fig, axes
 
 
-def save_png(fig: Figure, path: Path) -> Path:
-    """Write a figure to ``path`` atomically (temporary file in the same directory, then rename)."""
-    tmp = path.with_name(f".{path.name}.tmp")
-    fig.savefig(tmp, format="png", dpi=DPI, metadata={"Software": None})
-    os.replace(tmp, path)
+def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
+    """Write a figure to ``path`` atomically (:func:`dualarm.files.atomic_file`: an exclusive temporary,
+    then rename; ``inside`` the folder of ours holding it, no link followed below it)."""
+    with atomic_file(path, inside=inside) as handle:
+        fig.savefig(handle, format="png", dpi=DPI, metadata={"Software": None})
     return path
 
 
@@ -341,8 +341,9 @@ def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str
     return [stem for stem, _ in _figures(data, which)]
 
 
-def write_plot(data: PlotData, stem: str, out_dir: Path) -> Path:
-    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png``; returns the path.
+def write_plot(data: PlotData, stem: str, out_dir: Path, *, inside: Path | None = None) -> Path:
+    """Draw the plot ``stem`` (one of :func:`planned_plots`) into ``out_dir/<stem>.png``; returns the path
+    (``inside``: the run folder holding ``out_dir``; no link followed below it, :func:`dualarm.files.atomic_file`).
 
     Raises
     ------
@@ -350,4 +351,4 @@ def write_plot(data: PlotData, stem: str, out_dir: Path) -> Path:
         ``stem`` is not a plot the data supports.
     """
     draw = dict(_figures(data, PLOT_NAMES))[stem]
-    return save_png(draw(), out_dir / f"{stem}.png")
+    return save_png(draw(), out_dir / f"{stem}.png", inside=inside)

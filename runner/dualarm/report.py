@@ -15,25 +15,29 @@ import os
 import sys
 from concurrent.futures import Executor, Future
 from dataclasses import dataclass
+from importlib import metadata
 from pathlib import Path
 from typing import Any, Iterable, Mapping
 
 import numpy as np
 import pandas as pd
-import yaml
 from pydantic import ValidationError
 
+from dualarm import timeseries_keep
 from dualarm.config import OutputsSection, PaperSection, PlantSection, UncertaintySection
+from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
+from dualarm.printable import printable
 from dualarm.plots import PlotData, columns, planned_plots, write_plot
 from dualarm.progress import Progress, progress_mode
 from dualarm.run_pool import InlineExecutor, available_cores, executor
 from dualarm.metrics_file import read_metrics
 from dualarm.report_networks import network_lines
 from dualarm.report_sections import magnitude_lines, stability_lines, window_lines
-from dualarm.results import (OutDirError, RunDirError, damage, files_under, read_manifest, run_dir_lock,
-                             write_manifest, write_text_atomic)
+from dualarm.files import NotOursError, PathNameError, check_name, write_text
+from dualarm.results import (RunDirError, changed_files, damage, files_under, manifest_entries,
+                             read_manifest, run_dir_lock, write_manifest)
 from dualarm_plant import PlantParams
 
 EXIT_OK, EXIT_BAD_INPUT = 0, 2
@@ -90,13 +94,14 @@ class RunRecord:
         return next((r for r, n in self.paper.items() if n == name), None)
 
 
-def _read_structured(path: Path, loader) -> dict:
-    if not path.is_file():
-        raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}")
+def _read_structured(path: Path) -> dict:
+    """A mapping from a YAML or JSON file of the run folder, read within the record bounds."""
     try:
-        data = loader(path.read_text(encoding="utf-8"))
-    except (yaml.YAMLError, json.JSONDecodeError, UnicodeDecodeError) as exc:
-        raise RunDirError(f"{path}: cannot be parsed ({exc})") from None
+        data = load_record(path)
+    except FileProblem as exc:
+        if exc.missing:
+            raise RunDirError(f"{path.parent} is not a run directory: missing {path.name}") from None
+        raise RunDirError(str(exc)) from None
     if not isinstance(data, dict):
         raise RunDirError(f"{path}: expected a mapping, got {type(data).__name__}")
     return data
@@ -117,21 +122,25 @@ def load_run(run_dir: Path, runs: Mapping[str, pd.DataFrame] | None = None) -> R
     problem = damage(run_dir) if read_manifest(run_dir) is not None else None
     if problem is not None:
         raise RunDirError(f"{run_dir} is damaged: {problem}")
-    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
-    versions = _read_structured(run_dir / "versions.json", json.loads)
+    config = _read_structured(run_dir / "config.yaml")
+    versions = _read_structured(run_dir / "versions.json")
     metrics = read_metrics(run_dir / "metrics.json")
     names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
     if not names:
         raise RunDirError(f"{run_dir / 'config.yaml'}: expected a list of controllers, found none")
     period = (config.get("timing") or {}).get("control_period")
+    step = _kept_stride(run_dir, config)
     known, runs = dict(runs or {}), {}
     for name in names:
-        path = run_dir / "timeseries" / f"{name}.csv"
-        if not path.is_file():
-            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
         if name not in metrics["controllers"]:
             raise RunDirError(f"{run_dir / 'metrics.json'}: no metrics for controller {name!r}")
-        runs[name] = known[name] if name in known else _read_timeseries(path, metrics["controllers"][name], period)
+        path = run_dir / "timeseries" / f"{name}.csv"
+        if step is None:
+            continue
+        if not path.is_file():
+            raise RunDirError(f"{run_dir} is not a run directory: missing timeseries/{name}.csv")
+        runs[name] = known[name] if name in known else _read_timeseries(path, metrics["controllers"][name], period,
+                                                                        step)
     return RunRecord(run_dir, config, versions, metrics, runs, _paper_roles(run_dir, config))
 
 
@@ -153,10 +162,21 @@ def _paper_roles(run_dir: Path, config: Mapping) -> dict[str, str]:
     return roles
 
 
-def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
+def _kept_stride(run_dir: Path, config: Mapping) -> int | None:
+    """Control steps between the rows of the run's timeseries (``outputs.timeseries`` of config.yaml; a folder
+    written before the setting existed kept every step), None if it kept none."""
+    setting = (config.get("outputs") or {}).get("timeseries", timeseries_keep.FULL)
+    try:
+        return timeseries_keep.stride(timeseries_keep.parse(setting))
+    except ValueError:
+        raise RunDirError(f"{run_dir / 'config.yaml'}: outputs.timeseries: expected {timeseries_keep.EXPECTED}, "
+                          f"got {setting!r:.60}") from None
+
+
+def _read_timeseries(path: Path, metrics: Mapping, period: Any, step: int = 1) -> pd.DataFrame:
     """One controller's timeseries, refused if truncated: it must end with a whole line and its rows
-    must run from t = 0 to metrics.json's ``t_end`` every ``control_period`` (no rows only for a
-    controller whose status is "error" and that failed before its first sample)."""
+    must run from t = 0 to metrics.json's ``t_end`` every ``step`` control periods, and hold its last
+    row (no rows only for a controller whose status is "error" and that failed before its first sample)."""
     t_end = metrics["t_end"]
     with open(path, "rb") as f:
         f.seek(0, os.SEEK_END)
@@ -173,8 +193,9 @@ def _read_timeseries(path: Path, metrics: Mapping, period: Any) -> pd.DataFrame:
             raise RunDirError(f"{path}: missing column {col!r}")
     t = pd.to_numeric(frame["t"], errors="coerce").to_numpy(dtype=float)
     never_started = metrics["status"] == "error" and len(frame) == 0
-    rows = (round(t_end / period) + 1 if isinstance(period, (int, float)) and period > 0 and t_end is not None
-            and not never_started else len(frame))
+    rows = (len(timeseries_keep.kept_rows(round(t_end / period) + 1, step))
+            if isinstance(period, (int, float)) and period > 0 and t_end is not None and not never_started
+            else len(frame))
     # t is written with 12 significant digits: 1e-9 relative is far above its rounding, far below a period
     if not whole or len(frame) != rows or not np.all(np.isfinite(t)) or \
             (len(frame) and t_end is not None and not math.isclose(t[-1], t_end, rel_tol=1e-9, abs_tol=1e-12)):
@@ -323,7 +344,7 @@ def _assumptions(record: RunRecord, params: PlantParams) -> list[str]:
 
 def _results(record: RunRecord) -> list[str]:
     ctrl = record.metrics["controllers"]
-    names = list(record.runs)
+    names = list(ctrl)
     imp = record.metrics.get("improvement_pct", {}) or {}
     baseline = record.metrics.get("baseline")
     heading = "### RMSE beside the paper's Table 1" if record.paper else "### RMSE"
@@ -351,7 +372,8 @@ def _results(record: RunRecord) -> list[str]:
         rows.append(row)
     lines += _table(header, rows)
     lines += ["", "Improvement = 100 (RMSE of the baseline - RMSE) / RMSE of the baseline; "
-              "'-' where either run diverged.", ""]
+              "'-' where either run diverged.", ""] if baseline is not None else \
+        ["", "No baseline (config `baseline: null`): no improvement is computed.", ""]
     lines += _paper_ratios(record)
 
     lines += ["### Per controller", ""]
@@ -468,6 +490,8 @@ def _ablations(record: RunRecord) -> list[str]:
 
 def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | None) -> list[str]:
     lines = ["## Plots", ""]
+    if not record.runs:
+        return lines + ["No timeseries kept (config `outputs.timeseries: none`), so no plots.", ""]
     if not plots and animation is None:
         return lines + ["No plots requested (config `outputs`).", ""]
     for stem, path in plots.items():
@@ -479,8 +503,9 @@ def _figures(record: RunRecord, plots: Mapping[str, Path], animation: Path | Non
 
 
 def _versions(record: RunRecord) -> list[str]:
-    return ["## Versions", ""] + _table(("package", "version"), [(k, _show(v)) for k, v in record.versions.items()]) \
-        + [""]
+    rows = [(k, f"{len(v)} packages (listed in versions.json)" if isinstance(v, dict) else _show(v))
+            for k, v in record.versions.items()]
+    return ["## Versions", ""] + _table(("package", "version"), rows) + [""]
 
 
 def _origin(simulated: bool) -> str:
@@ -492,12 +517,24 @@ def _origin(simulated: bool) -> str:
             "of the simulation that wrote them (versions at the end).")
 
 
+def _version_note(record: RunRecord) -> list[str]:
+    """A note when the run folder was written by another dualarm version than the one drawing this report."""
+    written_by, running = record.versions.get("dualarm"), metadata.version("dualarm")
+    if written_by == running:
+        return []
+    shown = f"dualarm {_show(written_by)}" if isinstance(written_by, str) else "an unknown dualarm version"
+    return [f"Note: this folder was written by {shown}; this report is drawn by dualarm {running}. The results "
+            "are the saved ones; the report's sections, checks and wording are those of the version drawing it.", ""]
+
+
 def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, Path],
                     animation: Path | None, *, simulated: bool = False) -> str:
     """The text of report.md (depends only on the run directory's files, the drawn file names and whether
-    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``)."""
+    it is written right after the simulation, ``simulated``, or redrawn by ``dualarm report``, and on the
+    version drawing it when that is not the version that wrote the folder). Control characters from the
+    config or the saved files are written as escapes (:func:`dualarm.printable.printable`)."""
     name = record.config.get("name", record.run_dir.name)
-    lines = [f"# {name}", "", _origin(simulated), ""]
+    lines = [f"# {name}", "", _origin(simulated), ""] + _version_note(record)
     lines += _what_ran(record)
     lines += _results(record) + window_lines(record) + stability_lines(record)
     lines += _closeness(record) + (magnitude_lines(record) if record.paper else [])
@@ -506,7 +543,7 @@ def render_markdown(record: RunRecord, params: PlantParams, plots: Mapping[str, 
     lines += _assumptions(record, params)
     lines += _figures(record, plots, animation)
     lines += _versions(record)
-    return "\n".join(lines)
+    return printable("\n".join(lines))
 
 
 # ------------------------------------------------------------------------------ entry points
@@ -519,15 +556,18 @@ class Figures:
     record : the run folder's config, timeseries and paper roles (no metrics beyond the controllers')
     params : the simulated plant's parameters
     plots : file stem -> future of the PNG's path, in drawing order
-    animation : future of the GIF's path, or None if the config asks for none
-    own : the files the folder's manifest listed before the drawing (empty for a new folder)
+    animation : future of the GIF's path, or None if the config asks for none (or no timeseries was kept)
+    targets : the folder's files being written, relative (the plots, the animation and report.md)
+    stale : our earlier plots and animation, unchanged, that this config no longer asks for (removed by
+        :func:`write_report`)
     """
 
     record: RunRecord
     params: PlantParams
     plots: dict[str, Future]
     animation: Future | None
-    own: dict[str, int]
+    targets: set[str]
+    stale: set[str]
 
 
 def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None, pool: Executor | None = None,
@@ -537,7 +577,9 @@ def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None
 
     ``controllers`` are the main controllers' metrics (status, t_end), read from metrics.json when not given
     (a run writes its figures before its ablations end, and so before metrics.json). A file at one of the paths
-    to draw that the folder's manifest does not list is refused before anything is drawn.
+    to draw that the folder's manifest does not list, or lists but that changed since it was written (an edited
+    report.md), is refused before anything is drawn; ``plots/`` must be a folder, not a link. Every figure is
+    written ``inside`` the run folder (:mod:`dualarm.files`).
 
     Raises
     ------
@@ -558,43 +600,55 @@ def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None
     own = read_manifest(record.run_dir) or {}
     plot_dir = record.run_dir / "plots"
     gif = record.run_dir / "animation.gif"
-    stems = planned_plots(data, outputs.plots)
+    stems = planned_plots(data, outputs.plots) if record.runs else []   # outputs.timeseries: none: nothing to draw
+    animate = outputs.animation and bool(record.runs)
     targets = [plot_dir / f"{stem}.png" for stem in stems]
-    targets += [record.run_dir / "report.md"] + ([gif] if outputs.animation else [])
-    foreign = [p.relative_to(record.run_dir).as_posix() for p in targets
-               if os.path.lexists(p) and p.relative_to(record.run_dir).as_posix() not in own]
+    targets += [record.run_dir / "report.md"] + ([gif] if animate else [])
+    if os.path.lexists(plot_dir) and (plot_dir.is_symlink() or not plot_dir.is_dir()):
+        raise RunDirError(f"{record.run_dir}: plots is a symbolic link or not a folder; dualarm draws only into "
+                          "a plots folder of its own (nothing drawn; remove or rename it)")
+    names = {p.relative_to(record.run_dir).as_posix() for p in targets}
+    stale = {name for name in own if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif")
+             and name not in names}   # our earlier plots and animation that this config no longer asks for
+    foreign = sorted(name for name in names if os.path.lexists(record.run_dir / name) and name not in own)
     if foreign:
         raise RunDirError(f"{record.run_dir}: would overwrite files dualarm did not write: {', '.join(foreign)} "
                           "(move them away first)")
+    changed = changed_files(record.run_dir, names | stale)
+    if changed:
+        raise RunDirError(f"{record.run_dir}: {', '.join(changed)} changed since dualarm wrote it; nothing was "
+                          "redrawn (your edits are kept: move the file away first)")
     pool = pool if pool is not None else InlineExecutor()
     progress = progress if progress is not None else Progress(data.experiment)
-    if stems:
-        plot_dir.mkdir(parents=True, exist_ok=True)
     animation = None
-    if outputs.animation:   # the longest task first
+    if animate:   # the longest task first
         progress.stage("animation", 1)
-        animation = pool.submit(_write_animation, record.runs, params, gif, data.experiment)
+        animation = pool.submit(_write_animation, record.runs, params, gif, data.experiment, record.run_dir)
         animation.add_done_callback(lambda _: progress.advance("animation"))
     progress.stage("plots", len(stems))
     plots = {}
     for stem in stems:
-        plots[stem] = pool.submit(write_plot, data, stem, plot_dir)
+        plots[stem] = pool.submit(write_plot, data, stem, plot_dir, inside=record.run_dir)
         plots[stem].add_done_callback(lambda _: progress.advance("plots"))
-    return Figures(record, params, plots, animation, own)
+    return Figures(record, params, plots, animation, names, stale)
 
 
-def _write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Path, title: str) -> Path:
+def _write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Path, title: str,
+                     inside: Path) -> Path:
     from dualarm.animation import write_animation   # matplotlib and PIL only when a GIF is drawn
 
-    return write_animation(runs, params, path, title=title)
+    return write_animation(runs, params, path, title=title, inside=inside)
 
 
 def _partial_record(run_dir: Path, controllers: Mapping[str, Mapping]) -> RunRecord:
     """The run folder's config and timeseries, with ``controllers`` standing in for metrics.json."""
-    config = _read_structured(run_dir / "config.yaml", yaml.safe_load)
+    config = _read_structured(run_dir / "config.yaml")
     period = (config.get("timing") or {}).get("control_period")
-    runs = {name: _read_timeseries(run_dir / "timeseries" / f"{name}.csv", controllers[name], period)
-            for name in (c.get("name") for c in config.get("controllers", []) if isinstance(c, dict))}
+    step = _kept_stride(run_dir, config)
+    names = [c.get("name") for c in config.get("controllers", []) if isinstance(c, dict)]
+    runs = {} if step is None else {
+        name: _read_timeseries(run_dir / "timeseries" / f"{name}.csv", controllers[name], period, step)
+        for name in names}
     return RunRecord(run_dir, config, {}, {"controllers": dict(controllers)}, runs, _paper_roles(run_dir, config))
 
 
@@ -604,9 +658,11 @@ def write_report(run_dir: Path, *, simulated: bool = False, figures: Figures | N
     :func:`draw_figures`), then write report.md.
 
     Only files of ours are replaced or removed: a file at one of the paths to draw that the run
-    folder's manifest does not list is refused (nothing drawn), and of the earlier plots and
-    animation only those the manifest lists are removed when the config no longer asks for them.
-    The manifest is rewritten last with what the folder now holds of ours.
+    folder's manifest does not list, or that it lists but that changed since it was written (an
+    edited report.md), is refused (nothing drawn), and of the earlier plots and animation only those
+    the manifest lists, unchanged, are removed when the config no longer asks for them. ``plots/``
+    must be a folder, not a link. The manifest is rewritten last with what the folder now holds of
+    ours (the files not redrawn keep the size and hash recorded when they were written).
 
     Parameters
     ----------
@@ -633,15 +689,14 @@ def write_report(run_dir: Path, *, simulated: bool = False, figures: Figures | N
     plots = {stem: future.result() for stem, future in figures.plots.items()}
     gif = figures.animation.result() if figures.animation is not None else None
     progress.stage("report", 1)
-    drawn = {p.relative_to(record.run_dir).as_posix() for p in [*plots.values(), *([gif] if gif else [])]}
-    drawn.add("report.md")
-    for name in sorted(figures.own):   # our earlier plots and animation that this config no longer asks for
-        if (name.startswith("plots/") and name.endswith(".png") or name == "animation.gif") and name not in drawn:
-            (record.run_dir / name).unlink(missing_ok=True)
+    for name in sorted(figures.stale):
+        (record.run_dir / name).unlink(missing_ok=True)
     text = render_markdown(record, figures.params, plots, gif, simulated=simulated)
-    path = write_text_atomic(record.run_dir / "report.md", text)
+    path = write_text(record.run_dir / "report.md", text, inside=record.run_dir)
     present = files_under(record.run_dir)
-    write_manifest(record.run_dir, ({n for n in figures.own if n in present} | drawn) & present)
+    kept = {name: entry for name, entry in (manifest_entries(record.run_dir) or {}).items()
+            if name in present and name not in figures.targets}
+    write_manifest(record.run_dir, figures.targets & present, keep=kept)
     progress.advance("report")
     return path
 
@@ -652,11 +707,15 @@ def cli_report(args: Any) -> int:
     Exit 0 with the report's path printed, or 2 if DIR is not a readable run directory (the missing,
     damaged or foreign file named) or another dualarm process is writing it.
     """
+    run_dir = Path(args.dir)
+    if run_dir.name in ("", ".", ".."):
+        run_dir = run_dir.resolve()      # "report ." : the folder by its own name (its lock sits beside it)
     try:
-        with run_dir_lock(Path(args.dir)), executor(available_cores()) as pool, \
-                Progress(Path(args.dir).name, progress_mode(getattr(args, "quiet", False))) as progress:
-            path = write_report(Path(args.dir), pool=pool, progress=progress)
-    except (RunDirError, OutDirError) as exc:
+        check_name(run_dir, "report")
+        with run_dir_lock(run_dir), executor(available_cores()) as pool, \
+                Progress(run_dir.name, progress_mode(getattr(args, "quiet", False))) as progress:
+            path = write_report(run_dir, pool=pool, progress=progress)
+    except (RunDirError, NotOursError, PathNameError) as exc:
         print(f"dualarm report: {exc}", file=sys.stderr)
         return EXIT_BAD_INPUT
     print(path)
