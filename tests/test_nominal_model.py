@@ -100,6 +100,8 @@ class _PythonModel:
             def __init__(self, settings, nominal, period):
                 super().__init__(settings, nominal, period)
                 self.chain = ClosedChain(nominal)
+                if hasattr(self, "law"):
+                    self.law = None                        # FTSMC's law in Python too, on the Python chain
         OnPython.__name__ = cls.__name__ + "OnPython"
         return OnPython
 

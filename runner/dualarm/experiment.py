@@ -192,6 +192,8 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
     bound_x, bound_y, bound_theta = bound.tolist()
     t, z_d, dz_d, ddz_d, tau_d = grid.t, grid.z_d, grid.dz_d, grid.ddz_d, grid.tau_d
     times = t.tolist()                            # Python floats for the controller and the FMU
+    desired = z_d.tolist()                        # the tracking check on floats: cheaper than numpy's on 3 values
+    iz = range(sz.start, sz.stop)
     Y = np.full((K + 1, max(part.stop for part in outputs.values())), np.nan)
     tau = np.full((K + 1, 6), np.nan)
     status, error, k_end = "ok", None, K
@@ -214,18 +216,18 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
             status, error, k_end = "error", f"FMU initialization failed: {_cause(exc)}", -1
     for k in range(K + 1 if status == "ok" else 0):
         Y[k] = y
-        z = y[sz]
-        e = z_d[k] - z
-        e_x, e_y, e_theta = e.tolist()            # three float comparisons: cheaper than numpy's on 3 values
-        if not math.isfinite(y.sum()):            # NaN or inf anywhere (cheaper than np.isfinite on 31 values)
+        values = y.tolist()
+        e_x, e_y, e_theta = (d - values[i] for d, i in zip(desired[k], iz))
+        if not math.isfinite(sum(values)):        # NaN or inf anywhere (cheaper than np.isfinite on 31 values)
             status, error = "diverged", f"non-finite plant output at t = {t[k]:.6g} s"
         elif abs(e_x) > bound_x or abs(e_y) > bound_y or abs(e_theta) > bound_theta:
+            e = z_d[k] - y[sz]
             i = int(np.argmax(np.abs(e) / bound))
             status, error = "diverged", (f"tracking error |e_{AXES[i]}| = {abs(e[i]):.4g} past the bound "
                                          f"{bound[i]:g} at t = {t[k]:.6g} s")
         else:
             try:
-                u = controller.step(times[k], Measurement(z, y[sdz], y[sq], y[sdq]),
+                u = controller.step(times[k], Measurement(y[sz], y[sdz], y[sq], y[sdq]),
                                     Reference(z_d[k], dz_d[k], ddz_d[k]))
                 if np.shape(u) != (6,):
                     raise _WrongShape(f"returned torques of shape {np.shape(u)}, expected (6,)")
@@ -240,7 +242,7 @@ def simulate(fmu: PlantFMU | InProcessPlant, spec: ControllerSpec, config: Exper
                 status, error = "error", f"controller {spec.name!r} failed at t = {t[k]:.6g} s: {cause}"
             else:
                 u = tau[k]
-                if not math.isfinite(u.sum()):
+                if not math.isfinite(sum(u.tolist())):
                     status, error = "diverged", f"non-finite torque from the controller at t = {t[k]:.6g} s"
         if status != "ok":
             k_end = k

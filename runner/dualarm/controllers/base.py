@@ -38,9 +38,10 @@ from ..suggest import did_you_mean
 from .user_code import import_from
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Measurement:
-    """What the controller sees of the plant at one control instant.
+    """What the controller sees of the plant at one control instant (a new one each step; not frozen, which
+    would make it 8x dearer to build, a few µs of every step).
 
     Attributes
     ----------
@@ -56,9 +57,10 @@ class Measurement:
     dq: np.ndarray
 
 
-@dataclass(frozen=True)
+@dataclass(slots=True)
 class Reference:
-    """The desired object motion at one control instant: ``z_d`` (3,), ``dz_d`` (3,), ``ddz_d`` (3,)."""
+    """The desired object motion at one control instant: ``z_d`` (3,), ``dz_d`` (3,), ``ddz_d`` (3,) (a new one
+    each step, as :class:`Measurement`)."""
 
     z_d: np.ndarray
     dz_d: np.ndarray

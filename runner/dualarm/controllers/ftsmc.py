@@ -29,6 +29,7 @@ from pydantic import Field
 from dualarm_plant import PlantParams
 
 from .base import Controller, ControllerSettings, Measurement, Reference, register
+from .ftsmc_native import ftsmc_law
 from .nominal_model import nominal_chain
 
 Gain = Annotated[float, Field(ge=0.0, allow_inf_nan=False)]
@@ -125,22 +126,34 @@ class FTSMC(Controller):
         self._gamma = [float(v) for v in st.gamma]
         self._beta = [float(v) for v in st.beta]
         self._authors = st.reference_acceleration == "authors"
+        #: the law in C on the C nominal model (:mod:`.ftsmc_native`), None: in Python (no compiler)
+        self.law = ftsmc_law(self.chain, st)
 
     def step(self, t: float, meas: Measurement, ref: Reference) -> np.ndarray:
         """Joint torques tau (6,), N m, by eq. 21."""
-        st = self.settings
-        chain = self.chain
         terms, e, de, dz_r, ddz_r, s_0, s = self._sliding(meas, ref)
         Dhat, Fz_d = self._estimates(meas, ref, e, de, dz_r, ddz_r, s, s_0)
+        tau = self._torques(terms, dz_r, ddz_r, s_0, s, Dhat, Fz_d)
+        self._record(s, s_0, Dhat, Fz_d)
+        return tau
+
+    def _torques(self, terms, dz_r: list[float], ddz_r: list[float], s_0: np.ndarray, s: np.ndarray,
+                 Dhat: np.ndarray | float, Fz_d: np.ndarray) -> np.ndarray:
+        """Eq. 21: ``tau = J_B^T E^+ (F_z^d - K_3 sat(s_0)) + f_0 + Dhat - K_1 s - K_2 sat(s)`` (6,), N m."""
+        if self.law is not None:
+            return self.law.torques(Dhat, Fz_d)
+        st, chain = self.settings, self.chain
         tau = chain.contact_torques(terms, Fz_d - self._K3 * sat(s_0, st.boundary_layer_0))   # J_B^T E^+ (...)
         tau += chain.reference_torques(terms, dz_r, ddz_r) + Dhat - self._K1 * s - self._K2 * sat(s, st.boundary_layer)
-        self._record(s, s_0, Dhat, Fz_d)
         return tau.reshape(6)
 
     def _sliding(self, meas: Measurement, ref: Reference) -> tuple:
         """The model terms at the measurement and the signals of eqs. 6, 9 and 16: ``(terms, e, de, dz_r, ddz_r,
         s_0, s)``, with ``e, de, dz_r, ddz_r`` 3 Python floats each (cheaper than numpy calls on 3-vectors),
-        ``s_0`` (3,) and ``s = A s_0`` (2, 3) arrays."""
+        ``s_0`` (3,) and ``s = A s_0`` (2, 3) arrays. With the C law, ``terms`` is its buffer, valid until its
+        next call."""
+        if self.law is not None:
+            return self.law.sliding(meas.z, meas.dz, meas.q, ref.z_d, ref.dz_d, ref.ddz_d)
         terms = self.chain.terms(meas.z, meas.dz, meas.q)
         e, de, dz_r, ddz_r = [], [], [], []               # object-space signals, coordinate by coordinate
         for z_i, dz_i, z_d, dz_d, ddz_d, gamma, beta in zip(meas.z.tolist(), meas.dz.tolist(), ref.z_d.tolist(),

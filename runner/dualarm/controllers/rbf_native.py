@@ -2,9 +2,9 @@
 
 The numpy step costs ~40 µs a network at 1000 nodes, mostly numpy's per-call overhead (a dozen calls of 1-3 µs);
 the C does the same arithmetic (features, output ``W^T phi``, weight update, ``||W||``) in one call. The
-library is compiled into the per-user cache on first use, keyed by its source and flags, as the plant's model
-(:func:`dualarm_fmu.native_build.model_library`); without a C compiler :func:`rbf_library` returns None (with a
-one-line warning) and the networks stay in numpy.
+kernel is part of the controllers' library (:mod:`.native_library`, compiled into the per-user cache on first
+use); without a C compiler :func:`rbf_library` returns None (with a one-line warning) and the networks stay in
+numpy.
 
 The call is cheap because nothing is converted per call: the function's ``argtypes`` stay unset, every pointer
 is a ``ctypes.c_void_p`` made once on buffers allocated once (the layer's arrays, the weights, the features),
@@ -14,42 +14,26 @@ and the inputs are copied into a preallocated buffer.
 from __future__ import annotations
 
 import ctypes
-import warnings
 from functools import lru_cache
-from pathlib import Path
 
 import numpy as np
 
-from dualarm_fmu.native_build import CFLAGS, NativeBuildError, cache_dir, compile_shared, sources_sha256
-
-SOURCE = Path(__file__).parent / "native" / "rbf_step.c"
+from .native_library import controllers_library
 
 FEATURES, ADAPT, ADAPT_FIRST, NORMALISED_GAIN = 1, 2, 4, 8      # da_rbf_step's mode bits
 
 
-def library_path() -> Path:
-    """The kernel as a shared library in the cache (compiled on first use). Raises NativeBuildError without a
-    compiler."""
-    digest = sources_sha256([SOURCE], " ".join(CFLAGS).encode())
-    path = cache_dir() / "native" / f"dualarm_rbf-{digest[:16]}.so"
-    if not path.exists():
-        compile_shared([SOURCE], path)
-    return path
-
-
 @lru_cache(maxsize=1)
 def rbf_library() -> ctypes.CDLL | None:
-    """The loaded kernel (``da_rbf_step`` with ``argtypes`` unset), or None without a C compiler (warned once)."""
-    try:
-        lib = ctypes.CDLL(str(library_path()))
-    except NativeBuildError as exc:
-        warnings.warn(f"RBF networks run in numpy (slower): {str(exc).splitlines()[0]}", RuntimeWarning,
-                      stacklevel=3)
+    """The loaded kernel (:func:`.native_library.controllers_library`, ``da_rbf_step`` with ``argtypes`` unset),
+    or None without a C compiler (warned once)."""
+    lib = controllers_library()
+    if lib is None:
         return None
     lib.da_rbf_step.restype = None
     lib.da_rbf_struct_size.restype = ctypes.c_int
     if lib.da_rbf_struct_size() != ctypes.sizeof(_Layer):
-        raise RuntimeError(f"{SOURCE.name}: da_rbf is {lib.da_rbf_struct_size()} bytes, its mirror "
+        raise RuntimeError(f"rbf_step.c: da_rbf is {lib.da_rbf_struct_size()} bytes, its mirror "
                            f"{ctypes.sizeof(_Layer)}")
     return lib
 
