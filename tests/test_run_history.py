@@ -14,6 +14,7 @@ import pytest
 import yaml
 
 import dualarm
+from dualarm.controllers import user_code
 import dualarm.provenance
 from dualarm.cli import main
 from dualarm.results import HISTORY, OutDirError, atomic_run_dir, check_replaceable
@@ -84,7 +85,7 @@ def test_other_settings_keep_the_earlier_run_and_the_same_settings_refresh_it(us
 def test_changed_code_keeps_the_earlier_run(use_fmu, experiment, tmp_path, monkeypatch):
     out = tmp_path / "out"
     assert main(["run", str(experiment), "--out", str(out)]) == 0
-    monkeypatch.setattr(dualarm.provenance, "code_sha256", lambda extra=(): "0" * 64)
+    monkeypatch.setattr(dualarm.provenance, "code_sha256", lambda config: "0" * 64)
     assert main(["run", str(experiment), "--out", str(out)]) == 0
     assert len(_history(out)) == 1, "same settings, other code: kept"
 
@@ -167,10 +168,11 @@ def test_a_controller_modules_source_is_part_of_the_code_hash(tmp_path, monkeypa
     module.write_text("from dualarm.controllers.ftsmc import FTSMC\n\nclass Mine(FTSMC):\n    pass\n")
     monkeypatch.syspath_prepend(str(tmp_path))
     config = dualarm.load_experiment({**FAST, "controllers": [{"name": "ftsmc", "type": "my_ctrl_for_hash:Mine"}]})
-    assert dualarm.provenance.controller_modules(config) == [module]
-    first = dualarm.provenance.code_sha256([module])
+    first = dualarm.provenance.code_sha256(config)
+    assert first != dualarm.provenance.code_sha256(dualarm.load_experiment(FAST)), "the module's code counts"
     module.write_text(module.read_text() + "# edited\n")
-    assert dualarm.provenance.code_sha256([module]) != first
+    user_code._CODE.clear()                      # a new process reads the module again (a run's code is read once)
+    assert dualarm.provenance.code_sha256(config) != first
 
 
 def test_runs_lists_a_batch_folder_and_refuses_a_file(tmp_path, capsys):

@@ -11,7 +11,8 @@
   (``importlib.metadata``), sorted by name;
 - ``settings_sha256``: sha256 of the resolved config's canonical JSON (``dualarm.batch.store.canonical_json``);
 - ``code_sha256``: sha256 over the source files of the dualarm, dualarm_plant and dualarm_fmu packages and of
-  every module a ``module:Class`` controller of the config is defined in;
+  the top-level module or package of every ``module:Class`` controller of the config (the digest the batch's
+  run ids take, :func:`dualarm.controllers.user_code.code_sha256`);
 - ``run_key``: 16 hex digits of sha256(settings, code, FMU source hashes): two runs with equal keys ran the
   same settings on the same code, so one may replace the other (``dualarm.run_history``);
 - ``file`` and ``overrides``: the experiment file and the ``--set`` overrides (or the API's) it was run with.
@@ -24,17 +25,17 @@ from __future__ import annotations
 
 import functools
 import hashlib
-import inspect
 import platform
 import socket
 import subprocess
-from collections.abc import Iterable, Sequence
+from collections.abc import Sequence
 from datetime import datetime, timezone
 from importlib import metadata
 from pathlib import Path
 from typing import Any
 
 from dualarm.config import ExperimentConfig
+from dualarm.controllers import user_code
 
 #: Source files hashed into ``code_sha256``.
 CODE_SUFFIXES = (".py", ".c", ".h")
@@ -57,7 +58,7 @@ def provenance(config: ExperimentConfig, fmu_source_sha256: str, *, started: str
     from dualarm.batch.store import canonical_json
 
     settings = hashlib.sha256(canonical_json(config).encode()).hexdigest()
-    code = code_sha256(controller_modules(config))
+    code = code_sha256(config)
     commit, dirty = git_state()
     return {"time": started, "host": socket.gethostname(), "platform": platform.platform(),
             "git_commit": commit, "git_dirty": dirty, "settings_sha256": settings, "code_sha256": code,
@@ -71,22 +72,16 @@ def run_key(settings_sha256: str, code_sha256: str, fmu_source_sha256: str) -> s
     return hashlib.sha256(text.encode()).hexdigest()[:RUN_KEY_DIGITS]
 
 
-def controller_modules(config: ExperimentConfig) -> list[Path]:
-    """The source files of the config's ``module:Class`` controllers (the built-in ones are in the packages)."""
-    files = []
-    for spec in config.controllers:
-        if ":" in spec.type:
-            source = inspect.getsourcefile(spec.cls)
-            if source is not None:
-                files.append(Path(source))
-    return files
-
-
-def code_sha256(extra: Iterable[Path] = ()) -> str:
-    """sha256 over (relative name, bytes) of every source file of :data:`CODE_PACKAGES` and of ``extra``."""
+def code_sha256(config: ExperimentConfig) -> str:
+    """sha256 over (relative name, bytes) of every source file of :data:`CODE_PACKAGES`, then the digest of the
+    config's own controller code (:func:`dualarm.controllers.user_code.code_sha256`: every ``module:Class``
+    type's top-level module or package, as recorded in versions.json's ``controller_code``)."""
     digest = hashlib.sha256()
-    for name, path in [*_package_sources(), *((str(p), p) for p in sorted(set(extra)))]:
+    for name, path in _package_sources():
         digest.update(name.encode() + b"\0" + hashlib.sha256(path.read_bytes()).digest())
+    own = user_code.code_sha256(config.model_dump(mode="json"))
+    if own is not None:
+        digest.update(b"controller code\0" + own.encode())
     return digest.hexdigest()
 
 
