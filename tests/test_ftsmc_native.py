@@ -86,3 +86,13 @@ def test_a_nan_measurement_gives_nan_torques_as_the_python_law():
     tau_fast, tau_python = fast.step(0.0, meas, ref), python.step(0.0, meas, ref)
     assert np.isnan(tau_python).any()
     assert_array_equal(tau_fast, tau_python)
+
+
+def test_the_controllers_library_compiles_without_a_warning(tmp_path):
+    """-Wall -Wextra (the library's CFLAGS) with -Werror: both kernels and the model sources they link."""
+    from dualarm.controllers.native_library import SOURCES
+    from dualarm_fmu.native_build import MODEL_SOURCES, NATIVE_DIR, compile_shared
+
+    warnings = compile_shared([*SOURCES, *MODEL_SOURCES], tmp_path / "controllers.so", include_dirs=[NATIVE_DIR],
+                              flags=["-Werror", "-pedantic"])
+    assert warnings.strip() == ""
