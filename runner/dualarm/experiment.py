@@ -381,7 +381,8 @@ def run_experiment(config: ExperimentConfig, out_dir: Path | None, *, fmu: Plant
 
     The job is split into tasks (:mod:`dualarm.run_pool`): each distinct controller run (an ablation's
     controller whose inputs equal the main run's, or another variant's, is run once), each controller's
-    stability prediction, each plot and the animation. The plots and the animation are drawn from the
+    stability prediction, the plots of each layout (drawn one after the other on one figure,
+    :func:`dualarm.report.draw_figures`) and the animation. The plots and the animation are drawn from the
     timeseries files as soon as the main run's controllers are written, while the ablations still simulate.
 
     Parameters
