@@ -8,7 +8,8 @@ import numpy as np
 import pytest
 from PIL import Image
 
-from dualarm.plots import DPI, PlotData, plot_groups, planned_plots, save_png, write_plot, write_plots
+from dualarm.plots import (DPI, PAPER_PAGE_AXES, PlotData, axes_drawn, drawn_plots, plot_groups, planned_plots,
+                           save_png, write_plot, write_plots)
 from dualarm.report import load_run
 from run_dir_factory import make_run_dir
 
@@ -33,6 +34,15 @@ def test_plots_of_one_layout_are_grouped_in_drawing_order(data):
     assert ["joint_torques", "contact_forces", "internal_forces"] in groups
     assert ["estimates_nn_ftsmc", "sliding_variables"] in groups
     assert ["fig2_disturbance"] in groups and ["paper_figs2-5"] in groups and ["fig6_object_wrench"] in groups
+
+
+def test_the_axes_counted_for_scheduling_are_the_axes_drawn(data):
+    """The pool is given the plot groups with the most axes first (``axes_drawn``): the count is each figure's."""
+    for stem in planned_plots(data):
+        (_, fig), = drawn_plots(data, [stem])
+        assert axes_drawn(data, [stem]) == len(fig.axes), stem
+    assert axes_drawn(data, ["paper_figs2-5"]) == PAPER_PAGE_AXES
+    assert axes_drawn(data, ["fig3_x", "fig4_y"]) == 2 * axes_drawn(data, ["fig3_x"])
 
 
 @pytest.mark.parametrize("group", [["fig4_y", "fig3_x"], ["internal_forces", "joint_torques"],

@@ -449,6 +449,19 @@ def plot_groups(data: PlotData, stems: Sequence[str]) -> list[list[str]]:
     return list(groups.values())
 
 
+#: Axes of the paper's page (:func:`dualarm.paper_figures.plot_paper_figures`: Fig. 2, then a panel and its error
+#: panel for each of Figs. 3-5).
+PAPER_PAGE_AXES = 7
+
+
+def axes_drawn(data: PlotData, stems: Sequence[str]) -> int:
+    """How many axes drawing ``stems`` (of :func:`planned_plots`) takes, which a group's drawing time follows
+    (ticks and their labels are most of it): the pool is given the largest groups first, so that no long one is
+    left to run alone at the end."""
+    layout = {stem: lay for stem, lay, _ in _figures(data, PLOT_NAMES)}
+    return sum(PAPER_PAGE_AXES if layout[stem] is None else layout[stem].rows * layout[stem].cols for stem in stems)
+
+
 def write_plots(data: PlotData, stems: Sequence[str], out_dir: Path, *, inside: Path | None = None) -> list[Path]:
     """Draw the plots ``stems`` (of :func:`planned_plots`) into ``out_dir/<stem>.png``, in this order, those of one
     layout on one figure (:class:`Sheets`); returns their paths (``inside``: the run folder holding ``out_dir``; no

@@ -29,7 +29,7 @@ from dualarm.config.loading import FileProblem, load_record
 from dualarm.metrics import AXES
 from dualarm.paper import PAPER_PERIOD, ROLE_NAMES, TABLE1_IMPROVEMENT, TABLE1_RMSE, match_controllers
 from dualarm.printable import printable
-from dualarm.plots import PlotData, columns, planned_plots, plot_groups, write_plots
+from dualarm.plots import PlotData, axes_drawn, columns, planned_plots, plot_groups, write_plots
 from dualarm.progress import Progress, progress_mode
 from dualarm.run_pool import InlineExecutor, available_cores, executor
 from dualarm.metrics_file import read_metrics
@@ -628,7 +628,8 @@ def draw_figures(run_dir: Path, controllers: Mapping[str, Mapping] | None = None
         animation.add_done_callback(lambda _: progress.advance("animation"))
     progress.stage("plots", len(stems))
     plots = {}
-    for group in plot_groups(data, stems):   # one task per layout: its plots drawn on one figure
+    # one task per layout (its plots drawn on one figure), the groups with the most axes first
+    for group in sorted(plot_groups(data, stems), key=lambda g: axes_drawn(data, g), reverse=True):
         plots[tuple(group)] = pool.submit(write_plots, data, group, plot_dir, inside=record.run_dir)
         plots[tuple(group)].add_done_callback(lambda _, n=len(group): progress.advance("plots", n))
     return Figures(record, params, plots, animation, names, stale)
