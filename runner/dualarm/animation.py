@@ -20,7 +20,7 @@ from matplotlib.figure import Figure
 from dualarm_plant import Grasp, PlanarArms, PlantParams
 
 from .files import atomic_file
-from .plots import TITLE_AT_TOP, columns
+from .plots import TITLE_AT_TOP, canvas_rgb, columns
 
 #: Frames per simulated second, and the most frames in one GIF (longer runs are sampled sparser).
 FPS = 15
@@ -147,8 +147,7 @@ def write_animation(runs: dict[str, pd.DataFrame], params: PlantParams, path: Pa
             clock.set_text(f"t = {t_rows[f]:.2f} s")
             for artist in (trace, *arm_lines, box, grips, clock):
                 ax.draw_artist(artist)
-        rgba = fig.canvas.buffer_rgba()
-        images.append(Image.frombuffer("RGBA", rgba.shape[1::-1], rgba, "raw", "RGBA", 0, 1).convert("RGB"))
+        images.append(canvas_rgb(fig.canvas))
     images = _shared_palette(images)
     with atomic_file(path, inside=inside) as handle:
         images[0].save(handle, format="GIF", save_all=True, append_images=images[1:], duration=round(1000 / fps),

@@ -160,6 +160,15 @@ class NativeChain:
         self._out_array = np.ctypeslib.as_array(self._out)
         self._out_arms = self._out_array.reshape(2, 3)
 
+    @property
+    def handle(self) -> ctypes.Array:
+        """The C chain (``DaChain``) the products take, for bindings of other C on this model."""
+        return self._chain
+
+    def new_state(self) -> ctypes.Array:
+        """A zeroed buffer for one state of this grasp's terms (what :meth:`terms` returns)."""
+        return self._State()
+
     def terms(self, z, dz, q=None) -> ctypes.Array:
         """The model's torque-independent terms at pose z (3,), velocity dz (3,) and joint angles q (6,), as an
         opaque C state (the rigid grasp ignores q; the point contact needs it).
@@ -169,7 +178,7 @@ class NativeChain:
         UnreachablePoseError, SingularPoseError
             As :meth:`dualarm_plant.ClosedChain.terms` (and ``PointContactChain.terms``).
         """
-        state = self._State()
+        state = self.new_state()
         self._in_a[:] = z
         self._in_b[:] = dz
         if self.point_contact:

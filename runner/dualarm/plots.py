@@ -28,7 +28,9 @@ from dualarm.plot_names import PLOT_NAMES
 if TYPE_CHECKING:   # matplotlib is imported when the first figure is drawn (a run may draw none)
     import pandas as pd
     from matplotlib.axes import Axes
+    from matplotlib.backends.backend_agg import FigureCanvasAgg
     from matplotlib.figure import Figure
+    from PIL import Image
 
 
 #: Largest number of points drawn per line (a min/max envelope above it).
@@ -189,7 +191,7 @@ def _wipe(fig: Figure, axes: np.ndarray) -> None:
 class Sheets:
     """Figures by :class:`Layout`, each handed out again, wiped (:func:`_wipe`), for the next plot of its layout:
     the axes and their ticks, the costliest part of a figure to make, are made once (the PNGs are the same as
-    from a new figure; tests/test_report.py holds them to it). A plot must be saved before the next is drawn."""
+    from a new figure; tests/test_report_drawing.py holds them to it). A plot must be saved before the next is drawn."""
 
     def __init__(self) -> None:
         self._made: dict[Layout, tuple[Figure, np.ndarray]] = {}
@@ -208,6 +210,14 @@ class Sheets:
 PNG_COMPRESS_LEVEL = 3
 
 
+def canvas_rgb(canvas: FigureCanvasAgg) -> Image.Image:
+    """The pixels an Agg canvas holds now (after a draw), as an RGB image (its alpha channel dropped)."""
+    from PIL import Image
+
+    rgba = canvas.buffer_rgba()
+    return Image.frombuffer("RGBA", rgba.shape[1::-1], rgba, "raw", "RGBA", 0, 1).convert("RGB")
+
+
 def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
     """Write a figure to ``path`` atomically (:func:`dualarm.files.atomic_file`: an exclusive temporary,
     then rename; ``inside`` the folder of ours holding it, no link followed below it), at :data:`DPI`.
@@ -221,16 +231,14 @@ def save_png(fig: Figure, path: Path, *, inside: Path | None = None) -> Path:
         If the figure is not opaque (a transparent face colour) or not at :data:`DPI`.
     """
     from matplotlib.backends.backend_agg import FigureCanvasAgg
-    from PIL import Image
 
     if fig.get_dpi() != DPI:
         raise ValueError(f"save_png draws at {DPI} dpi, the figure is at {fig.get_dpi()}")
     canvas = fig.canvas if isinstance(fig.canvas, FigureCanvasAgg) else FigureCanvasAgg(fig)
     canvas.draw()
-    rgba = np.asarray(canvas.buffer_rgba())
-    if not np.all(rgba[:, :, 3] == 255):
+    if not np.all(np.asarray(canvas.buffer_rgba())[:, :, 3] == 255):
         raise ValueError("save_png writes opaque figures only (alpha below 255 found)")
-    image = Image.frombuffer("RGBA", (rgba.shape[1], rgba.shape[0]), rgba, "raw", "RGBA", 0, 1).convert("RGB")
+    image = canvas_rgb(canvas)
     with atomic_file(path, inside=inside) as handle:
         image.save(handle, format="PNG", compress_level=PNG_COMPRESS_LEVEL, dpi=(DPI, DPI))
     return path
@@ -439,10 +447,15 @@ def planned_plots(data: PlotData, which: Sequence[str] = PLOT_NAMES) -> list[str
     return [stem for stem, _, _ in _figures(data, which)]
 
 
+def _layouts(data: PlotData) -> dict[str, Layout | None]:
+    """Every plot the data supports -> its layout (None: the paper's page, a figure of its own)."""
+    return {stem: lay for stem, lay, _ in _figures(data, PLOT_NAMES)}
+
+
 def plot_groups(data: PlotData, stems: Sequence[str]) -> list[list[str]]:
     """``stems`` (of :func:`planned_plots`) in groups of one layout, each group in drawing order, the groups in
     the order of their first plot: the plots to draw on one figure, one after the other (:func:`write_plots`)."""
-    layout = {stem: lay for stem, lay, _ in _figures(data, PLOT_NAMES)}
+    layout = _layouts(data)
     groups: dict[object, list[str]] = {}
     for stem in stems:
         groups.setdefault(layout[stem] if layout[stem] is not None else stem, []).append(stem)
@@ -458,7 +471,7 @@ def axes_drawn(data: PlotData, stems: Sequence[str]) -> int:
     """How many axes drawing ``stems`` (of :func:`planned_plots`) takes, which a group's drawing time follows
     (ticks and their labels are most of it): the pool is given the largest groups first, so that no long one is
     left to run alone at the end."""
-    layout = {stem: lay for stem, lay, _ in _figures(data, PLOT_NAMES)}
+    layout = _layouts(data)
     return sum(PAPER_PAGE_AXES if layout[stem] is None else layout[stem].rows * layout[stem].cols for stem in stems)
 
 

@@ -101,23 +101,11 @@ def dependencies() -> dict[str, str]:
     """Every distribution installed in this environment: normalised name -> version, sorted by name."""
     found = {}
     for dist in metadata.distributions():
-        name, version = _name_and_version(dist.read_text("METADATA") or dist.read_text("PKG-INFO") or "")
+        fields = dist.metadata               # parsed once per distribution (``dist.version`` would parse it again)
+        name = fields.get("Name")
         if name:
-            found[name.lower().replace("_", "-")] = version
+            found[name.lower().replace("_", "-")] = fields.get("Version")
     return dict(sorted(found.items()))
-
-
-def _name_and_version(text: str) -> tuple[str | None, str | None]:
-    """The ``Name`` and ``Version`` fields of a core-metadata file's header (the lines before the first blank
-    one): what ``dist.metadata`` gives, without parsing the whole file as e-mail (10x faster for 170 packages)."""
-    fields: dict[str, str] = {}
-    for line in text.splitlines():
-        if not line.strip():
-            break
-        key, sep, value = line.partition(":")
-        if sep and key in ("Name", "Version") and key not in fields:
-            fields[key] = value.strip()
-    return fields.get("Name"), fields.get("Version")
 
 
 @functools.lru_cache(maxsize=1)

@@ -14,12 +14,11 @@ import ctypes
 
 import numpy as np
 
-from ..native_model import NativeChain, raise_for_status
+from ..native_model import _MESSAGE_SIZE, NativeChain, raise_for_status
 from .native_library import controllers_library
 
 #: Offsets of the signals in the buffer da_ftsmc_sliding writes (ftsmc_law.c's enum).
 E, DE, DZ_R, DDZ_R, S_0, S, N_SIGNALS = 0, 3, 6, 9, 12, 15, 21
-_MESSAGE_SIZE = 512
 
 
 class _Gains(ctypes.Structure):
@@ -39,9 +38,9 @@ class FTSMCLaw:
     """
 
     def __init__(self, lib: ctypes.CDLL, chain: NativeChain, settings) -> None:
-        lib.da_ftsmc_sizes.restype = ctypes.c_int
-        if lib.da_ftsmc_sizes(0) != ctypes.sizeof(_Gains):
-            raise RuntimeError(f"ftsmc_law.c: da_ftsmc_gains is {lib.da_ftsmc_sizes(0)} bytes, its mirror "
+        lib.da_ftsmc_gains_size.restype = ctypes.c_int
+        if lib.da_ftsmc_gains_size() != ctypes.sizeof(_Gains):
+            raise RuntimeError(f"ftsmc_law.c: da_ftsmc_gains is {lib.da_ftsmc_gains_size()} bytes, its mirror "
                                f"{ctypes.sizeof(_Gains)}")
         lib.da_ftsmc_sliding.restype = ctypes.c_int
         lib.da_ftsmc_torques.restype = None
@@ -53,8 +52,7 @@ class FTSMCLaw:
                              inv_width_0=1.0 / st.boundary_layer_0,
                              authors=int(st.reference_acceleration == "authors"),
                              point_contact=int(chain.point_contact))
-        # the terms: an array of doubles as NativeChain's states, so that its products can use them too
-        self.terms = (ctypes.c_double * -(-lib.da_ftsmc_sizes(1) // ctypes.sizeof(ctypes.c_double)))()
+        self.terms = chain.new_state()                    # the model's terms at the last pose
         self._measured = (ctypes.c_double * 21)()
         self._signals = (ctypes.c_double * N_SIGNALS)()
         self._estimates = (ctypes.c_double * 9)()          # F_z^d (3), then Dhat (6)
@@ -67,7 +65,7 @@ class FTSMCLaw:
         estimates = np.ctypeslib.as_array(self._estimates)
         self._wrench, self._Dhat = estimates[0:3], estimates[3:9]
         self._tau_array = np.ctypeslib.as_array(self._tau)
-        g, c = ctypes.byref(self._gains), chain._chain
+        g, c = ctypes.byref(self._gains), chain.handle
         self._sliding_args = (c, g, self._measured, self.terms, self._signals, self._message,
                               ctypes.c_size_t(_MESSAGE_SIZE))
         self._torques_args = (c, g, self.terms, self._signals, self._estimates,

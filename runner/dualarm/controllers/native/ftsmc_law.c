@@ -32,15 +32,12 @@ typedef struct {
     int point_contact;          /* the nominal model is the point contact's (DaPcState), else the rigid grasp's */
 } da_ftsmc_gains;
 
-/* Offsets into the sliding signals (21 doubles), as ftsmc_native.SIGNALS. */
-enum { DA_E = 0, DA_DE = 3, DA_DZ_R = 6, DA_DDZ_R = 9, DA_S_0 = 12, DA_S = 15, DA_N_SIGNALS = 21 };
+/* Offsets into the sliding signals (21 doubles), as ftsmc_native's E ... S. */
+enum { DA_E = 0, DA_DE = 3, DA_DZ_R = 6, DA_DDZ_R = 9, DA_S_0 = 12, DA_S = 15 };
 
-DA_LAW_API int da_ftsmc_sizes(int which) {
-    switch (which) {
-    case 0: return (int)sizeof(da_ftsmc_gains);
-    case 1: return (int)(sizeof(DaChainState) > sizeof(DaPcState) ? sizeof(DaChainState) : sizeof(DaPcState));
-    default: return DA_N_SIGNALS;
-    }
+/* sizeof(da_ftsmc_gains), for the caller to check its mirror of the struct. */
+DA_LAW_API int da_ftsmc_gains_size(void) {
+    return (int)sizeof(da_ftsmc_gains);
 }
 
 /* ftsmc.sat: clip(x / width, -1, 1), NaN kept (as numpy's minimum and maximum keep it). */
@@ -51,7 +48,8 @@ static double sat(double x, double inv_width) {
     return v;
 }
 
-/* measured[21] = z, dz, q (6), z_d, dz_d, ddz_d; state: the model's terms (da_ftsmc_sizes(1) bytes), written;
+/* measured[21] = z, dz, q (6), z_d, dz_d, ddz_d; state: the model's terms (written), a buffer of the chain's
+ * kind (dualarm.native_model.NativeChain.new_state);
  * signals[21] = e, de, dz_r, ddz_r, s_0, s (6). Returns the model's status (nonzero: an unreachable or
  * singular pose, with the reason in message; the signals are then not written). */
 DA_LAW_API int da_ftsmc_sliding(const DaChain *chain, const da_ftsmc_gains *g, const double measured[21],
